@@ -15,7 +15,9 @@
 //! (Zalesak's `R+`, `R-` factors) so that the final value stays within the local extrema of
 //! `phi^n` and `phi^td`, themselves clipped to `[0, phi_max]`. Fluxes are antisymmetric across a
 //! face, so the grain volume is conserved to round-off; second order where the field is smooth,
-//! a front two to three cells wide where it is not. At an outlet the ghost value is the inner one
+//! a front two to three cells wide where it is not. With [`PhiFlux::Compressive`] the high-order
+//! flux is the downwind one (`F^H = dt U A phi_dn`), which FCT limits to the same bounds: a front
+//! stays one to two cells wide, for a phi that is a sharp marker of the granular medium. At an outlet the ghost value is the inner one
 //! on outflow and zero (ambient without grains) on inflow.
 //!
 //! ## Momentum
@@ -33,6 +35,19 @@ use crate::boundary::Wall;
 use crate::field::{CellField, FaceVelocity};
 use crate::grid::Grid;
 use crate::operators::{DofFace, FaceDofs};
+
+/// The high-order flux of the volume-fraction FCT.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PhiFlux {
+    /// Lax-Wendroff: second order where phi is smooth (a front spreads over 2-4 cells)
+    #[default]
+    LaxWendroff,
+    /// downwind, limited by FCT: maximally compressive, a front stays 1-2 cells wide; for a
+    /// volume fraction that is a sharp marker (the dry one-velocity model, phi = 0 or phi_max),
+    /// not for a field that varies smoothly inside the pile
+    Compressive,
+}
 
 /// Slope limiter of the momentum advection.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -172,6 +187,7 @@ pub fn transport_fct(
     u: &FaceVelocity,
     dt: f64,
     phi_max: f64,
+    flux: PhiFlux,
 ) -> (CellField, f64) {
     let faces = transport_faces(grid, bc, u);
     let n = grid.ncells();
@@ -202,7 +218,10 @@ pub fn transport_fct(
         let c = (f.u * dt / f.dc).abs().min(1.0);
         low_flux[k] = q * up;
         if f.low.is_some() && f.high.is_some() {
-            anti[k] = q * 0.5 * (1.0 - c) * (dn - up);
+            anti[k] = match flux {
+                PhiFlux::LaxWendroff => q * 0.5 * (1.0 - c) * (dn - up),
+                PhiFlux::Compressive => q * (dn - up),
+            };
         }
     }
     let mut outflow = 0.0;
@@ -566,7 +585,7 @@ mod tests {
         let mass0 = phi.integral(&g);
         let dt = 0.4 / max_courant(&g, &u);
         for _ in 0..200 {
-            phi = transport_fct(&g, &bc, &phi, &u, dt, 0.6).0;
+            phi = transport_fct(&g, &bc, &phi, &u, dt, 0.6, PhiFlux::LaxWendroff).0;
             assert!(
                 phi.min() >= -1e-14 && phi.max() <= 0.6 + 1e-14,
                 "bounds {} {}",
@@ -601,7 +620,7 @@ mod tests {
             let steps = 2 * n;
             let dt = 1.0 / steps as f64;
             for _ in 0..steps {
-                phi = transport_fct(&g, &bc, &phi, &u, dt, 1.0).0;
+                phi = transport_fct(&g, &bc, &phi, &u, dt, 1.0, PhiFlux::LaxWendroff).0;
             }
             let e: f64 = (0..n)
                 .map(|i| (phi.at(i, 0) - f(g.x.c(i))).abs())

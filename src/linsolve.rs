@@ -247,6 +247,9 @@ pub enum Precond {
     Cholesky,
     /// Factorise at every solve.
     Direct,
+    /// Cholesky factors of the diagonal blocks given by `SpdSolver::set_blocks` (block Jacobi:
+    /// for the momentum, the x- and y-velocity blocks), reused like `cholesky`
+    BlockCholesky,
     /// Incomplete Cholesky, zero fill.
     Ic0,
     /// Inverse diagonal.
@@ -266,6 +269,32 @@ pub struct SolverParams {
     /// with `cholesky`: refresh the factor when a solve needs more iterations than this (besides
     /// the amortised rule)
     pub refactor_iters: usize,
+    /// the sparse Cholesky kernel: "auto" (faer's flop-ratio rule), "supernodal" or "simplicial"
+    pub factorisation: Factorisation,
+}
+
+/// Which sparse Cholesky kernel faer uses.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Factorisation {
+    /// supernodal (dense blocks; measured 2-3x faster than simplicial on the MAC operators from
+    /// 5,000 unknowns up, benches/step.rs)
+    #[default]
+    Supernodal,
+    Simplicial,
+    /// faer's choice by flop ratio
+    Auto,
+}
+
+impl SolverParams {
+    fn supernodal_threshold(&self) -> faer::sparse::linalg::SupernodalThreshold {
+        use faer::sparse::linalg::SupernodalThreshold as T;
+        match self.factorisation {
+            Factorisation::Supernodal => T::FORCE_SUPERNODAL,
+            Factorisation::Simplicial => T::FORCE_SIMPLICIAL,
+            Factorisation::Auto => T::AUTO,
+        }
+    }
 }
 
 impl Default for SolverParams {
@@ -274,7 +303,8 @@ impl Default for SolverParams {
             precond: Precond::Cholesky,
             rel_tol: 1e-9,
             max_iters: 2000,
-            refactor_iters: 8,
+            refactor_iters: 40,
+            factorisation: Factorisation::Supernodal,
         }
     }
 }
@@ -333,29 +363,57 @@ impl SolverStats {
     }
 }
 
-/// A reusable Cholesky factor as a faer preconditioner.
+/// The factor of one diagonal block (a principal submatrix of the operator).
 #[derive(Debug)]
-struct CholFactor {
+struct BlockFactor {
+    start: usize,
+    sub: SpdMatrix,
+    /// slot in the full matrix's values of each of `sub`'s values
+    map: Vec<usize>,
     symbolic: std::sync::Arc<SymbolicCholesky<usize>>,
     values: Vec<f64>,
 }
 
+/// A reusable Cholesky factor, of the whole operator or of each of its diagonal blocks (block
+/// Jacobi), as a faer preconditioner.
+#[derive(Debug)]
+struct CholFactor {
+    n: usize,
+    blocks: Vec<BlockFactor>,
+}
+
 impl CholFactor {
-    fn solve_in_place(&self, rhs: MatMut<'_, f64>, par: Par, stack: &mut MemStack) {
-        faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic, &self.values)
-            .solve_in_place_with_conj(Conj::No, rhs, par, stack);
+    fn solve_in_place(&self, mut rhs: MatMut<'_, f64>, par: Par, stack: &mut MemStack) {
+        for b in &self.blocks {
+            let part =
+                faer::reborrow::ReborrowMut::rb_mut(&mut rhs).subrows_mut(b.start, b.sub.n());
+            faer::sparse::linalg::cholesky::LltRef::new(&b.symbolic, &b.values)
+                .solve_in_place_with_conj(Conj::No, part, par, stack);
+        }
+    }
+    fn scratch(&self, rhs_ncols: usize, par: Par) -> StackReq {
+        StackReq::any_of(
+            &self
+                .blocks
+                .iter()
+                .map(|b| b.symbolic.solve_in_place_scratch::<f64>(rhs_ncols, par))
+                .collect::<Vec<_>>(),
+        )
+    }
+    fn nnz(&self) -> usize {
+        self.blocks.iter().map(|b| b.values.len()).sum()
     }
 }
 
 impl LinOp<f64> for CholFactor {
     fn apply_scratch(&self, rhs_ncols: usize, par: Par) -> StackReq {
-        self.symbolic.solve_in_place_scratch::<f64>(rhs_ncols, par)
+        self.scratch(rhs_ncols, par)
     }
     fn nrows(&self) -> usize {
-        self.symbolic.nrows()
+        self.n
     }
     fn ncols(&self) -> usize {
-        self.symbolic.nrows()
+        self.n
     }
     fn apply(
         &self,
@@ -379,7 +437,7 @@ impl LinOp<f64> for CholFactor {
 }
 impl FaerPrecond<f64> for CholFactor {
     fn apply_in_place_scratch(&self, rhs_ncols: usize, par: Par) -> StackReq {
-        self.symbolic.solve_in_place_scratch::<f64>(rhs_ncols, par)
+        self.scratch(rhs_ncols, par)
     }
     fn apply_in_place(&self, rhs: MatMut<'_, f64>, par: Par, stack: &mut MemStack) {
         self.solve_in_place(rhs, par, stack);
@@ -387,6 +445,27 @@ impl FaerPrecond<f64> for CholFactor {
     fn conj_apply_in_place(&self, rhs: MatMut<'_, f64>, par: Par, stack: &mut MemStack) {
         self.solve_in_place(rhs, par, stack);
     }
+}
+
+/// The principal submatrix on rows and columns `start..end`, and the slots of its values in `a`.
+fn principal_block(a: &SpdMatrix, start: usize, end: usize) -> (SpdMatrix, Vec<usize>) {
+    let mut pairs = Vec::new();
+    let mut src = Vec::new();
+    for c in start..end {
+        for k in a.col_ptr[c]..a.col_ptr[c + 1] {
+            let r = a.row_idx[k];
+            if r >= start && r < end {
+                pairs.push((r - start, c - start));
+                src.push(k);
+            }
+        }
+    }
+    let (sub, slots) = SpdMatrix::from_pairs(end - start, &pairs);
+    let mut map = vec![0usize; sub.nnz()];
+    for (t, &s) in slots.iter().enumerate() {
+        map[s] = src[t];
+    }
+    (sub, map)
 }
 
 /// Inverse-diagonal preconditioner.
@@ -546,6 +625,8 @@ pub struct SpdSolver {
     stale: bool,
     /// positions of the unknowns: nested-dissection ordering instead of AMD when given
     coords: Option<Vec<[f64; 2]>>,
+    /// diagonal blocks (contiguous ranges) factorised separately with `block_cholesky`
+    blocks: Vec<(usize, usize)>,
     /// (wall seconds, solves) since the last factorisation, for the amortised refresh
     cycle: (f64, u64),
     /// solves so far, and the solve count before which every solve refactorises
@@ -563,6 +644,7 @@ impl SpdSolver {
             precond: PrecondState::None,
             stale: true,
             coords: None,
+            blocks: Vec::new(),
             cycle: (0.0, 1),
             solves_done: 0,
             direct_until: 0,
@@ -577,10 +659,18 @@ impl SpdSolver {
         self.stale = true;
     }
 
-    /// Number of stored values of the Cholesky factor (0 before the first factorisation).
+    /// Split the unknowns into contiguous diagonal blocks for the `block_cholesky` preconditioner
+    /// (e.g. the x- and y-velocity unknowns).
+    pub fn set_blocks(&mut self, blocks: Vec<(usize, usize)>) {
+        self.blocks = blocks;
+        self.symbolic = None;
+        self.stale = true;
+    }
+
+    /// Number of stored values of the Cholesky factor(s) (0 before the first factorisation).
     pub fn factor_nnz(&self) -> usize {
         match &self.precond {
-            PrecondState::Chol(f) => f.values.len(),
+            PrecondState::Chol(f) => f.nnz(),
             _ => 0,
         }
     }
@@ -596,59 +686,88 @@ impl SpdSolver {
 
     fn factorise(&mut self, a: &SpdMatrix) -> Result<()> {
         match self.params.precond {
-            Precond::Cholesky | Precond::Direct => {
-                if self.symbolic.is_none() {
-                    let perm = self.coords.as_ref().map(|c| {
-                        let fwd = nested_dissection(a, c);
-                        let mut inv = vec![0usize; fwd.len()];
-                        for (new, &old) in fwd.iter().enumerate() {
-                            inv[old] = new;
-                        }
-                        (fwd, inv)
-                    });
-                    let ordering = match &perm {
-                        Some((fwd, inv)) => SymmetricOrdering::Custom(
-                            faer::perm::PermRef::new_checked(fwd, inv, a.n()),
-                        ),
-                        None => SymmetricOrdering::Amd,
+            Precond::Cholesky | Precond::Direct | Precond::BlockCholesky => {
+                let ranges: Vec<(usize, usize)> =
+                    if self.params.precond == Precond::BlockCholesky && !self.blocks.is_empty() {
+                        self.blocks.clone()
+                    } else {
+                        vec![(0, a.n())]
                     };
-                    let sym = factorize_symbolic_cholesky(
-                        a.as_faer().symbolic(),
-                        Side::Lower,
-                        ordering,
-                        CholeskySymbolicParams::default(),
-                    )
-                    .map_err(|e| Error::Solve {
-                        system: self.name,
-                        message: format!("{e:?}"),
-                    })?;
-                    self.symbolic = Some(std::sync::Arc::new(sym));
-                }
-                let sym = self.symbolic.clone().unwrap();
-                let mut values = match std::mem::replace(&mut self.precond, PrecondState::None) {
-                    PrecondState::Chol(f) => f.values,
-                    _ => vec![0.0; sym.len_val()],
+                let old = match std::mem::replace(&mut self.precond, PrecondState::None) {
+                    PrecondState::Chol(f) if f.blocks.len() == ranges.len() => Some(f),
+                    _ => None,
                 };
-                let par = Self::par();
-                let req = sym.factorize_numeric_llt_scratch::<f64>(par, Default::default());
-                let mut buf = MemBuffer::new(req);
-                sym.factorize_numeric_llt(
-                    &mut values,
-                    a.as_faer(),
-                    Side::Lower,
-                    LltRegularization::default(),
-                    par,
-                    MemStack::new(&mut buf),
-                    Default::default(),
-                )
-                .map_err(|e| Error::Solve {
-                    system: self.name,
-                    message: format!("Cholesky factorisation failed ({e:?}): the operator is not positive definite"),
-                })?;
-                self.precond = PrecondState::Chol(CholFactor {
-                    symbolic: sym,
-                    values,
-                });
+                let mut blocks = Vec::with_capacity(ranges.len());
+                let mut old_blocks = old.map(|f| f.blocks.into_iter());
+                for &(start, end) in &ranges {
+                    let prev = old_blocks.as_mut().and_then(|it| it.next());
+                    let (mut sub, map, symbolic, mut values) = match prev {
+                        Some(b) => (b.sub, b.map, b.symbolic, b.values),
+                        None => {
+                            let (sub, map) = principal_block(a, start, end);
+                            let perm = self.coords.as_ref().map(|c| {
+                                let fwd = nested_dissection(&sub, &c[start..end]);
+                                let mut inv = vec![0usize; fwd.len()];
+                                for (new, &old) in fwd.iter().enumerate() {
+                                    inv[old] = new;
+                                }
+                                (fwd, inv)
+                            });
+                            let ordering = match &perm {
+                                Some((fwd, inv)) => SymmetricOrdering::Custom(
+                                    faer::perm::PermRef::new_checked(fwd, inv, sub.n()),
+                                ),
+                                None => SymmetricOrdering::Amd,
+                            };
+                            let sym = factorize_symbolic_cholesky(
+                                sub.as_faer().symbolic(),
+                                Side::Lower,
+                                ordering,
+                                CholeskySymbolicParams {
+                                    supernodal_flop_ratio_threshold: self
+                                        .params
+                                        .supernodal_threshold(),
+                                    ..Default::default()
+                                },
+                            )
+                            .map_err(|e| Error::Solve {
+                                system: self.name,
+                                message: format!("{e:?}"),
+                            })?;
+                            let len = sym.len_val();
+                            (sub, map, std::sync::Arc::new(sym), vec![0.0; len])
+                        }
+                    };
+                    for (k, &m) in map.iter().enumerate() {
+                        sub.values[k] = a.values[m];
+                    }
+                    let par = Self::par();
+                    let req =
+                        symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default());
+                    let mut buf = MemBuffer::new(req);
+                    symbolic
+                        .factorize_numeric_llt(
+                            &mut values,
+                            sub.as_faer(),
+                            Side::Lower,
+                            LltRegularization::default(),
+                            par,
+                            MemStack::new(&mut buf),
+                            Default::default(),
+                        )
+                        .map_err(|e| Error::Solve {
+                            system: self.name,
+                            message: format!("Cholesky factorisation failed ({e:?}): the operator is not positive definite"),
+                        })?;
+                    blocks.push(BlockFactor {
+                        start,
+                        sub,
+                        map,
+                        symbolic,
+                        values,
+                    });
+                }
+                self.precond = PrecondState::Chol(CholFactor { n: a.n(), blocks });
             }
             Precond::Ic0 => self.precond = PrecondState::Ic0(Ic0::new(a)?),
             Precond::Jacobi => {
@@ -792,7 +911,10 @@ impl SpdSolver {
             // CG's recursive residual converged but the true one did not: restart from x
         }
         info.solve_seconds += t0.elapsed().as_secs_f64();
-        if self.params.precond == Precond::Cholesky {
+        if matches!(
+            self.params.precond,
+            Precond::Cholesky | Precond::BlockCholesky
+        ) {
             self.solves_done += 1;
             // amortised refresh: the cost per solve since the last factorisation, (F + S) / n, is
             // smallest when the factor is refreshed as soon as one solve costs more than that mean
@@ -877,6 +999,7 @@ mod tests {
             Precond::Direct,
             Precond::Ic0,
             Precond::Jacobi,
+            Precond::BlockCholesky,
         ] {
             let mut s = SpdSolver::new(
                 "test",
@@ -885,8 +1008,12 @@ mod tests {
                     rel_tol: 1e-10,
                     max_iters: 20000,
                     refactor_iters: 5,
+                    ..Default::default()
                 },
             );
+            if p == Precond::BlockCholesky {
+                s.set_blocks(vec![(0, a.n() / 3), (a.n() / 3, a.n())]);
+            }
             let mut x = vec![0.0; a.n()];
             let info = s.solve(&a, &b, &mut x).unwrap();
             assert!(info.rel_residual <= 1e-10, "{p:?}: {info:?}");

@@ -4,7 +4,7 @@
 //! Physics that a scene does not name is `None` and costs nothing: without `grains` the solver is
 //! a variable-viscosity Navier-Stokes solver for the fluid alone.
 
-use crate::advection::Limiter;
+use crate::advection::{Limiter, PhiFlux};
 use crate::boundary::{Boundaries, Wall};
 use crate::field::CellField;
 use crate::grid::Grid;
@@ -24,6 +24,18 @@ pub enum TimeScheme {
     Euler,
 }
 
+/// How the two velocity components are coupled in the implicit viscous solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ViscousCoupling {
+    /// the whole stress implicit, one coupled SPD system
+    #[default]
+    Coupled,
+    /// the u-v cross couplings explicit (two scalar SPD systems: a third of the memory; stable,
+    /// first order in the cross terms unless Picard iterations converge them)
+    Split,
+}
+
 /// Numerical parameters of the time stepping.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -40,8 +52,12 @@ pub struct Numerics {
     pub time_scheme: TimeScheme,
     /// with `euler`: theta of the viscous term, 1 backward Euler (L-stable), 0.5 Crank-Nicolson
     pub theta: f64,
+    /// coupling of the velocity components in the viscous solve
+    pub viscous_coupling: ViscousCoupling,
     /// slope limiter of the momentum advection
     pub limiter: Limiter,
+    /// high-order flux of the volume-fraction transport (FCT)
+    pub phi_flux: PhiFlux,
     pub momentum_solver: SolverParams,
     pub pressure_solver: SolverParams,
     /// Picard iterations of the rheology within a step (1: coefficients lagged from the last step)
@@ -61,7 +77,9 @@ impl Default for Numerics {
             dt_min: 1e-12,
             time_scheme: TimeScheme::Bdf2,
             theta: 1.0,
+            viscous_coupling: ViscousCoupling::Coupled,
             limiter: Limiter::VanLeer,
+            phi_flux: PhiFlux::LaxWendroff,
             momentum_solver: SolverParams::default(),
             pressure_solver: SolverParams {
                 rel_tol: 1e-10,

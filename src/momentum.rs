@@ -74,10 +74,28 @@ pub struct ViscousOperator {
     mass_slots: Vec<u32>,
     pub matrix: SpdMatrix,
     pub form: StressForm,
+    /// with a split: unknowns below this index form the first block; pairs across the blocks are
+    /// not in the matrix (their slot is `CROSS`) and go to the right-hand side
+    split: Option<usize>,
 }
 
+const CROSS: u32 = u32::MAX;
+
 impl ViscousOperator {
-    pub fn new(grid: &Grid, dofs: &FaceDofs, strain: &StrainOperator, form: StressForm) -> Self {
+    /// The operator on the strain rows. With `split = Some(k)` the couplings between the unknowns
+    /// `< k` (x-velocities) and `>= k` (y-velocities) are left out of the matrix and treated
+    /// explicitly ([`Self::add_rhs`]): the matrix is then two independent scalar blocks (a third
+    /// of the factor's memory), and the scheme stays unconditionally stable because every cross
+    /// term `2 w ca cb xa xb` of the dissipation is bounded by the diagonal ones,
+    /// `|2 ab| <= a^2 + b^2` (the split of Gerris: implicit `div(eta grad u)`, explicit
+    /// `div(eta grad u^T)`). Picard iterations converge the split to the coupled solution.
+    pub fn new(
+        grid: &Grid,
+        dofs: &FaceDofs,
+        strain: &StrainOperator,
+        form: StressForm,
+        split: Option<usize>,
+    ) -> Self {
         let mut terms = Vec::new();
         for j in 0..grid.ny() {
             for i in 0..grid.nx() {
@@ -130,20 +148,35 @@ impl ViscousOperator {
         }
         terms.retain(|t| t.row.len > 0);
         let ndof = dofs.n();
+        let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
         let mut pairs: Vec<(usize, usize)> = (0..ndof).map(|d| (d, d)).collect();
+        let mut is_cross = Vec::new();
         let mut pair_start = Vec::with_capacity(terms.len() + 1);
         for t in &terms {
-            pair_start.push((pairs.len() - ndof) as u32);
+            pair_start.push(is_cross.len() as u32);
             for (a, _) in t.row.entries() {
                 for (b, _) in t.row.entries() {
-                    pairs.push((a, b));
+                    is_cross.push(cross(a, b));
+                    if !cross(a, b) {
+                        pairs.push((a, b));
+                    }
                 }
             }
         }
-        pair_start.push((pairs.len() - ndof) as u32);
+        pair_start.push(is_cross.len() as u32);
         let (matrix, all_slots) = SpdMatrix::from_pairs(ndof, &pairs);
         let mass_slots = all_slots[..ndof].iter().map(|&s| s as u32).collect();
-        let slots = all_slots[ndof..].iter().map(|&s| s as u32).collect();
+        let mut inner = all_slots[ndof..].iter();
+        let slots = is_cross
+            .iter()
+            .map(|&c| {
+                if c {
+                    CROSS
+                } else {
+                    *inner.next().unwrap() as u32
+                }
+            })
+            .collect();
         Self {
             terms,
             pair_start,
@@ -151,6 +184,7 @@ impl ViscousOperator {
             mass_slots,
             matrix,
             form,
+            split,
         }
     }
 
@@ -186,27 +220,45 @@ impl ViscousOperator {
             let mut p = self.pair_start[k] as usize;
             for (_, ca) in t.row.entries() {
                 for (_, cb) in t.row.entries() {
-                    vals[self.slots[p] as usize] += w * ca * cb;
+                    let slot = self.slots[p];
+                    if slot != CROSS {
+                        vals[slot as usize] += w * ca * cb;
+                    }
                     p += 1;
                 }
             }
         }
     }
 
-    /// Add the viscous part of the right-hand side, `-sum_k w_k ((1-theta) r_k . x_old + c_k) r_k`.
+    /// Add the viscous part of the right-hand side, `-sum_k w_k ((1-theta) r_k . x_old + c_k) r_k`,
+    /// and with a split the cross couplings evaluated at `x_cross` (the extrapolated velocity or
+    /// the last Picard iterate).
     pub fn add_rhs(
         &self,
         x_old: &[f64],
+        x_cross: &[f64],
         eta_c: &CellField,
         eta_n: &NodeField,
         lambda: Option<&CellField>,
         theta: f64,
         rhs: &mut [f64],
     ) {
-        for t in &self.terms {
+        for (k, t) in self.terms.iter().enumerate() {
             let w = Self::weight(t, eta_c, eta_n, lambda);
             if w == 0.0 {
                 continue;
+            }
+            if let Some(split) = self.split {
+                let mut p = self.pair_start[k] as usize;
+                for (a, ca) in t.row.entries() {
+                    for (b, cb) in t.row.entries() {
+                        if self.slots[p] == CROSS {
+                            rhs[a] -= w * ca * cb * x_cross[b];
+                        }
+                        p += 1;
+                    }
+                }
+                let _ = split;
             }
             let mut s = t.row.constant;
             if theta < 1.0 {
@@ -294,7 +346,7 @@ mod tests {
         use std::f64::consts::PI;
         let bc = Boundaries::closed_box();
         let (g, dofs, s) = setup(n, bc, stretched);
-        let mut op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL);
+        let mut op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL, None);
         let eta = |x: f64, y: f64| 1.0 + x * y;
         let eta_c = CellField::from_fn(&g, eta);
         let eta_n = NodeField::from_fn(&g, eta);
@@ -392,7 +444,7 @@ mod tests {
             },
         ] {
             let (g, dofs, s) = setup(8, bc, true);
-            let mut op = ViscousOperator::new(&g, &dofs, &s, form);
+            let mut op = ViscousOperator::new(&g, &dofs, &s, form, None);
             let eta_c = CellField::from_fn(&g, |x, y| 10f64.powf(6.0 * x * y));
             let eta_n = crate::operators::interp_c2n(&g, &eta_c);
             let lam = CellField::constant(&g, 3.0);
@@ -419,7 +471,7 @@ mod tests {
             top: Wall::NoSlip { velocity: 1.0 },
         };
         let (g, dofs, s) = setup(8, bc, true);
-        let op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL);
+        let op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL, None);
         let eta_c = CellField::constant(&g, 2.0);
         let eta_n = NodeField::constant(&g, 2.0);
         let u = FaceVelocity {

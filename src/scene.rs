@@ -317,6 +317,90 @@ fn value_err(file: &Path, key: &str, value: impl std::fmt::Display, allowed: &st
     }
 }
 
+/// `extends = "base.toml"` (a path relative to the scene): the scene is the base with the scene's
+/// own keys merged over it, table by table (a value or an array replaces the base's). Bases may
+/// extend further bases.
+fn resolve_extends(mut doc: toml::Table, path: &Path, depth: usize) -> Result<toml::Table> {
+    let Some(ext) = doc.remove("extends") else {
+        return Ok(doc);
+    };
+    let toml::Value::String(rel) = ext else {
+        return Err(value_err(
+            path,
+            "extends",
+            ext,
+            "must be a path (string) to a base scene file",
+        ));
+    };
+    if depth > 8 {
+        return Err(value_err(
+            path,
+            "extends",
+            format!("\"{rel}\""),
+            "bases nest more than 8 deep (a cycle?)",
+        ));
+    }
+    let base_path = path.parent().unwrap_or_else(|| Path::new(".")).join(&rel);
+    let text = std::fs::read_to_string(&base_path).map_err(|e| {
+        value_err(
+            path,
+            "extends",
+            format!("\"{rel}\""),
+            &format!("a readable base scene ({}: {e})", base_path.display()),
+        )
+    })?;
+    let base: toml::Table = toml::from_str(&text).map_err(|e| {
+        input_err(
+            &base_path,
+            format!("malformed TOML: {}", e.to_string().trim()),
+        )
+    })?;
+    let mut base = resolve_extends(base, &base_path, depth + 1)?;
+    fn merge(into: &mut toml::Table, from: toml::Table) {
+        for (k, v) in from {
+            match (into.get_mut(&k), v) {
+                (Some(toml::Value::Table(a)), toml::Value::Table(b)) => merge(a, b),
+                (_, v) => {
+                    into.insert(k, v);
+                }
+            }
+        }
+    }
+    // a relative mesh file named by the base is relative to the base
+    if let (Some(toml::Value::Table(m)), None) = (
+        base.get_mut("mesh"),
+        doc.get("mesh").and_then(|m| m.get("file")),
+    ) {
+        if let Some(toml::Value::String(f)) = m.get("file").cloned() {
+            let from_scene = pathdiff(
+                &base_path
+                    .parent()
+                    .unwrap_or_else(|| Path::new("."))
+                    .join(&f),
+                path.parent().unwrap_or_else(|| Path::new(".")),
+            );
+            m.insert("file".into(), toml::Value::String(from_scene));
+        }
+    }
+    merge(&mut base, doc);
+    Ok(base)
+}
+
+/// `target` relative to `dir` when both are relative paths sharing a prefix (else `target`).
+fn pathdiff(target: &Path, dir: &Path) -> String {
+    let t: Vec<_> = target.components().collect();
+    let d: Vec<_> = dir.components().collect();
+    let common = t.iter().zip(&d).take_while(|(a, b)| a == b).count();
+    let mut out = PathBuf::new();
+    for _ in common..d.len() {
+        out.push("..");
+    }
+    for c in &t[common..] {
+        out.push(c.as_os_str());
+    }
+    out.to_string_lossy().into_owned()
+}
+
 /// Apply `key=value` overrides to a parsed TOML document.
 pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path) -> Result<()> {
     for o in overrides {
@@ -360,6 +444,7 @@ impl Scene {
             .map_err(|e| input_err(path, format!("cannot read scene: {e}")))?;
         let mut doc: toml::Table = toml::from_str(&text)
             .map_err(|e| input_err(path, format!("malformed TOML: {}", e.to_string().trim())))?;
+        doc = resolve_extends(doc, path, 0)?;
         /// A serde error as "key `a.b.c`: message": the full path of the key (serde names an
         /// unknown or missing field apart from the table holding it) and, for a type error, what
         /// the Rust type name means.
@@ -658,6 +743,14 @@ impl Scene {
                 if !(p > 0.0 && p <= 1.0) {
                     return Err(value_err(f, "collapse.phi_deposit", p, "must be in (0, 1]"));
                 }
+            } else if !s.initial.phi.iter().any(|r| r.value > 0.0) {
+                // the default is the largest initial phi: 0 would divide the layer thickness by 0
+                return Err(value_err(
+                    f,
+                    "collapse.phi_deposit",
+                    "(default: the largest initial phi = 0)",
+                    "give phi_deposit in (0, 1], or an [[initial.phi]] region with value > 0",
+                ));
             }
             if s.grains.is_none() {
                 return Err(value_err(

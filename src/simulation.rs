@@ -214,6 +214,9 @@ struct Carry {
     #[serde(deserialize_with = "nan_if_null")]
     wall_s: f64,
     arrest: ArrestTracker,
+    /// the next output time (accumulated, so that a restart lands on the same times)
+    #[serde(default, deserialize_with = "nan_if_null")]
+    next_out: f64,
 }
 
 struct Snapshots {
@@ -239,6 +242,7 @@ struct Runner<'a> {
     picard_total: u64,
     /// statistics of the segments before a restart
     before: Carry,
+    next_out: f64,
     cpu0: f64,
 }
 
@@ -262,6 +266,7 @@ impl Runner<'_> {
             cpu_s: self.before.cpu_s + cpu - self.cpu0,
             wall_s: self.before.wall_s + self.t0.elapsed().as_secs_f64(),
             arrest: self.arrest.clone(),
+            next_out: self.next_out,
         }
     }
 
@@ -559,6 +564,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         },
         picard_total: 0,
         before: Carry::default(),
+        next_out: 0.0,
         cpu0: cpu_and_rss().0,
     };
     if restarting {
@@ -595,7 +601,17 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     }
     let time = &scene.spec.time;
     let every = scene.spec.output.every.unwrap_or(time.t_end / 40.0);
-    let mut next_out = ((state.t / every).floor() + 1.0) * every;
+    let resume_out = runner.before.next_out;
+    let mut next_out = if restarting && resume_out.is_finite() && resume_out > state.t {
+        resume_out
+    } else {
+        let mut n = every;
+        while n <= state.t + 1e-12 * time.t_end {
+            n += every;
+        }
+        n
+    };
+    runner.next_out = next_out;
     let dt_init = time.dt_init.unwrap_or(
         0.05 * scene.spec.numerics.cfl * grid.min_spacing() / runner.stepper.model.velocity_scale(),
     );
@@ -637,6 +653,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             runner.checkpoint(&state, &ckpt_path)?;
             last_ckpt = Instant::now();
             next_out += every;
+            runner.next_out = next_out;
         } else if last_ckpt.elapsed().as_secs_f64() > scene.spec.output.checkpoint_every_s {
             runner.checkpoint(&state, &ckpt_path)?;
             last_ckpt = Instant::now();

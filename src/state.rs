@@ -4,8 +4,9 @@
 //! the solid pressure beside these fields.
 //!
 //! Checkpoints are little-endian binary: a magic, a JSON header (time, step, dt, grid shape, field
-//! lengths), then the raw f64 values of phi, u_x, u_y, p (and u_x, u_y, p one step back for
-//! BDF2), so that a restart continues bit for bit. They are written to a temporary file and
+//! lengths), then the raw f64 values of phi, u_x, u_y, p, the last pressure increment (and u_x,
+//! u_y, p one step back for BDF2), so that a restart continues bit for bit. The header floats
+//! are written by serde_json with round-trip precision. They are written to a temporary file and
 //! renamed, so a kill never leaves a half-written checkpoint.
 
 use crate::error::{Error, Result};
@@ -30,6 +31,9 @@ pub struct State {
     pub p: CellField,
     /// the velocity and pressure one step back (for BDF2)
     pub prev: Option<Box<Previous>>,
+    /// the last pressure increment (the initial guess of the next projection; checkpointed so
+    /// that a restart continues bit for bit)
+    pub dp: CellField,
 }
 
 /// The fields of the previous time level.
@@ -68,6 +72,7 @@ impl State {
             u: FaceVelocity::zeros(grid),
             p,
             prev: None,
+            dp: CellField::zeros(grid),
         }
     }
 
@@ -80,6 +85,7 @@ impl State {
             self.phi.as_slice(),
             self.u.x.as_slice(),
             self.u.y.as_slice(),
+            self.dp.as_slice(),
             self.p.as_slice(),
         ];
         if let Some(p) = &self.prev {
@@ -171,6 +177,7 @@ impl State {
         let phi = CellField::from_vec(grid, take(h.n_phi)?);
         let ux = XFaceField::from_vec(grid, take(h.n_ux)?);
         let uy = YFaceField::from_vec(grid, take(h.n_uy)?);
+        let dp = CellField::from_vec(grid, take(h.n_p)?);
         let p = CellField::from_vec(grid, take(h.n_p)?);
         let prev = if h.has_prev {
             let ux = XFaceField::from_vec(grid, take(h.n_ux)?);
@@ -191,6 +198,7 @@ impl State {
             u: FaceVelocity { x: ux, y: uy },
             p,
             prev,
+            dp,
         };
         Ok((state, h.carry))
     }

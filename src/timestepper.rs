@@ -31,7 +31,7 @@ use crate::advection::{max_courant, momentum_advection, transport_fct};
 use crate::error::{Error, Result};
 use crate::field::{CellField, FaceVelocity};
 use crate::linsolve::{SolveInfo, SpdSolver};
-use crate::model::{Model, Numerics, TimeScheme};
+use crate::model::{Model, Numerics, TimeScheme, ViscousCoupling};
 use crate::momentum::{StressForm, ViscousOperator};
 use crate::operators::{DofFace, FaceDofs, FaceGeometry, interp_c2n};
 use crate::physics::mixture::{Ambient, RheologyFields, evaluate};
@@ -83,8 +83,6 @@ pub struct Stepper {
     pub p_solver: SpdSolver,
     ambient: Ambient,
     phi_max: f64,
-    /// the last pressure increment (initial guess of the next projection)
-    dp_prev: Vec<f64>,
     /// gravity component on each velocity unknown
     g_dof: Vec<f64>,
     pub rheo: RheologyFields,
@@ -97,7 +95,13 @@ impl Stepper {
         let dofs = FaceDofs::new(g, &model.bc);
         let geo = FaceGeometry::new(g, &model.bc, &dofs);
         let strain = StrainOperator::new(g, &model.bc, &dofs);
-        let visc = ViscousOperator::new(g, &dofs, &strain, StressForm::FULL);
+        let nxd = dofs
+            .faces
+            .iter()
+            .take_while(|f| matches!(f, DofFace::X { .. }))
+            .count();
+        let split = (num.viscous_coupling == ViscousCoupling::Split).then_some(nxd);
+        let visc = ViscousOperator::new(g, &dofs, &strain, StressForm::FULL, split);
         let press = PressureOperator::new(&geo, g.ncells(), model.bc.has_outlet());
         let g_dof = dofs
             .faces
@@ -111,6 +115,9 @@ impl Stepper {
         let phi_max = model.grains.map_or(1.0, |g| g.phi_max);
         let mut mom_solver = SpdSolver::new("momentum", num.momentum_solver);
         let mut p_solver = SpdSolver::new("pressure", num.pressure_solver);
+        // the x- and y-velocity unknowns (numbered in that order) as the diagonal blocks of the
+        // block-Cholesky preconditioner
+        mom_solver.set_blocks(vec![(0, nxd), (nxd, dofs.n())]);
         if num.nested_dissection {
             mom_solver.set_coordinates(
                 dofs.faces
@@ -130,7 +137,6 @@ impl Stepper {
         Self {
             mom_solver,
             p_solver,
-            dp_prev: vec![0.0; g.ncells()],
             rheo: RheologyFields::new(g),
             gammadot: CellField::zeros(g),
             dofs,
@@ -237,7 +243,15 @@ impl Stepper {
             },
             None => state.u.clone(),
         };
-        let (phi, outflow) = transport_fct(g, &bc, &state.phi, &u_tr, dt, self.phi_max);
+        let (phi, outflow) = transport_fct(
+            g,
+            &bc,
+            &state.phi,
+            &u_tr,
+            dt,
+            self.phi_max,
+            self.num.phi_flux,
+        );
         if !phi.all_finite() {
             return Err(Reject::Invalid("phi is not finite".into()));
         }
@@ -284,6 +298,7 @@ impl Stepper {
             _ => (x_n.clone(), state.p.clone()),
         };
         let mut gphi = vec![0.0; n];
+        let mut last_dp = state.dp.as_slice().to_vec();
         for it in 0..self.num.picard_max_iters.max(1) {
             self.update_rheology(&phi, &x_k, &p_k);
             let eta_c = &self.rheo.eta;
@@ -291,14 +306,14 @@ impl Stepper {
             self.visc.assemble(&m_dt, eta_c, &eta_n, None, theta);
             let mut rhs = rhs_base.clone();
             self.visc
-                .add_rhs(&x_n, eta_c, &eta_n, None, theta, &mut rhs);
+                .add_rhs(&x_n, &x_k, eta_c, &eta_n, None, theta, &mut rhs);
             let mut x_star = x_k.clone();
             let mi = self
                 .mom_solver
                 .solve(&self.visc.matrix, &rhs, &mut x_star)
                 .map_err(Reject::Solve)?;
             let b = pressure::rhs(&self.geo, &x_star, g.ncells());
-            let mut dp = self.dp_prev.clone();
+            let mut dp = last_dp.clone();
             let pi = self
                 .p_solver
                 .solve(&self.press.matrix, &b, &mut dp)
@@ -324,7 +339,7 @@ impl Stepper {
             report.pressure_residual = report.pressure_residual.max(pi.rel_residual);
             x_k = x_new;
             p_k = p_new;
-            self.dp_prev = dp;
+            last_dp = dp;
             if report.picard_change < self.num.picard_tol {
                 break;
             }
@@ -345,6 +360,7 @@ impl Stepper {
                     p: state.p.clone(),
                 })
             }),
+            dp: CellField::from_vec(g, last_dp),
         };
         if !next.all_finite() {
             return Err(Reject::Invalid("a field is not finite".into()));

@@ -162,6 +162,10 @@ res['t95_end'] = t_reach(0.95, res['tend']['runout_r_one_grain_interp'])
 res['snapshot_dt'] = float(np.median(np.diff(ts)))
 res['us_per_cell_step'] = res['user_s'] * 1e6 / (res['steps'] * res['cells_min_avg_max'][1])
 res['mass_loss_rel'] = 1.0 - res['mass_end'] / res['mass_t0']
+# re-mobilisation check: does E_kin rise above 1 % of its peak again after t_stop?
+late = et[et[:, 0] > t_stop, 1] if np.isfinite(t_stop) else np.array([])
+res['E_kin_max_after_tstop_over_max'] = float(late.max() / emax) if len(late) else np.nan
+res['remobilised_after_tstop'] = bool(len(late) and late.max() >= 0.01 * emax)
 res['ldomain'] = LD
 if RESULTS:
     st, en = res['tstop'], res['tend']
@@ -176,6 +180,8 @@ if RESULTS:
             'h_wall_end': en['h_wall'], 'deposit_slope_end': en['deposit_slope'], 'L_b_end': en['L_b_098Hf'],
             'x_max_material_end': en['x_max_material'], 't95_end': res['t95_end'],
             'E_kin_end_over_max': float(et[-1, 1] / emax),
+            'E_kin_max_after_tstop_over_max': res['E_kin_max_after_tstop_over_max'],
+            'remobilised_after_tstop': res['remobilised_after_tstop'],
             'mass_loss_rel': res['mass_loss_rel'], 'steps': res['steps'], 'avg_cells': res['cells_min_avg_max'][1],
             'max_cells': res['cells_min_avg_max'][2], 'user_s': res['user_s'], 'sys_s': res['sys_s'],
             'wall_s': res['wall_s'], 'maxrss_MB': res['maxrss_MB'], 'us_per_cell_step': res['us_per_cell_step'],

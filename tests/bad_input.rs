@@ -1,0 +1,740 @@
+//! Bad scenes and mesh files: the binary must exit with status 2 and say, on stderr, which file,
+//! which key and what is allowed -- never panic (status 101) or report a failed run (status 1).
+//!
+//! Every case starts from a small valid scene (a 20 x 6 dry collapse, `BASE_SCENE`) and its mesh
+//! file (`BASE_MESH`) written into a fresh temporary directory, changes one thing and runs
+//! `jackson2d run SCENE --out DIR`. Input errors are found before the run starts, so a case also
+//! checks that no output directory was created.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_jackson2d");
+
+const BASE_SCENE: &str = r#"[scene]
+name = "bad input base"
+
+[mesh]
+file = "mesh.toml"
+
+[gravity]
+g = 1.0
+
+[fluid]
+rho = 1e-3
+eta = 1e-4
+
+[grains]
+rho_s = 1.0
+d = 0.04623
+phi_max = 1.0
+
+[grains.rheology]
+law = "mu_i"
+mu_s = 0.32
+mu_2 = 0.60
+i_0 = 0.4
+
+[grains.regularisation]
+gammadot_reg = 0.0
+eta_max = 10.0
+eta_min = 0.00994
+
+[boundary]
+left = "free_slip"
+right = "no_slip"
+bottom = "no_slip"
+top = "outlet"
+
+[[initial.phi]]
+x = [0.0, 1.0]
+y = [0.0, 0.5]
+value = 1.0
+
+[time]
+t_end = 0.02
+
+[output]
+every = 0.01
+
+[collapse]
+l_i = 1.0
+h_i = 0.5
+"#;
+
+const BASE_MESH: &str = r#"[x]
+range = [0.0, 2.5]
+cells = 20
+[y]
+range = [0.0, 0.75]
+cells = 6
+"#;
+
+/// One case's directory: the scene, the mesh file and the (not to be created) output directory.
+struct Case {
+    dir: tempfile::TempDir,
+}
+
+struct Outcome {
+    code: Option<i32>,
+    stderr: String,
+}
+
+impl Case {
+    fn new(scene: &str, mesh: &str) -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("scene.toml"), scene).unwrap();
+        std::fs::write(dir.path().join("mesh.toml"), mesh).unwrap();
+        Self { dir }
+    }
+    fn scene(&self) -> PathBuf {
+        self.dir.path().join("scene.toml")
+    }
+    fn mesh(&self) -> PathBuf {
+        self.dir.path().join("mesh.toml")
+    }
+    fn run_into(&self, out: &Path, args: &[&str]) -> Outcome {
+        let o = Command::new(BIN)
+            .arg("run")
+            .arg(self.scene())
+            .arg("--out")
+            .arg(out)
+            .args(["--threads", "1", "--progress", "quiet"])
+            .args(args)
+            .output()
+            .unwrap();
+        Outcome {
+            code: o.status.code(),
+            stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
+        }
+    }
+    /// Run with `--out DIR/out` and check that the directory was not created.
+    fn run(&self, args: &[&str]) -> Outcome {
+        let out = self.dir.path().join("out");
+        let r = self.run_into(&out, args);
+        assert!(
+            !out.exists(),
+            "bad input, yet the output directory was created; stderr:\n{}",
+            r.stderr
+        );
+        r
+    }
+}
+
+/// Exit status 2 and every `needle` on stderr (the file, the key, what is allowed).
+#[track_caller]
+fn expect(r: &Outcome, file: &Path, needles: &[&str]) {
+    assert_eq!(
+        r.code,
+        Some(2),
+        "expected exit status 2 (bad input); stderr:\n{}",
+        r.stderr
+    );
+    assert!(
+        r.stderr.starts_with("error: "),
+        "stderr does not start with `error: `:\n{}",
+        r.stderr
+    );
+    assert!(
+        !r.stderr.contains("panicked"),
+        "the binary panicked:\n{}",
+        r.stderr
+    );
+    let f = file.display().to_string();
+    assert!(
+        r.stderr.contains(&f),
+        "stderr does not name the file {f}:\n{}",
+        r.stderr
+    );
+    for n in needles {
+        assert!(
+            r.stderr.contains(n),
+            "stderr does not contain {n:?}:\n{}",
+            r.stderr
+        );
+    }
+}
+
+/// Replace one exact (unique) piece of the base scene.
+fn scene_with(from: &str, to: &str) -> String {
+    assert_eq!(
+        BASE_SCENE.matches(from).count(),
+        1,
+        "{from:?} is not unique"
+    );
+    BASE_SCENE.replace(from, to)
+}
+
+/// A scene-file case: `(scene text, --set arguments, expected pieces of the message)`.
+#[track_caller]
+fn scene_case(scene: &str, set: &[&str], needles: &[&str]) {
+    let c = Case::new(scene, BASE_MESH);
+    let mut args = Vec::new();
+    for s in set {
+        args.extend(["--set", s]);
+    }
+    let r = c.run(&args);
+    expect(&r, &c.scene(), needles);
+}
+
+/// A mesh-file case: the message must name the mesh file.
+#[track_caller]
+fn mesh_case(mesh: &str, needles: &[&str]) {
+    let c = Case::new(BASE_SCENE, mesh);
+    let r = c.run(&[]);
+    expect(&r, &c.mesh(), needles);
+}
+
+#[test]
+fn the_base_scene_is_valid() {
+    let c = Case::new(BASE_SCENE, BASE_MESH);
+    let out = c.dir.path().join("out");
+    let r = c.run_into(&out, &[]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(out.join("summary.json").exists());
+    let o = Command::new(BIN)
+        .arg("check")
+        .arg(c.scene())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let resolved = String::from_utf8(o.stdout).unwrap();
+    assert!(resolved.contains("cfl = 0.5"), "{resolved}");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("grid: 20 x 6 = 120 cells"));
+}
+
+// ---- unknown keys -------------------------------------------------------------------------
+
+#[test]
+fn unknown_top_level_key() {
+    scene_case(
+        &format!("colour = 1\n{BASE_SCENE}"),
+        &[],
+        &[
+            "key `colour`",
+            "unknown field `colour`",
+            "expected one of `scene`, `mesh`, `gravity`, `fluid`, `grains`",
+        ],
+    );
+}
+
+#[test]
+fn unknown_nested_key() {
+    scene_case(
+        &scene_with("phi_max = 1.0\n", "phi_max = 1.0\ncolour = 1\n"),
+        &[],
+        &[
+            "key `grains.colour`",
+            "unknown field `colour`",
+            "expected one of `rho_s`, `d`, `phi_max`, `rheology`, `regularisation`, `mixing`",
+        ],
+    );
+    // two tables deep, inside the internally tagged rheology
+    scene_case(
+        &scene_with("i_0 = 0.4\n", "i_0 = 0.4\nmu_3 = 1.0\n"),
+        &[],
+        &[
+            "key `grains.rheology.mu_3`",
+            "expected one of `mu_s`, `mu_2`, `i_0`",
+        ],
+    );
+}
+
+#[test]
+fn unknown_key_through_set() {
+    scene_case(
+        BASE_SCENE,
+        &["numerics.cfll=0.3"],
+        &[
+            "key `numerics.cfll`",
+            "unknown field `cfll`",
+            "expected one of `cfl`, `cfl_reject`",
+        ],
+    );
+}
+
+#[test]
+fn unknown_enum_values() {
+    scene_case(
+        &scene_with("law = \"mu_i\"", "law = \"mu_j\""),
+        &[],
+        &[
+            "key `grains.rheology.law`",
+            "unknown variant `mu_j`",
+            "expected `mu_i`",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["numerics.limiter=\"vanleer\""],
+        &[
+            "key `numerics.limiter`",
+            "unknown variant `vanleer`",
+            "`van_leer`",
+            "`superbee`",
+        ],
+    );
+}
+
+#[test]
+fn missing_required_key() {
+    scene_case(
+        &scene_with("eta = 1e-4\n", ""),
+        &[],
+        &["key `fluid.eta`", "missing field `eta`", "(required)"],
+    );
+}
+
+// ---- wrong types --------------------------------------------------------------------------
+
+#[test]
+fn wrong_type() {
+    scene_case(
+        &scene_with("rho = 1e-3", "rho = \"heavy\""),
+        &[],
+        &[
+            "key `fluid.rho`",
+            "invalid type: string \"heavy\", expected f64 (a number)",
+        ],
+    );
+    // a bare word after --set is read as a string
+    scene_case(
+        BASE_SCENE,
+        &["numerics.cfl=fast"],
+        &[
+            "key `numerics.cfl`",
+            "invalid type: string \"fast\", expected f64 (a number)",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["mesh.refine=1.5"],
+        &[
+            "key `mesh.refine`",
+            "invalid type: floating point `1.5`, expected u32 (an integer >= 0)",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["boundary=3"],
+        &["key `boundary`", "expected struct BoundarySpec (a table)"],
+    );
+}
+
+#[test]
+fn malformed_scene_toml() {
+    scene_case(
+        &scene_with("eta = 1e-4", "eta = "),
+        &[],
+        &["malformed TOML", "TOML parse error at line 12", "eta = "],
+    );
+}
+
+#[test]
+fn missing_scene_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("nowhere.toml");
+    let o = Command::new(BIN).arg("check").arg(&scene).output().unwrap();
+    let r = Outcome {
+        code: o.status.code(),
+        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
+    };
+    expect(&r, &scene, &["cannot read scene", "No such file"]);
+}
+
+// ---- values out of range ------------------------------------------------------------------
+
+#[test]
+fn negative_density_and_viscosity() {
+    scene_case(
+        &scene_with("rho = 1e-3", "rho = -1000.0"),
+        &[],
+        &[
+            "key `fluid.rho` = -1000",
+            "must be a finite number > 0 (kg/m3)",
+        ],
+    );
+    scene_case(
+        &scene_with("rho = 1e-3", "rho = 0"),
+        &[],
+        &["key `fluid.rho` = 0", "must be a finite number > 0 (kg/m3)"],
+    );
+    scene_case(
+        &scene_with("rho_s = 1.0", "rho_s = -2500"),
+        &[],
+        &[
+            "key `grains.rho_s` = -2500",
+            "must be a finite number > 0 (kg/m3)",
+        ],
+    );
+    scene_case(
+        &scene_with("eta = 1e-4", "eta = -1e-3"),
+        &[],
+        &[
+            "key `fluid.eta` = -0.001",
+            "must be a finite number > 0 (Pa s)",
+        ],
+    );
+    // an override is checked like the file
+    scene_case(
+        BASE_SCENE,
+        &["fluid.eta=nan"],
+        &[
+            "key `fluid.eta` = NaN",
+            "must be a finite number > 0 (Pa s)",
+        ],
+    );
+}
+
+#[test]
+fn phi_outside_its_bounds() {
+    scene_case(
+        &scene_with("value = 1.0", "value = 1.5"),
+        &[],
+        &["key `initial.phi[0].value` = 1.5", "must be in [0, 1]"],
+    );
+    scene_case(
+        &scene_with("value = 1.0", "value = -0.1"),
+        &[],
+        &["key `initial.phi[0].value` = -0.1", "must be in [0, 1]"],
+    );
+    // inside [0, 1] but above the packing limit
+    scene_case(
+        &scene_with("phi_max = 1.0", "phi_max = 0.6"),
+        &["initial.phi=[{x=[0.0,1.0],y=[0.0,0.5],value=0.64}]"],
+        &[
+            "key `initial.phi[0].value` = 0.64",
+            "must not exceed grains.phi_max = 0.6",
+        ],
+    );
+    // collapse diagnostics without grains in the initial state (used to give NaN diagnostics)
+    scene_case(
+        BASE_SCENE,
+        &["initial.phi=[]"],
+        &[
+            "key `collapse.phi_deposit`",
+            "give phi_deposit in (0, 1], or an [[initial.phi]] region with value > 0",
+        ],
+    );
+    scene_case(
+        &scene_with("phi_max = 1.0", "phi_max = 1.2"),
+        &[],
+        &["key `grains.phi_max` = 1.2", "must be in (0, 1]"],
+    );
+}
+
+#[test]
+fn impossible_cfl() {
+    for v in ["0", "1.5", "-0.5"] {
+        let set = format!("numerics.cfl={v}");
+        scene_case(
+            BASE_SCENE,
+            &[&set],
+            &[&format!("key `numerics.cfl` = {v}"), "must be in (0, 1]"],
+        );
+    }
+}
+
+#[test]
+fn zero_or_negative_resolution() {
+    scene_case(
+        &scene_with(
+            "file = \"mesh.toml\"\n",
+            "file = \"mesh.toml\"\nrefine = 0\n",
+        ),
+        &[],
+        &["key `mesh.refine` = 0", "must be an integer >= 1"],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["mesh.refine=-2"],
+        &[
+            "key `mesh.refine`",
+            "invalid value: integer `-2`, expected u32 (an integer >= 0)",
+        ],
+    );
+    // axes inline in the scene: the key is under `mesh`
+    let scene = scene_with(
+        "file = \"mesh.toml\"\n",
+        "x = { range = [0.0, 2.5], cells = 0 }\ny = { range = [0.0, 0.75], cells = 6 }\n",
+    );
+    scene_case(
+        &scene,
+        &[],
+        &["key `mesh.x.cells` = 0", "must be an integer >= 1"],
+    );
+    // a refined count that would wrap around u64 (it used to give a silent 4-cell axis)
+    let scene = scene_with(
+        "file = \"mesh.toml\"\n",
+        "refine = 4\nx = { range = [0.0, 2.5], cells = 4611686018427387905 }\ny = { range = [0.0, 0.75], cells = 6 }\n",
+    );
+    scene_case(
+        &scene,
+        &[],
+        &["key `mesh.x.cells` = 4611686018427387905", "too many cells"],
+    );
+}
+
+#[test]
+fn other_numerics_and_times() {
+    scene_case(
+        BASE_SCENE,
+        &["time.t_end=0"],
+        &["key `time.t_end` = 0", "must be a finite number > 0 (s)"],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["numerics.dt_min=0"],
+        &[
+            "key `numerics.dt_min` = 0",
+            "must be a finite number > 0 (s)",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["numerics.pressure_solver.rel_tol=2"],
+        &[
+            "key `numerics.pressure_solver.rel_tol` = 2",
+            "must be in (0, 1)",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["output.every=-0.1"],
+        &[
+            "key `output.every` = -0.1",
+            "must be a finite number > 0 (s)",
+        ],
+    );
+}
+
+// ---- mesh files ---------------------------------------------------------------------------
+
+#[test]
+fn missing_mesh_file() {
+    let c = Case::new(
+        &scene_with("\"mesh.toml\"", "\"no_such_mesh.toml\""),
+        BASE_MESH,
+    );
+    let r = c.run(&[]);
+    let missing = c.dir.path().join("no_such_mesh.toml");
+    expect(
+        &r,
+        &c.scene(),
+        &[
+            "key `mesh.file` = \"no_such_mesh.toml\"",
+            "a readable mesh file",
+            &missing.display().to_string(),
+            "No such file",
+        ],
+    );
+}
+
+#[test]
+fn malformed_mesh_toml() {
+    // the parse error shows the line, which holds the key
+    mesh_case(
+        "[x]\nrange = [0.0, 2.5]\ncells = 2 0\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &[
+            "malformed mesh file",
+            "TOML parse error at line 3",
+            "cells = 2 0",
+        ],
+    );
+    mesh_case(
+        "[x]\nrange = [0.0, 2.5]\ncells = 20\ncolour = 1\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &[
+            "key `x.colour`",
+            "unknown field `colour`",
+            "expected one of `range`, `cells`, `ratio`, `start`, `segments`",
+        ],
+    );
+    mesh_case(
+        "[x]\nrange = [0.0, 2.5]\ncells = 20\n",
+        &["key `y`", "missing field `y`", "(required)"],
+    );
+}
+
+#[test]
+fn mesh_with_no_or_negative_cells() {
+    mesh_case(
+        "[x]\nrange = [0.0, 2.5]\ncells = 0\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &["key `x.cells` = 0", "must be an integer >= 1"],
+    );
+    mesh_case(
+        "[x]\nrange = [0.0, 2.5]\ncells = -4\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &[
+            "key `x.cells`",
+            "invalid value: integer `-4`, expected u64 (an integer >= 0)",
+        ],
+    );
+    mesh_case(
+        "[x]\nstart = 0.0\nsegments = [{ length = 1.0, cells = 4 }, { length = 1.5, cells = 0 }]\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &["key `x.segments[1].cells` = 0", "must be an integer >= 1"],
+    );
+    mesh_case(
+        "[x]\nrange = [0.0, 2.5]\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &["key `x.cells` = (missing)", "an integer >= 1"],
+    );
+}
+
+#[test]
+fn mesh_with_a_decreasing_range() {
+    mesh_case(
+        "[x]\nrange = [0.0, 2.5]\ncells = 20\n[y]\nrange = [0.75, 0.0]\ncells = 6\n",
+        &[
+            "key `y.range` = [0.75, 0]",
+            "must be an increasing pair of finite numbers (m)",
+        ],
+    );
+    mesh_case(
+        "[x]\nstart = 0.0\nsegments = [{ length = -1.0, cells = 4 }]\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &["key `x.segments[0].length` = -1", "must be > 0 (m)"],
+    );
+}
+
+// ---- walls --------------------------------------------------------------------------------
+
+#[test]
+fn unknown_boundary_kind() {
+    scene_case(
+        &scene_with("left = \"free_slip\"", "left = \"sticky\""),
+        &[],
+        &[
+            "key `boundary.left` = \"sticky\"",
+            "one of \"no_slip\", \"free_slip\", \"outlet\", \"periodic\"",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["boundary.top={kind=\"open\"}"],
+        &["key `boundary.top` = \"open\"", "one of \"no_slip\""],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["boundary.top={pressure=0.0}"],
+        &["key `boundary.top.kind` = (missing)", "one of \"no_slip\""],
+    );
+    // a key the wall kind does not take
+    scene_case(
+        &scene_with(
+            "left = \"free_slip\"",
+            "left = { kind = \"free_slip\", velocity = 1.0 }",
+        ),
+        &[],
+        &[
+            "key `boundary.left.velocity`",
+            "unknown key for a `free_slip` wall; allowed: kind",
+        ],
+    );
+}
+
+#[test]
+fn periodic_on_one_side_only() {
+    scene_case(
+        &scene_with("left = \"free_slip\"", "left = \"periodic\""),
+        &[],
+        &[
+            "key `boundary.right` = \"no_slip\"",
+            "must be \"periodic\" because boundary.left is \"periodic\"",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["boundary.right=periodic"],
+        &[
+            "key `boundary.left` = \"free_slip\"",
+            "must be \"periodic\" because boundary.right is \"periodic\"",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["boundary.bottom=periodic"],
+        &[
+            "key `boundary.bottom` = \"periodic\"",
+            "periodic is allowed on left and right only",
+        ],
+    );
+}
+
+#[test]
+fn non_numeric_wall_velocity() {
+    scene_case(
+        &scene_with(
+            "right = \"no_slip\"",
+            "right = { kind = \"no_slip\", velocity = \"fast\" }",
+        ),
+        &[],
+        &[
+            "key `boundary.right.velocity` = \"fast\"",
+            "must be a finite number (m/s)",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["boundary.bottom={kind=\"no_slip\",velocity=inf}"],
+        &[
+            "key `boundary.bottom.velocity` = inf",
+            "must be a finite number (m/s)",
+        ],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["boundary.top={kind=\"outlet\",pressure=[1]}"],
+        &[
+            "key `boundary.top.pressure` = [1]",
+            "must be a finite number (Pa)",
+        ],
+    );
+}
+
+// ---- --set --------------------------------------------------------------------------------
+
+#[test]
+fn set_with_a_malformed_key() {
+    let allowed = "allowed: --set KEY=VALUE";
+    scene_case(
+        BASE_SCENE,
+        &["numerics..cfl=0.3"],
+        &["--set `numerics..cfl=0.3`", "malformed key", allowed],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["=0.3"],
+        &["--set `=0.3`", "malformed key", allowed],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["numerics.cfl"],
+        &["--set `numerics.cfl`", "expected key=value", allowed],
+    );
+    scene_case(
+        BASE_SCENE,
+        &["fluid.rho.value=1"],
+        &["--set `fluid.rho.value=1`", "`rho` is not a table", allowed],
+    );
+}
+
+// ---- output -------------------------------------------------------------------------------
+
+#[test]
+fn output_directory_that_cannot_be_written() {
+    // tests may run as root, where permission bits do not stop writes: use a path whose parent
+    // is a regular file, and a regular file as the directory itself
+    let c = Case::new(BASE_SCENE, BASE_MESH);
+    let file = c.dir.path().join("a_file");
+    std::fs::write(&file, "not a directory").unwrap();
+    for out in [file.join("run"), file.clone()] {
+        let r = c.run_into(&out, &[]);
+        expect(
+            &r,
+            &out,
+            &[
+                "output",
+                "cannot create the output directory",
+                "Not a directory",
+            ],
+        );
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a directory");
+}

@@ -1,0 +1,54 @@
+//! The dry column collapses at their coarsest resolution (16 cells over H_i), run to the end:
+//! the invariants, the collapse diagnostics being defined and ordered, and the run-out within
+//! a broad band around what the resolution study measured (validation/dry_collapse/README.md) —
+//! a guard against a broken solver, not a stored number.
+
+mod common;
+
+fn check(a: &str, band: (f64, f64)) {
+    let r = common::run_scene(
+        &format!("validation/dry_collapse/collapse_a{a}.toml"),
+        &["mesh.refine=1"],
+    );
+    let c = r.summary.collapse.as_ref().expect("collapse summary");
+    println!(
+        "a = {a}: r = {:.4}, H_f = {:.4}, t_stop = {:.3}, t95 = {:.3}, steps {}, cpu {:.2} s",
+        c.runout, c.final_height, c.t_stop, c.t95, r.summary.steps, r.summary.cpu_time_s
+    );
+    assert!(
+        c.t_stop.is_finite(),
+        "a = {a}: the pile did not stop by t_end"
+    );
+    assert!(
+        c.t95 > 0.0 && c.t95 < c.t_stop,
+        "a = {a}: t95 = {} t_stop = {}",
+        c.t95,
+        c.t_stop
+    );
+    assert!(
+        c.runout > band.0 && c.runout < band.1,
+        "a = {a}: runout {} outside {band:?}",
+        c.runout
+    );
+    assert!(c.final_height > 0.0 && c.final_height <= c.h_i / c.l_i + 1e-9);
+    assert!(
+        c.runout_end >= c.runout - 0.02,
+        "the front went back after t_stop"
+    );
+    assert!(r.summary.max_ill_posed_fraction <= 1.0);
+}
+
+#[test]
+fn collapse_a05() {
+    check("0.5", (0.6, 0.8));
+}
+
+#[test]
+fn collapse_a1() {
+    check("1", (1.5, 1.9));
+}
+
+#[test]
+fn collapse_a2() {
+    check("2", (3.3, 4.3));
+}
