@@ -8,7 +8,9 @@
 //!   The refresh is amortised: with `F` the cost of the last factorisation and `S` that of the
 //!   `n` solves since, the factor is refreshed as soon as one solve costs more than the mean
 //!   `(F + S)/n` (the rule that minimises the cost per solve for a slowly drifting operator), or
-//!   when a solve needs more than `refactor_iters` iterations, or when CG fails; when the first
+//!   when a solve needs more than `refactor_iters` iterations, or when CG fails; a solve with a
+//!   reused factor is cut off (and redone after a refresh) once its iterations have cost as much
+//!   as the last factorisation (at least 4, at most `refactor_iters`); when the first
 //!   reuse after a factorisation already costs more than a factorisation plus a solve, the next
 //!   16 solves factorise directly before reuse is tried again. A slowly
 //!   changing operator keeps one factor for many steps; one whose coefficients jump by orders of
@@ -57,25 +59,59 @@ impl SpdMatrix {
     /// Build the pattern from `(row, col)` pairs (duplicates allowed; both triangles must be
     /// listed). Returns the matrix (values zero) and, for each pair, its slot in `values`.
     pub fn from_pairs(n: usize, pairs: &[(usize, usize)]) -> (Self, Vec<usize>) {
-        let mut cols: Vec<Vec<usize>> = vec![Vec::new(); n];
-        for &(r, c) in pairs {
+        let (m, slots) = Self::from_pattern(n, || pairs.iter().copied());
+        (m, slots.into_iter().map(|s| s as usize).collect())
+    }
+
+    /// [`Self::from_pairs`] for a pair list too large to hold: `pairs()` is called three times
+    /// and must give the same sequence each time. Memory besides the matrix: 8 bytes per pair
+    /// (a column-bucketed row list, dropped on return, and the `u32` slots), where a list of
+    /// `(usize, usize)` pairs and per-column vectors took 40 (at 10^5 cells the viscous operator
+    /// lists 8 10^6 pairs).
+    pub fn from_pattern<I: Iterator<Item = (usize, usize)>>(
+        n: usize,
+        pairs: impl Fn() -> I,
+    ) -> (Self, Vec<u32>) {
+        // counting sort of the pairs by column
+        let mut start = vec![0usize; n + 1];
+        for (r, c) in pairs() {
             debug_assert!(r < n && c < n);
-            cols[c].push(r);
+            start[c + 1] += 1;
         }
+        for c in 0..n {
+            start[c + 1] += start[c];
+        }
+        let total = start[n];
+        assert!(u32::try_from(total).is_ok() && u32::try_from(n).is_ok(), "pattern too large");
+        let mut bucket = vec![0u32; total];
+        let mut fill = start.clone();
+        for (r, c) in pairs() {
+            bucket[fill[c]] = r as u32;
+            fill[c] += 1;
+        }
+        drop(fill);
         let mut col_ptr = Vec::with_capacity(n + 1);
         let mut row_idx = Vec::new();
         col_ptr.push(0);
-        for col in cols.iter_mut() {
+        for c in 0..n {
+            let col = &mut bucket[start[c]..start[c + 1]];
             col.sort_unstable();
-            col.dedup();
-            row_idx.extend_from_slice(col);
+            let mut last = None;
+            for &r in col.iter() {
+                if last != Some(r) {
+                    row_idx.push(r as usize);
+                    last = Some(r);
+                }
+            }
             col_ptr.push(row_idx.len());
         }
-        let slots = pairs
-            .iter()
-            .map(|&(r, c)| {
+        drop(bucket);
+        drop(start);
+        row_idx.shrink_to_fit();
+        let slots = pairs()
+            .map(|(r, c)| {
                 let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
-                col_ptr[c] + rows.binary_search(&r).expect("pair in pattern")
+                (col_ptr[c] + rows.binary_search(&r).expect("pair in pattern")) as u32
             })
             .collect();
         let nnz = row_idx.len();
@@ -269,6 +305,9 @@ pub struct SolverParams {
     /// with `cholesky`: refresh the factor when a solve needs more iterations than this (besides
     /// the amortised rule)
     pub refactor_iters: usize,
+    /// with `cholesky`: cut a solve with a reused factor off (refactorise and solve again) once
+    /// its iterations have cost as much as the last factorisation (at least 4 iterations)
+    pub cost_cutoff: bool,
     /// the sparse Cholesky kernel: "auto" (faer's flop-ratio rule), "supernodal" or "simplicial"
     pub factorisation: Factorisation,
 }
@@ -304,6 +343,7 @@ impl Default for SolverParams {
             rel_tol: 1e-9,
             max_iters: 2000,
             refactor_iters: 40,
+            cost_cutoff: true,
             factorisation: Factorisation::Supernodal,
         }
     }
@@ -632,6 +672,9 @@ pub struct SpdSolver {
     /// solves so far, and the solve count before which every solve refactorises
     solves_done: u64,
     direct_until: u64,
+    /// seconds of the last factorisation and of one preconditioned CG iteration (last measured)
+    factor_s: f64,
+    iter_s: f64,
     pub stats: SolverStats,
 }
 
@@ -648,6 +691,8 @@ impl SpdSolver {
             cycle: (0.0, 1),
             solves_done: 0,
             direct_until: 0,
+            factor_s: 0.0,
+            iter_s: 0.0,
             stats: SolverStats::default(),
         }
     }
@@ -867,9 +912,31 @@ impl SpdSolver {
             refreshed = true;
         }
         let x0: Vec<f64> = x.to_vec();
+        let mut refactor_in_loop = 0.0;
         let t0 = Instant::now();
         loop {
-            let budget = self.params.max_iters.saturating_sub(info.iterations).max(1);
+            // a reused factor gets at most `refactor_iters` iterations: past that, refactorising
+            // and solving again is cheaper than iterating on (measured: a stale factor at a
+            // moving pile surface can need 800 iterations, each one a pair of triangular solves)
+            let reused = !refreshed
+                && matches!(
+                    self.params.precond,
+                    Precond::Cholesky | Precond::BlockCholesky
+                );
+            let cap = if reused {
+                // iterations that cost as much as a factorisation (at least 4)
+                let even = if self.params.cost_cutoff && self.iter_s > 0.0 {
+                    (self.factor_s / self.iter_s).ceil() as usize
+                } else {
+                    usize::MAX
+                };
+                even.max(4)
+                    .min(self.params.refactor_iters)
+                    .min(self.params.max_iters)
+            } else {
+                self.params.max_iters
+            };
+            let budget = cap.saturating_sub(info.iterations).max(1);
             let res = self.cg(a, b, x, 0.5 * tol, budget);
             let (iters, failed) = match res {
                 Ok(k) => (k, false),
@@ -886,10 +953,10 @@ impl SpdSolver {
             if info.rel_residual <= tol && x.iter().all(|v| v.is_finite()) {
                 break;
             }
-            let out_of_budget = failed || info.iterations >= self.params.max_iters;
+            let out_of_budget = failed || info.iterations >= cap;
             if out_of_budget || !x.iter().all(|v| v.is_finite()) {
                 if refreshed {
-                    info.solve_seconds += t0.elapsed().as_secs_f64();
+                    info.solve_seconds += t0.elapsed().as_secs_f64() - refactor_in_loop;
                     self.stats.add(&info);
                     return Err(Error::Solve {
                         system: self.name,
@@ -902,15 +969,25 @@ impl SpdSolver {
                 // the reused preconditioner went stale: refresh it and start over
                 let tf = Instant::now();
                 self.factorise(a)?;
-                info.factor_seconds += tf.elapsed().as_secs_f64();
+                let f = tf.elapsed().as_secs_f64();
+                info.factor_seconds += f;
+                refactor_in_loop += f;
                 info.factorised = true;
                 refreshed = true;
-                x.copy_from_slice(&x0);
+                if !x.iter().all(|v| v.is_finite()) {
+                    x.copy_from_slice(&x0);
+                }
                 continue;
             }
             // CG's recursive residual converged but the true one did not: restart from x
         }
-        info.solve_seconds += t0.elapsed().as_secs_f64();
+        info.solve_seconds += t0.elapsed().as_secs_f64() - refactor_in_loop;
+        if info.factorised {
+            self.factor_s = info.factor_seconds;
+        }
+        if info.iterations > 0 {
+            self.iter_s = info.solve_seconds / info.iterations as f64;
+        }
         if matches!(
             self.params.precond,
             Precond::Cholesky | Precond::BlockCholesky
@@ -1031,7 +1108,14 @@ mod tests {
     #[test]
     fn reused_factor_preconditions_a_perturbed_operator() {
         let a = poisson(20, 1e3);
-        let mut s = SpdSolver::new("test", SolverParams::default());
+        // without the cost cutoff: on 400 unknowns a factorisation costs less than 4 iterations
+        let mut s = SpdSolver::new(
+            "test",
+            SolverParams {
+                cost_cutoff: false,
+                ..Default::default()
+            },
+        );
         let b = vec![1.0; a.n()];
         let mut x = vec![0.0; a.n()];
         let first = s.solve(&a, &b, &mut x).unwrap();
@@ -1051,6 +1135,33 @@ mod tests {
         assert!(!second.factorised);
         assert!(second.rel_residual <= 1e-9);
         assert!(second.iterations < 30, "{second:?}");
+    }
+
+    /// A reused factor of a very different operator is abandoned after `refactor_iters`
+    /// iterations: the solve refactorises and still converges, in a few more iterations.
+    #[test]
+    fn a_stale_factor_is_cut_off_and_refreshed() {
+        let a = poisson(24, 1.0);
+        let a2 = poisson(24, 1e6);
+        let mut s = SpdSolver::new(
+            "test",
+            SolverParams {
+                cost_cutoff: false,
+                refactor_iters: 6,
+                ..Default::default()
+            },
+        );
+        let b = vec![1.0; a.n()];
+        let mut x = vec![0.0; a.n()];
+        assert!(s.solve(&a, &b, &mut x).unwrap().factorised);
+        let second = s.solve(&a2, &b, &mut x).unwrap();
+        assert!(second.factorised, "{second:?}");
+        assert!(second.rel_residual <= 1e-9);
+        assert!(
+            second.iterations > 6 && second.iterations <= 6 + 3,
+            "{second:?}"
+        );
+        assert_eq!(s.stats.factorisations, 2);
     }
 
     #[test]

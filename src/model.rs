@@ -87,7 +87,7 @@ impl Default for Numerics {
             },
             picard_max_iters: 1,
             picard_tol: 1e-4,
-            nested_dissection: true,
+            nested_dissection: false,
         }
     }
 }

@@ -149,34 +149,38 @@ impl ViscousOperator {
         terms.retain(|t| t.row.len > 0);
         let ndof = dofs.n();
         let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
-        let mut pairs: Vec<(usize, usize)> = (0..ndof).map(|d| (d, d)).collect();
-        let mut is_cross = Vec::new();
+        // every (a, b) product of every term, in order; the diagonal (mass) pairs first
+        let products = || {
+            terms.iter().flat_map(|t| {
+                t.row
+                    .entries()
+                    .flat_map(move |(a, _)| t.row.entries().map(move |(b, _)| (a, b)))
+            })
+        };
         let mut pair_start = Vec::with_capacity(terms.len() + 1);
+        let mut k = 0u32;
         for t in &terms {
-            pair_start.push(is_cross.len() as u32);
-            for (a, _) in t.row.entries() {
-                for (b, _) in t.row.entries() {
-                    is_cross.push(cross(a, b));
-                    if !cross(a, b) {
-                        pairs.push((a, b));
-                    }
-                }
-            }
+            pair_start.push(k);
+            k += (t.row.len as u32).pow(2);
         }
-        pair_start.push(is_cross.len() as u32);
-        let (matrix, all_slots) = SpdMatrix::from_pairs(ndof, &pairs);
-        let mass_slots = all_slots[..ndof].iter().map(|&s| s as u32).collect();
+        pair_start.push(k);
+        let (matrix, all_slots) = SpdMatrix::from_pattern(ndof, || {
+            (0..ndof)
+                .map(|d| (d, d))
+                .chain(products().filter(|&(a, b)| !cross(a, b)))
+        });
+        let mass_slots = all_slots[..ndof].to_vec();
         let mut inner = all_slots[ndof..].iter();
-        let slots = is_cross
-            .iter()
-            .map(|&c| {
-                if c {
+        let slots = products()
+            .map(|(a, b)| {
+                if cross(a, b) {
                     CROSS
                 } else {
-                    *inner.next().unwrap() as u32
+                    *inner.next().unwrap()
                 }
             })
             .collect();
+        drop(all_slots);
         Self {
             terms,
             pair_start,

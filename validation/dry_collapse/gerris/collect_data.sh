@@ -1,7 +1,7 @@
 #!/bin/sh
 # jackson2d addition: copy the small per-run CSVs from the raw run directories into data/
 # (a = 2 runs use LDOMAIN = 8: their files are named with the Gerris level of the LDOMAIN = 8 box)
-WORK=${1:-/work/gerris_runs}
+WORK=${1:-${GERRIS_RUNS:-$HOME/gerris_runs}}
 HERE=$(cd "$(dirname "$0")" && pwd)
 mkdir -p "$HERE/data"
 for R in "$WORK"/a0.5_L* "$WORK"/a1_L* "$WORK"/a2_LD8_L*; do

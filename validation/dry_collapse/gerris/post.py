@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Post-process one Gerris run of column_muI.gfs.
-(from ../shared/peers/gerris (/work/shared/peers/gerris/post.py), adapted: the original outputs are
+(from ../shared/peers/gerris (../shared/peers/gerris/post.py), adapted: the original outputs are
 unchanged; the jackson2d additions are marked "jackson2d addition" below.)
 
 usage: python3 post.py RUNDIR A LEVEL LDOMAIN OUTPREFIX [RESULTS_JSONL]

@@ -2,7 +2,7 @@
 # jackson2d addition: run the cases listed in a queue file one at a time (serial), then post-process.
 # queue file lines: A LEVEL LDOMAIN TEND      (# comments allowed)
 # usage: sh run_queue.sh QUEUEFILE [WORKDIR]
-Q=$1; WORK=${2:-/work/gerris_runs}
+Q=$1; WORK=${2:-${GERRIS_RUNS:-$HOME/gerris_runs}}
 HERE=$(cd "$(dirname "$0")" && pwd)
 grep -v '^#' "$Q" | while read A LEVEL LD TEND; do
   [ -z "$A" ] && continue
