@@ -11,8 +11,9 @@
 //!   when a solve needs more than `refactor_iters` iterations, or when CG fails; a solve with a
 //!   reused factor is cut off (and redone after a refresh) once its iterations have cost as much
 //!   as the last factorisation (at least 4, at most `refactor_iters`); when the first
-//!   reuse after a factorisation already costs more than a factorisation plus a solve, the next
-//!   16 solves factorise directly before reuse is tried again. A slowly
+//!   reuse after a factorisation already costs more than a factorisation plus a solve, or is cut
+//!   off, the next 16 solves factorise directly before reuse is tried again (32, 64, up to 256
+//!   if the next tries are cut off too). A slowly
 //!   changing operator keeps one factor for many steps; one whose coefficients jump by orders of
 //!   magnitude from step to step (a viscoplastic flow starting or stopping) is refactorised at
 //!   nearly every step, which is then the cheapest choice.
@@ -672,6 +673,8 @@ pub struct SpdSolver {
     /// solves so far, and the solve count before which every solve refactorises
     solves_done: u64,
     direct_until: u64,
+    /// length of the current run of direct factorisations
+    direct_span: u64,
     /// seconds of the last factorisation and of one preconditioned CG iteration (last measured)
     factor_s: f64,
     iter_s: f64,
@@ -691,6 +694,7 @@ impl SpdSolver {
             cycle: (0.0, 1),
             solves_done: 0,
             direct_until: 0,
+            direct_span: 0,
             factor_s: 0.0,
             iter_s: 0.0,
             stats: SolverStats::default(),
@@ -996,10 +1000,17 @@ impl SpdSolver {
             // amortised refresh: the cost per solve since the last factorisation, (F + S) / n, is
             // smallest when the factor is refreshed as soon as one solve costs more than that mean
             if info.factorised {
+                if refactor_in_loop > 0.0 {
+                    // the reused factor was cut off: the operator drifts fast, so factorise
+                    // directly for a while (16, 32, 64, ... solves while reuse keeps failing)
+                    self.direct_span = (2 * self.direct_span).clamp(16, 256);
+                    self.direct_until = self.solves_done + self.direct_span;
+                }
                 self.cycle = (info.factor_seconds + info.solve_seconds, 1);
-                // an operator that drifts fast: factorise at every solve for a while
                 self.stale = self.solves_done < self.direct_until;
             } else {
+                // a reuse that worked: the doubling starts again at 16
+                self.direct_span = 0;
                 let (cost, n) = self.cycle;
                 let mean = cost / n as f64;
                 self.cycle = (cost + info.solve_seconds, n + 1);
@@ -1007,6 +1018,7 @@ impl SpdSolver {
                     self.stale = true;
                     if n == 1 {
                         // the first reuse already cost more than a factorisation and a solve
+                        self.direct_span = 16;
                         self.direct_until = self.solves_done + 16;
                     }
                 }
