@@ -94,16 +94,7 @@ fn source_state() -> serde_json::Value {
 }
 
 fn set_threads() -> usize {
-    let threads = env_usize("BENCH_THREADS", 1).max(1);
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build_global();
-    faer::set_global_parallelism(if threads > 1 {
-        faer::Par::rayon(threads)
-    } else {
-        faer::Par::Seq
-    });
-    threads
+    jackson2d::set_threads(env_usize("BENCH_THREADS", 1).max(1))
 }
 
 /// The collapse scene on a uniform nx x ny grid of its domain: the scene file as it is, with the

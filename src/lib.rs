@@ -1,4 +1,5 @@
-//! jackson2d
+//! jackson2d: a 2D Eulerian solver for dense granular flows (the dry mu(I) one-velocity limit of
+//! Jackson's two-phase equations) on a staggered grid. Layout and data flow: ARCHITECTURE.md.
 pub mod advection;
 pub mod analytic;
 pub mod boundary;
@@ -18,3 +19,22 @@ pub mod simulation;
 pub mod state;
 pub mod strain;
 pub mod timestepper;
+
+/// Use `threads` worker threads (0: all cores) for rayon and faer; returns the number set. The
+/// global rayon pool can be built once per process: later calls keep the first pool.
+pub fn set_threads(threads: usize) -> usize {
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global();
+    faer::set_global_parallelism(if threads > 1 {
+        faer::Par::rayon(threads)
+    } else {
+        faer::Par::Seq
+    });
+    threads
+}

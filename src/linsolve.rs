@@ -83,7 +83,10 @@ impl SpdMatrix {
             start[c + 1] += start[c];
         }
         let total = start[n];
-        assert!(u32::try_from(total).is_ok() && u32::try_from(n).is_ok(), "pattern too large");
+        assert!(
+            u32::try_from(total).is_ok() && u32::try_from(n).is_ok(),
+            "pattern too large"
+        );
         let mut bucket = vec![0u32; total];
         let mut fill = start.clone();
         for (r, c) in pairs() {

@@ -1,74 +1,25 @@
 //! Bad scenes and mesh files: the binary must exit with status 2 and say, on stderr, which file,
 //! which key and what is allowed -- never panic (status 101) or report a failed run (status 1).
 //!
-//! Every case starts from a small valid scene (a 20 x 6 dry collapse, `BASE_SCENE`) and its mesh
-//! file (`BASE_MESH`) written into a fresh temporary directory, changes one thing and runs
+//! Every case starts from a small valid scene (a 20 x 6 dry collapse, `base_scene()`) and its mesh
+//! file (`base_mesh()`) written into a fresh temporary directory, changes one thing and runs
 //! `jackson2d run SCENE --out DIR`. Input errors are found before the run starts, so a case also
 //! checks that no output directory was created.
+
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_jackson2d");
 
-const BASE_SCENE: &str = r#"[scene]
-name = "bad input base"
+fn base_scene() -> String {
+    common::small_collapse_scene("bad input base", 0.02, 0.01)
+}
 
-[mesh]
-file = "mesh.toml"
-
-[gravity]
-g = 1.0
-
-[fluid]
-rho = 1e-3
-eta = 1e-4
-
-[grains]
-rho_s = 1.0
-d = 0.04623
-phi_max = 1.0
-
-[grains.rheology]
-law = "mu_i"
-mu_s = 0.32
-mu_2 = 0.60
-i_0 = 0.4
-
-[grains.regularisation]
-gammadot_reg = 0.0
-eta_max = 10.0
-eta_min = 0.00994
-
-[boundary]
-left = "free_slip"
-right = "no_slip"
-bottom = "no_slip"
-top = "outlet"
-
-[[initial.phi]]
-x = [0.0, 1.0]
-y = [0.0, 0.5]
-value = 1.0
-
-[time]
-t_end = 0.02
-
-[output]
-every = 0.01
-
-[collapse]
-l_i = 1.0
-h_i = 0.5
-"#;
-
-const BASE_MESH: &str = r#"[x]
-range = [0.0, 2.5]
-cells = 20
-[y]
-range = [0.0, 0.75]
-cells = 6
-"#;
+fn base_mesh() -> String {
+    common::small_collapse_mesh(20, 6)
+}
 
 /// One case's directory: the scene, the mesh file and the (not to be created) output directory.
 struct Case {
@@ -158,17 +109,17 @@ fn expect(r: &Outcome, file: &Path, needles: &[&str]) {
 /// Replace one exact (unique) piece of the base scene.
 fn scene_with(from: &str, to: &str) -> String {
     assert_eq!(
-        BASE_SCENE.matches(from).count(),
+        base_scene().matches(from).count(),
         1,
         "{from:?} is not unique"
     );
-    BASE_SCENE.replace(from, to)
+    base_scene().replace(from, to)
 }
 
 /// A scene-file case: `(scene text, --set arguments, expected pieces of the message)`.
 #[track_caller]
 fn scene_case(scene: &str, set: &[&str], needles: &[&str]) {
-    let c = Case::new(scene, BASE_MESH);
+    let c = Case::new(scene, &base_mesh());
     let mut args = Vec::new();
     for s in set {
         args.extend(["--set", s]);
@@ -180,14 +131,14 @@ fn scene_case(scene: &str, set: &[&str], needles: &[&str]) {
 /// A mesh-file case: the message must name the mesh file.
 #[track_caller]
 fn mesh_case(mesh: &str, needles: &[&str]) {
-    let c = Case::new(BASE_SCENE, mesh);
+    let c = Case::new(&base_scene(), mesh);
     let r = c.run(&[]);
     expect(&r, &c.mesh(), needles);
 }
 
 #[test]
 fn the_base_scene_is_valid() {
-    let c = Case::new(BASE_SCENE, BASE_MESH);
+    let c = Case::new(&base_scene(), &base_mesh());
     let out = c.dir.path().join("out");
     let r = c.run_into(&out, &[]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
@@ -208,7 +159,7 @@ fn the_base_scene_is_valid() {
 #[test]
 fn unknown_top_level_key() {
     scene_case(
-        &format!("colour = 1\n{BASE_SCENE}"),
+        &format!("colour = 1\n{}", base_scene()),
         &[],
         &[
             "key `colour`",
@@ -243,7 +194,7 @@ fn unknown_nested_key() {
 #[test]
 fn unknown_key_through_set() {
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["numerics.cfll=0.3"],
         &[
             "key `numerics.cfll`",
@@ -265,7 +216,7 @@ fn unknown_enum_values() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["numerics.limiter=\"vanleer\""],
         &[
             "key `numerics.limiter`",
@@ -299,7 +250,7 @@ fn wrong_type() {
     );
     // a bare word after --set is read as a string
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["numerics.cfl=fast"],
         &[
             "key `numerics.cfl`",
@@ -307,7 +258,7 @@ fn wrong_type() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["mesh.refine=1.5"],
         &[
             "key `mesh.refine`",
@@ -315,7 +266,7 @@ fn wrong_type() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["boundary=3"],
         &["key `boundary`", "expected struct BoundarySpec (a table)"],
     );
@@ -377,7 +328,7 @@ fn negative_density_and_viscosity() {
     );
     // an override is checked like the file
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["fluid.eta=nan"],
         &[
             "key `fluid.eta` = NaN",
@@ -409,7 +360,7 @@ fn phi_outside_its_bounds() {
     );
     // collapse diagnostics without grains in the initial state (used to give NaN diagnostics)
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["initial.phi=[]"],
         &[
             "key `collapse.phi_deposit`",
@@ -428,7 +379,7 @@ fn impossible_cfl() {
     for v in ["0", "1.5", "-0.5"] {
         let set = format!("numerics.cfl={v}");
         scene_case(
-            BASE_SCENE,
+            &base_scene(),
             &[&set],
             &[&format!("key `numerics.cfl` = {v}"), "must be in (0, 1]"],
         );
@@ -446,7 +397,7 @@ fn zero_or_negative_resolution() {
         &["key `mesh.refine` = 0", "must be an integer >= 1"],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["mesh.refine=-2"],
         &[
             "key `mesh.refine`",
@@ -478,12 +429,12 @@ fn zero_or_negative_resolution() {
 #[test]
 fn other_numerics_and_times() {
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["time.t_end=0"],
         &["key `time.t_end` = 0", "must be a finite number > 0 (s)"],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["numerics.dt_min=0"],
         &[
             "key `numerics.dt_min` = 0",
@@ -491,7 +442,7 @@ fn other_numerics_and_times() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["numerics.pressure_solver.rel_tol=2"],
         &[
             "key `numerics.pressure_solver.rel_tol` = 2",
@@ -499,7 +450,7 @@ fn other_numerics_and_times() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["output.every=-0.1"],
         &[
             "key `output.every` = -0.1",
@@ -514,7 +465,7 @@ fn other_numerics_and_times() {
 fn missing_mesh_file() {
     let c = Case::new(
         &scene_with("\"mesh.toml\"", "\"no_such_mesh.toml\""),
-        BASE_MESH,
+        &base_mesh(),
     );
     let r = c.run(&[]);
     let missing = c.dir.path().join("no_such_mesh.toml");
@@ -606,12 +557,12 @@ fn unknown_boundary_kind() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["boundary.top={kind=\"open\"}"],
         &["key `boundary.top` = \"open\"", "one of \"no_slip\""],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["boundary.top={pressure=0.0}"],
         &["key `boundary.top.kind` = (missing)", "one of \"no_slip\""],
     );
@@ -640,7 +591,7 @@ fn periodic_on_one_side_only() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["boundary.right=periodic"],
         &[
             "key `boundary.left` = \"free_slip\"",
@@ -648,7 +599,7 @@ fn periodic_on_one_side_only() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["boundary.bottom=periodic"],
         &[
             "key `boundary.bottom` = \"periodic\"",
@@ -671,7 +622,7 @@ fn non_numeric_wall_velocity() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["boundary.bottom={kind=\"no_slip\",velocity=inf}"],
         &[
             "key `boundary.bottom.velocity` = inf",
@@ -679,7 +630,7 @@ fn non_numeric_wall_velocity() {
         ],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["boundary.top={kind=\"outlet\",pressure=[1]}"],
         &[
             "key `boundary.top.pressure` = [1]",
@@ -694,22 +645,22 @@ fn non_numeric_wall_velocity() {
 fn set_with_a_malformed_key() {
     let allowed = "allowed: --set KEY=VALUE";
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["numerics..cfl=0.3"],
         &["--set `numerics..cfl=0.3`", "malformed key", allowed],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["=0.3"],
         &["--set `=0.3`", "malformed key", allowed],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["numerics.cfl"],
         &["--set `numerics.cfl`", "expected key=value", allowed],
     );
     scene_case(
-        BASE_SCENE,
+        &base_scene(),
         &["fluid.rho.value=1"],
         &["--set `fluid.rho.value=1`", "`rho` is not a table", allowed],
     );
@@ -721,7 +672,7 @@ fn set_with_a_malformed_key() {
 fn output_directory_that_cannot_be_written() {
     // tests may run as root, where permission bits do not stop writes: use a path whose parent
     // is a regular file, and a regular file as the directory itself
-    let c = Case::new(BASE_SCENE, BASE_MESH);
+    let c = Case::new(&base_scene(), &base_mesh());
     let file = c.dir.path().join("a_file");
     std::fs::write(&file, "not a directory").unwrap();
     for out in [file.join("run"), file.clone()] {

@@ -10,71 +10,14 @@
 //!
 //! The scenes are a 40 x 12 dry collapse (480 cells), a fraction of a second of CPU each.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use vtkio::model::{Attribute, DataSet};
 
 const BIN: &str = env!("CARGO_BIN_EXE_jackson2d");
-
-const SCENE: &str = r#"[scene]
-name = "restart collapse"
-
-[mesh]
-file = "mesh.toml"
-
-[gravity]
-g = 1.0
-
-[fluid]
-rho = 1e-3
-eta = 1e-4
-
-[grains]
-rho_s = 1.0
-d = 0.04623
-phi_max = 1.0
-
-[grains.rheology]
-law = "mu_i"
-mu_s = 0.32
-mu_2 = 0.60
-i_0 = 0.4
-
-[grains.regularisation]
-gammadot_reg = 0.0
-eta_max = 10.0
-eta_min = 0.00994
-
-[boundary]
-left = "free_slip"
-right = "no_slip"
-bottom = "no_slip"
-top = "outlet"
-
-[[initial.phi]]
-x = [0.0, 1.0]
-y = [0.0, 0.5]
-value = 1.0
-
-[time]
-t_end = 1.0
-
-[output]
-every = 0.1
-
-[collapse]
-l_i = 1.0
-h_i = 0.5
-"#;
-
-const MESH: &str = r#"[x]
-range = [0.0, 2.5]
-cells = 40
-[y]
-range = [0.0, 0.75]
-cells = 12
-"#;
 
 const ARRAYS: &[&str] = &[
     "phi",
@@ -97,8 +40,12 @@ const DETERMINISTIC: &[&str] = &[
 ];
 
 fn write_scene(dir: &Path) -> PathBuf {
-    std::fs::write(dir.join("scene.toml"), SCENE).unwrap();
-    std::fs::write(dir.join("mesh.toml"), MESH).unwrap();
+    std::fs::write(
+        dir.join("scene.toml"),
+        common::small_collapse_scene("restart collapse", 1.0, 0.1),
+    )
+    .unwrap();
+    std::fs::write(dir.join("mesh.toml"), common::small_collapse_mesh(40, 12)).unwrap();
     dir.join("scene.toml")
 }
 

@@ -83,19 +83,7 @@ fn main() -> ExitCode {
             threads,
             progress,
         } => {
-            let threads = if threads == 0 {
-                std::thread::available_parallelism().map_or(1, |n| n.get())
-            } else {
-                threads
-            };
-            let _ = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build_global();
-            faer::set_global_parallelism(if threads > 1 {
-                faer::Par::rayon(threads)
-            } else {
-                faer::Par::Seq
-            });
+            jackson2d::set_threads(threads);
             Scene::load(&scene, &set).and_then(|s| {
                 let progress = match progress {
                     ProgressArg::Auto => Progress::Auto,

@@ -105,3 +105,66 @@ pub fn table(title: &str, n: &[usize], e: &[f64]) -> String {
     }
     s
 }
+
+/// A small valid dry-collapse scene (the physics of validation/dry_collapse/collapse_base.toml,
+/// column 1 x 0.5 in a 2.5 x 0.75 box) that reads its mesh from `mesh.toml` beside it: the
+/// starting point of the tests that write their own scene files (bad input, restart).
+pub fn small_collapse_scene(name: &str, t_end: f64, every: f64) -> String {
+    format!(
+        r#"[scene]
+name = "{name}"
+
+[mesh]
+file = "mesh.toml"
+
+[gravity]
+g = 1.0
+
+[fluid]
+rho = 1e-3
+eta = 1e-4
+
+[grains]
+rho_s = 1.0
+d = 0.04623
+phi_max = 1.0
+
+[grains.rheology]
+law = "mu_i"
+mu_s = 0.32
+mu_2 = 0.60
+i_0 = 0.4
+
+[grains.regularisation]
+gammadot_reg = 0.0
+eta_max = 10.0
+eta_min = 0.00994
+
+[boundary]
+left = "free_slip"
+right = "no_slip"
+bottom = "no_slip"
+top = "outlet"
+
+[[initial.phi]]
+x = [0.0, 1.0]
+y = [0.0, 0.5]
+value = 1.0
+
+[time]
+t_end = {t_end:?}
+
+[output]
+every = {every:?}
+
+[collapse]
+l_i = 1.0
+h_i = 0.5
+"#
+    )
+}
+
+/// The mesh file of [`small_collapse_scene`]: `nx` x `ny` cells on [0, 2.5] x [0, 0.75].
+pub fn small_collapse_mesh(nx: usize, ny: usize) -> String {
+    format!("[x]\nrange = [0.0, 2.5]\ncells = {nx}\n[y]\nrange = [0.0, 0.75]\ncells = {ny}\n")
+}
