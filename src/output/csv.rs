@@ -69,8 +69,13 @@ impl CsvSeries {
             if k > 0 {
                 line.push(',');
             }
-            // the shortest representation that reads back to the same f64
-            line.push_str(&format!("{v:e}"));
+            // whole numbers (steps, iterations, flags) as integers, the rest in the shortest
+            // representation that reads back to the same f64
+            if v.fract() == 0.0 && v.abs() < 9.0e15 {
+                line.push_str(&format!("{}", *v as i64));
+            } else {
+                line.push_str(&format!("{v:e}"));
+            }
         }
         line.push('\n');
         self.file

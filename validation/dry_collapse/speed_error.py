@@ -11,7 +11,9 @@ gerris/results.jsonl next to this script). Prints markdown tables on stdout:
 1. every run: cells per H_i, cells, steps, wall and CPU seconds, us per cell-step, Krylov
    iterations per solve, peak RSS, r, H_f/L_i, t_stop, t95 and the run-out error;
 2. per aspect ratio and code: the CPU time of the cheapest run whose run-out is within 1 % of the
-   reference, and the ratio Gerris / jackson2d.
+   reference, and the ratio Gerris / jackson2d;
+3. the same against each code's own finest usable run (self-convergence), a resolution counting
+   only if every finer one is within 1 % too.
 
 The reference run-out of an aspect ratio is the jackson2d value at the finest resolution present
 (coupled viscous step when available); its own uncertainty is the change over the last refinement,
@@ -186,6 +188,33 @@ def main():
             f"| {a:g} | {desc(j)} | {fmt(j['cpu'] if j else math.nan, '.1f')} | {desc(g)} | "
             f"{fmt(g['cpu'] if g else math.nan, '.1f')} | {ratio} |"
         )
+
+    print("\nSelf-convergence: CPU time to a run-out within 1 % of the code's own finest usable run,")
+    print("counting a resolution only if every finer run of the code and setting is within 1 % too:\n")
+    print("| a | code | setting | own finest (cells/H_i: r) | cheapest resolved run | its error | CPU s |")
+    print("|---|---|---|---|---|---|---|")
+    for a in refs:
+        for code, setting in (("jackson2d", "coupled"), ("jackson2d", "split"), ("Gerris", None)):
+            sel = sorted(
+                (r for r in runs if r["a"] == a and r["code"] == code and r["usable"]
+                 and (setting is None or r["setting"] == setting)),
+                key=lambda r: r["per_h"],
+            )
+            if len(sel) < 2:
+                continue
+            fin = sel[-1]
+            errs = [abs(r["r"] - fin["r"]) / fin["r"] for r in sel[:-1]]
+            pick = None
+            for k in range(len(errs)):
+                if all(e <= 0.01 for e in errs[k:]):
+                    pick = k
+                    break
+            name = setting or "adaptive"
+            if pick is None:
+                print(f"| {a:g} | {code} | {name} | {fin['per_h']}: {fin['r']:.4f} | none coarser | - | > {sel[-2]['cpu']:.1f} |")
+            else:
+                r = sel[pick]
+                print(f"| {a:g} | {code} | {name} | {fin['per_h']}: {fin['r']:.4f} | {r['per_h']}/H_i | {100 * errs[pick]:.2f} % | {r['cpu']:.1f} |")
 
     if args.png:
         import matplotlib
