@@ -223,30 +223,42 @@ def main():
         import matplotlib.pyplot as plt
 
         aspects = list(refs)
-        fig, axes = plt.subplots(1, len(aspects), figsize=(4.2 * len(aspects), 3.8), squeeze=False)
+        fig, axes = plt.subplots(2, len(aspects), figsize=(4.2 * len(aspects), 7.2), squeeze=False)
         style = {
             ("jackson2d", "coupled"): dict(marker="o", color="C0", label="jackson2d, coupled viscous step"),
             ("jackson2d", "split"): dict(marker="s", color="C2", label="jackson2d, split viscous step"),
             ("Gerris", None): dict(marker="^", color="C3", label="Gerris (adaptive quadtree)"),
         }
-        for ax, a in zip(axes[0], aspects):
+        for k, a in enumerate(aspects):
             for key, st in style.items():
-                sel = [
-                    r
-                    for r in runs
-                    if r["a"] == a and r["code"] == key[0] and (key[1] is None or r["setting"] == key[1]) and r["usable"]
-                ]
-                sel = [r for r in sorted(sel, key=lambda r: r["per_h"]) if r["err"] > 0]
+                sel = sorted(
+                    (r for r in runs
+                     if r["a"] == a and r["code"] == key[0] and (key[1] is None or r["setting"] == key[1]) and r["usable"]),
+                    key=lambda r: r["per_h"],
+                )
                 if not sel:
                     continue
-                ax.loglog([r["cpu"] for r in sel], [100 * r["err"] for r in sel], **st)
-                for r in sel:
-                    ax.annotate(str(r["per_h"]), (r["cpu"], 100 * r["err"]), fontsize=7,
-                                xytext=(3, 3), textcoords="offset points")
-            ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
-            ax.set_title(f"a = {a:g}  (r_ref = {refs[a][0]:.4f})")
-            ax.set_xlabel("CPU seconds (one core)")
-            ax.set_ylabel("|r - r_ref| / r_ref  [%]")
+                own = sel[-1]["r"]
+                for row, pts in (
+                    (0, [(r, r["err"]) for r in sel]),
+                    (1, [(r, abs(r["r"] - own) / own) for r in sel[:-1]]),
+                ):
+                    pts = [(r, e) for r, e in pts if e > 0]
+                    if not pts:
+                        continue
+                    ax = axes[row][k]
+                    ax.loglog([r["cpu"] for r, _ in pts], [100 * e for _, e in pts], **st)
+                    for r, e in pts:
+                        ax.annotate(str(r["per_h"]), (r["cpu"], 100 * e), fontsize=7,
+                                    xytext=(3, 3), textcoords="offset points")
+            for row in (0, 1):
+                ax = axes[row][k]
+                ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
+                ax.set_xlabel("CPU seconds (one core)")
+            axes[0][k].set_title(f"a = {a:g}: against r_ref = {refs[a][0]:.4f} (finest jackson2d)", fontsize=9)
+            axes[0][k].set_ylabel("|r - r_ref| / r_ref  [%]")
+            axes[1][k].set_title(f"a = {a:g}: against each code's own finest run", fontsize=9)
+            axes[1][k].set_ylabel("|r - r_finest| / r_finest  [%]")
         axes[0][0].legend(fontsize=7)
         fig.suptitle("Dry column collapse: cost against run-out error (labels: cells over H_i)", fontsize=10)
         fig.tight_layout()
