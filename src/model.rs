@@ -31,8 +31,8 @@ pub enum ViscousCoupling {
     /// the whole stress implicit, one coupled SPD system
     #[default]
     Coupled,
-    /// the u-v cross couplings explicit (two scalar SPD systems: a third of the memory; stable,
-    /// first order in the cross terms unless Picard iterations converge them)
+    /// the u-v cross couplings explicit (two scalar SPD systems: less factor memory; not
+    /// unconditionally stable where eta dt / dx^2 is large, see `ViscousOperator::new`)
     Split,
 }
 

@@ -84,11 +84,15 @@ const CROSS: u32 = u32::MAX;
 impl ViscousOperator {
     /// The operator on the strain rows. With `split = Some(k)` the couplings between the unknowns
     /// `< k` (x-velocities) and `>= k` (y-velocities) are left out of the matrix and treated
-    /// explicitly ([`Self::add_rhs`]): the matrix is then two independent scalar blocks (a third
-    /// of the factor's memory), and the scheme stays unconditionally stable because every cross
-    /// term `2 w ca cb xa xb` of the dissipation is bounded by the diagonal ones,
+    /// explicitly ([`Self::add_rhs`]): the matrix is then two independent scalar blocks (40 %
+    /// of the coupled factor's fill on the collapse grids) and stays symmetric positive definite,
+    /// since every cross term `2 w ca cb xa xb` it drops is bounded by the diagonal ones it keeps,
     /// `|2 ab| <= a^2 + b^2` (the split of Gerris: implicit `div(eta grad u)`, explicit
-    /// `div(eta grad u^T)`). Picard iterations converge the split to the coupled solution.
+    /// `div(eta grad u^T)`). The explicit cross terms are *not* unconditionally stable: where
+    /// `eta dt / dx^2` is large they feed spurious velocities (measured on the collapse a = 0.5 at
+    /// 128 cells over H_i: u_max 1.0-1.3 against 0.5 with the coupled operator, so half the CFL
+    /// step; validation/dry_collapse/README.md). Picard iterations converge the split to the
+    /// coupled solution.
     pub fn new(
         grid: &Grid,
         dofs: &FaceDofs,

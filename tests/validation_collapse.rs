@@ -1,14 +1,15 @@
-//! The dry column collapses at 16, 32 and 64 cells over H_i against the Gerris peer
-//! (validation/dry_collapse/README.md). Slow (about 2.5 CPU minutes for the three aspect ratios
-//! at 64/H_i): `cargo test --release --test validation_collapse -- --ignored --nocapture`.
+//! The dry column collapses at three resolutions against the Gerris peer
+//! (validation/dry_collapse/README.md): a = 0.5 and 1 at 16, 32, 64 cells over H_i, a = 2 at 32,
+//! 64, 128 (split viscous step). Slow (about 5 CPU minutes):
+//! `cargo test --release --test validation_collapse -- --ignored --nocapture`.
 //!
 //! Reference: Gerris (Lagrée, Staron & Popinet 2011, the same set-up and post-processing
 //! definitions) at its finest usable level, validation/dry_collapse/gerris/results.jsonl:
 //! a = 0.5 at 64 cells over H_i (its 128 run re-mobilised after t_stop), a = 1 and 2 at 128.
-//! Checked at 64 cells over H_i: the run-out within 3 % and the final height within 1 % of Gerris
-//! (the two codes' finest values differ by 0.5-2.5 %, see the README), t_stop within 5 %; the
-//! run-out's change from 32 to 64 cells smaller than 3 % of r (a resolved run); every run keeps
-//! the invariants (grain mass, phi bounds, residuals).
+//! Checked at the finest of the three: the run-out within 3 % and the final height within 1 % of
+//! Gerris (the two codes' converged run-outs differ by 0.6-3 %, see the README), t_stop within
+//! 5 %; the run-out's change over the last refinement smaller than 3 % of r (a resolved run);
+//! every run keeps the invariants (grain mass, phi bounds, residuals).
 
 mod common;
 
@@ -36,14 +37,18 @@ fn gerris(a: &str) -> (f64, f64, f64) {
     panic!("no Gerris result for a = {a}, level {level}");
 }
 
-fn check(a: &str) {
+/// Run `a` at the three refinements (with extra overrides) and check the finest against Gerris.
+fn check(a: &str, refines: [u32; 3], extra: &[&str]) {
     let (r_g, h_g, t_g) = gerris(a);
     let mut rows = Vec::new();
-    for refine in [1, 2, 4] {
-        let run = common::run_scene(
-            &format!("validation/dry_collapse/collapse_a{a}.toml"),
-            &[&format!("mesh.refine={refine}"), "output.every=1.0"],
-        );
+    for refine in refines {
+        let mut ov = vec![
+            format!("mesh.refine={refine}"),
+            "output.every=1.0".to_string(),
+        ];
+        ov.extend(extra.iter().map(|s| s.to_string()));
+        let ov: Vec<&str> = ov.iter().map(|s| s.as_str()).collect();
+        let run = common::run_scene(&format!("validation/dry_collapse/collapse_a{a}.toml"), &ov);
         let c = run.summary.collapse.clone().expect("collapse summary");
         println!(
             "a = {a}, {} cells/H_i: r = {:.4} H_f = {:.4} t_stop = {:.3} t95 = {:.3} steps {} CPU {:.1} s",
@@ -87,17 +92,19 @@ fn check(a: &str) {
 #[test]
 #[ignore = "slow: run with --ignored"]
 fn dry_collapse_a05_against_gerris() {
-    check("0.5");
+    check("0.5", [1, 2, 4], &[]);
 }
 
 #[test]
 #[ignore = "slow: run with --ignored"]
 fn dry_collapse_a1_against_gerris() {
-    check("1");
+    check("1", [1, 2, 4], &[]);
 }
 
 #[test]
 #[ignore = "slow: run with --ignored"]
 fn dry_collapse_a2_against_gerris() {
-    check("2");
+    // the tall column's thin front needs 128 cells over H_i to be resolved to 3 % (r changes by
+    // 3.1 % from 32 to 64: validation/dry_collapse/README.md); split viscous step to keep it cheap
+    check("2", [2, 4, 8], &["numerics.viscous_coupling=\"split\""]);
 }
