@@ -1,6 +1,6 @@
 //! The dry column collapses at three resolutions against the Gerris peer
 //! (validation/dry_collapse/README.md): a = 0.5 and 1 at 16, 32, 64 cells over H_i, a = 2 at 32,
-//! 64, 128 (split viscous step). Slow (about 5 CPU minutes):
+//! 64, 128. Slow (about 6 CPU minutes):
 //! `cargo test --release --test validation_collapse -- --ignored --nocapture`.
 //!
 //! Reference: Gerris (Lagrée, Staron & Popinet 2011, the same set-up and post-processing
@@ -105,6 +105,6 @@ fn dry_collapse_a1_against_gerris() {
 #[ignore = "slow: run with --ignored"]
 fn dry_collapse_a2_against_gerris() {
     // the tall column's thin front needs 128 cells over H_i to be resolved to 3 % (r changes by
-    // 3.1 % from 32 to 64: validation/dry_collapse/README.md); split viscous step to keep it cheap
-    check("2", [2, 4, 8], &["numerics.viscous_coupling=\"split\""]);
+    // 3.1 % from 32 to 64: validation/dry_collapse/README.md)
+    check("2", [2, 4, 8], &[]);
 }

@@ -16,8 +16,8 @@ gerris/results.jsonl next to this script). Prints markdown tables on stdout:
    only if every finer one is within 1 % too.
 
 The reference run-out of an aspect ratio is the jackson2d value at the finest resolution present
-(coupled viscous step when available); its own uncertainty is the change over the last refinement,
-printed with it. Every error is |r - r_ref| / r_ref. A run counts as "within 1 %" when that error
+with the coupled viscous step (the split step is compared with it, not used for it); its own
+uncertainty is the change over the last refinement, printed with it. Every error is |r - r_ref| / r_ref. A run counts as "within 1 %" when that error
 is at most 1 %. Gerris runs flagged as re-mobilised after t_stop, or that lost more than 1 % of
 their mass, are listed but not counted.
 
@@ -122,20 +122,17 @@ def gerris_runs(path):
 
 
 def references(runs):
-    """r_ref per aspect ratio: the finest jackson2d run (coupled first); its last change."""
+    """r_ref per aspect ratio: the finest jackson2d run with the coupled viscous step (the safe
+    setting; the split step can go wrong at fine grids, README finding 4), and its last change."""
     refs = {}
     for a in sorted({r["a"] for r in runs}):
-        best = None
-        for setting in ("coupled", "split"):
-            js = sorted(
-                (r for r in runs if r["code"] == "jackson2d" and r["a"] == a and r["setting"] == setting and r["usable"]),
-                key=lambda r: r["per_h"],
-            )
-            if js and (best is None or js[-1]["per_h"] > best[-1]["per_h"]):
-                best = js
-        if best:
-            change = abs(best[-1]["r"] - best[-2]["r"]) / best[-1]["r"] if len(best) > 1 else math.nan
-            refs[a] = (best[-1]["r"], best[-1]["per_h"], best[-1]["setting"], change)
+        js = sorted(
+            (r for r in runs if r["code"] == "jackson2d" and r["a"] == a and r["setting"] == "coupled" and r["usable"]),
+            key=lambda r: r["per_h"],
+        )
+        if js:
+            change = abs(js[-1]["r"] - js[-2]["r"]) / js[-1]["r"] if len(js) > 1 else math.nan
+            refs[a] = (js[-1]["r"], js[-1]["per_h"], "coupled", change)
     return refs
 
 
@@ -194,7 +191,7 @@ def main():
     print("| a | code | setting | own finest (cells/H_i: r) | cheapest resolved run | its error | CPU s |")
     print("|---|---|---|---|---|---|---|")
     for a in refs:
-        for code, setting in (("jackson2d", "coupled"), ("jackson2d", "split"), ("Gerris", None)):
+        for code, setting in (("jackson2d", "coupled"), ("Gerris", None)):
             sel = sorted(
                 (r for r in runs if r["a"] == a and r["code"] == code and r["usable"]
                  and (setting is None or r["setting"] == setting)),
@@ -243,6 +240,8 @@ def main():
                     (0, [(r, r["err"]) for r in sel]),
                     (1, [(r, abs(r["r"] - own) / own) for r in sel[:-1]]),
                 ):
+                    if row == 1 and key == ("jackson2d", "split"):
+                        continue  # its own finest can be wrong (README finding 4)
                     pts = [(r, e) for r, e in pts if e > 0]
                     if not pts:
                         continue
