@@ -90,8 +90,8 @@ impl ViscousOperator {
     /// `|2 ab| <= a^2 + b^2` (the split of Gerris: implicit `div(eta grad u)`, explicit
     /// `div(eta grad u^T)`). The explicit cross terms are *not* unconditionally stable: where
     /// `eta dt / dx^2` is large they feed spurious velocities (measured on the collapse a = 0.5 at
-    /// 128 cells over H_i: u_max 1.0-1.3 against 0.5 with the coupled operator, so half the CFL
-    /// step; validation/dry_collapse/README.md). Picard iterations converge the split to the
+    /// 128 cells over H_i: air jets with u_max 1.0-1.3 against 0.5 with the coupled operator,
+    /// 3.7 times the steps and a run-out 12 % short; validation/dry_collapse/README.md). Picard iterations converge the split to the
     /// coupled solution.
     pub fn new(
         grid: &Grid,

@@ -105,6 +105,23 @@ mod tests {
         let text = std::fs::read_to_string(&p).unwrap();
         let rows: Vec<&str> = text.lines().collect();
         assert_eq!(rows.len(), 5, "{text}");
-        assert!(rows[4].starts_with("3e0,-1e0"), "{}", rows[4]);
+        assert_eq!(rows[4], "3,-1");
+    }
+
+    /// Whole numbers as integers, the rest in the shortest form that reads back exactly.
+    #[test]
+    fn values_read_back_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("v.csv");
+        let vals = [0.0, 737.0, -2.0, 0.1, 1.0 / 3.0, 6.02e23, -1e-300, f64::NAN];
+        let mut c = CsvSeries::create(&p, &["a", "b", "c", "d", "e", "f", "g", "h"]).unwrap();
+        c.row(&vals).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        let row = text.lines().nth(1).unwrap();
+        assert!(row.starts_with("0,737,-2,"), "{row}");
+        for (s, v) in row.split(',').zip(vals) {
+            let r: f64 = s.parse().unwrap();
+            assert!(r == v || (r.is_nan() && v.is_nan()), "{s} vs {v}");
+        }
     }
 }
