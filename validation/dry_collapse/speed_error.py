@@ -149,6 +149,15 @@ def main():
     if not args.out.is_dir():
         sys.exit(f"{args.out}: not a directory (the OUT of run_convergence.sh)")
     runs = jackson_runs(args.out) + gerris_runs(args.gerris)
+    # a split run that needed more than twice the steps of the coupled run at the same
+    # resolution had its time step cut by spurious velocities (README finding 4): not counted
+    for r in runs:
+        if r["code"] == "jackson2d" and r["setting"] == "split":
+            twin = [c for c in runs if c["code"] == "jackson2d" and c["setting"] == "coupled"
+                    and c["a"] == r["a"] and c["per_h"] == r["per_h"]]
+            if twin and r["steps"] > 2 * twin[0]["steps"]:
+                r["usable"] = False
+                r["note"] = f"{r['steps']} steps against {twin[0]['steps']} coupled: spurious velocities, not counted"
     refs = references(runs)
     for r in runs:
         ref = refs.get(r["a"])
