@@ -11,7 +11,6 @@ pub mod linsolve;
 pub mod model;
 pub mod momentum;
 pub mod operators;
-pub mod output;
 pub mod physics;
 pub mod pressure;
 pub mod scene;
@@ -19,6 +18,7 @@ pub mod simulation;
 pub mod state;
 pub mod strain;
 pub mod timestepper;
+pub mod writers;
 
 /// Use `threads` worker threads (0: all cores) for rayon and faer; returns the number set. The
 /// global rayon pool can be built once per process: later calls keep the first pool.

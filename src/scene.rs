@@ -265,7 +265,7 @@ pub struct OutputSpec {
     pub checkpoint_every_s: f64,
     /// encoding of the VTK snapshots
     #[serde(rename = "vtk_encoding")]
-    pub vtk_options: crate::output::vtk::VtkOptions,
+    pub vtk_options: crate::writers::vtk::VtkOptions,
 }
 
 impl Default for OutputSpec {

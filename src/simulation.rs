@@ -1,4 +1,4 @@
-//! A run: from a scene to a run directory (see [`crate::output`] for its layout).
+//! A run: from a scene to a run directory (see [`crate::writers`] for its layout).
 //!
 //! The loop takes adaptive steps ([`crate::timestepper`]), lands exactly on the output times,
 //! writes one diagnostics row per step, a snapshot and a checkpoint at every output time, a
@@ -10,12 +10,12 @@ use crate::diagnostics::{self, ArrestTracker};
 use crate::error::{Error, Result};
 use crate::linsolve::SolverStats;
 use crate::operators::velocity_c;
-use crate::output::csv::CsvSeries;
-use crate::output::vtk::{CellArray, write_vtu};
-use crate::output::{PvdSeries, atomic_write};
 use crate::scene::{InitialPressure, Scene};
 use crate::state::State;
 use crate::timestepper::{StepReport, Stepper};
+use crate::writers::csv::CsvSeries;
+use crate::writers::vtk::{CellArray, write_vtu};
+use crate::writers::{PvdSeries, atomic_write};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -129,7 +129,7 @@ impl State {
                 buf.extend_from_slice(&v.to_le_bytes());
             }
         }
-        crate::output::atomic_write(path, &buf)
+        crate::writers::atomic_write(path, &buf)
     }
 
     /// Read a checkpoint written for the same grid.
