@@ -1177,6 +1177,17 @@ mod tests {
             "{second:?}"
         );
         assert_eq!(s.stats.factorisations, 2);
+        // after a cut-off the solver factorises directly for the next 16 solves
+        for _ in 0..16 {
+            let x_old = x.clone();
+            let info = s.solve(&a2, &b, &mut x).unwrap();
+            assert!(info.factorised && info.iterations <= 2, "{info:?}");
+            x.copy_from_slice(&x_old);
+        }
+        assert_eq!(s.stats.factorisations, 18);
+        // then reuse is tried again: the same operator, so the old factor is exact
+        let info = s.solve(&a2, &b, &mut x).unwrap();
+        assert!(!info.factorised, "{info:?}");
     }
 
     #[test]

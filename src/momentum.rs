@@ -91,8 +91,8 @@ impl ViscousOperator {
     /// `div(eta grad u^T)`). The explicit cross terms are *not* unconditionally stable: where
     /// `eta dt / dx^2` is large they feed spurious velocities (measured on the collapse a = 0.5 at
     /// 128 cells over H_i: air jets with u_max 1.0-1.3 against 0.5 with the coupled operator,
-    /// 3.7 times the steps and a run-out 12 % short; validation/dry_collapse/README.md). Picard iterations converge the split to the
-    /// coupled solution.
+    /// 3.7 times the steps and a run-out 12 % short; validation/dry_collapse/README.md). Picard
+    /// iterations converge the split to the coupled solution.
     pub fn new(
         grid: &Grid,
         dofs: &FaceDofs,
@@ -153,7 +153,7 @@ impl ViscousOperator {
         terms.retain(|t| t.row.len > 0);
         let ndof = dofs.n();
         let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
-        // every (a, b) product of every term, in order; the diagonal (mass) pairs first
+        // every (a, b) product of every term, in order
         let products = || {
             terms.iter().flat_map(|t| {
                 t.row
@@ -168,6 +168,7 @@ impl ViscousOperator {
             k += (t.row.len as u32).pow(2);
         }
         pair_start.push(k);
+        // the pattern: the diagonal (mass) pairs first, then the products inside the blocks
         let (matrix, all_slots) = SpdMatrix::from_pattern(ndof, || {
             (0..ndof)
                 .map(|d| (d, d))
