@@ -50,12 +50,19 @@ impl StressForm {
     };
 }
 
+/// The coefficient that weighs a term: entry `index` of coefficient field `field` (the fields are
+/// passed to [`ViscousOperator::assemble_fields`] in a slice; an empty field weighs nothing).
 #[derive(Clone, Copy, Debug)]
-enum Source {
-    Cell(u32),
-    Node(u32),
-    Bulk(u32),
+struct Source {
+    field: u8,
+    index: u32,
 }
+
+/// The coefficient fields of the one-phase operator, in the order of the slice
+/// `[eta_c, eta_n, lambda]`.
+pub const FIELD_ETA_CELL: u8 = 0;
+pub const FIELD_ETA_NODE: u8 = 1;
+pub const FIELD_BULK: u8 = 2;
 
 #[derive(Clone, Debug)]
 struct Term {
@@ -63,6 +70,105 @@ struct Term {
     source: Source,
     /// factor times control area
     weight: f64,
+}
+
+/// The quadratic terms `w_k (r_k . x + c_k)^2 / 2` of a dissipation potential, before the pattern is
+/// built: the stress terms of one or more phases (each with its own unknowns and coefficient
+/// fields), and pair or single terms (the drag `beta V (v - u)^2 / 2`, a wall friction).
+#[derive(Clone, Debug, Default)]
+pub struct TermSet {
+    terms: Vec<Term>,
+}
+
+impl TermSet {
+    /// The stress terms of one phase whose unknowns start at `shift`: `2 eta D` (or `2 eta D'`) and
+    /// optionally `lambda tr(D) I`, weighed by the fields `[cell viscosity, node viscosity, bulk]`.
+    pub fn push_stress(
+        &mut self,
+        grid: &Grid,
+        strain: &StrainOperator,
+        form: StressForm,
+        shift: u32,
+        fields: [u8; 3],
+    ) {
+        let terms = &mut self.terms;
+        let mut push = |row: Row, field: u8, index: usize, weight: f64| {
+            if row.len > 0 {
+                terms.push(Term {
+                    row: row.shifted(shift),
+                    source: Source {
+                        field,
+                        index: index as u32,
+                    },
+                    weight,
+                });
+            }
+        };
+        for j in 0..grid.ny() {
+            for i in 0..grid.nx() {
+                let c = grid.cell(i, j);
+                let area = grid.area(i, j);
+                let (a, b) = (&strain.dxx[c], &strain.dyy[c]);
+                if form.deviatoric {
+                    let t = Row::combine(1.0 / 3.0, a, 1.0 / 3.0, b);
+                    for r in [
+                        Row::combine(1.0, a, -1.0, &t),
+                        Row::combine(1.0, b, -1.0, &t),
+                        t,
+                    ] {
+                        push(r, fields[0], c, 2.0 * area);
+                    }
+                } else {
+                    for r in [*a, *b] {
+                        push(r, fields[0], c, 2.0 * area);
+                    }
+                }
+                if form.bulk {
+                    push(Row::combine(1.0, a, 1.0, b), fields[2], c, area);
+                }
+            }
+        }
+        for j in 0..=grid.ny() {
+            for i in 0..grid.nfx() {
+                let n = grid.node(i, j);
+                if let Some(r) = strain.dxy[n] {
+                    push(r, fields[1], n, 4.0 * grid.node_area(i, j));
+                }
+            }
+        }
+    }
+
+    /// A term `w coef_field[index] (x_a - x_b)^2 / 2` (a drag between two unknowns).
+    pub fn push_pair(&mut self, a: usize, b: usize, field: u8, index: usize, weight: f64) {
+        self.terms.push(Term {
+            row: Row::pair(a as u32, b as u32),
+            source: Source {
+                field,
+                index: index as u32,
+            },
+            weight,
+        });
+    }
+
+    /// A term `w coef_field[index] x_a^2 / 2` (a wall friction on a tangential unknown).
+    pub fn push_single(&mut self, a: usize, field: u8, index: usize, weight: f64) {
+        self.terms.push(Term {
+            row: Row::single(a as u32),
+            source: Source {
+                field,
+                index: index as u32,
+            },
+            weight,
+        });
+    }
+
+    pub fn len(&self) -> usize {
+        self.terms.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.terms.is_empty()
+    }
 }
 
 /// The viscous operator of one grid (pattern, slots, values).
@@ -100,58 +206,20 @@ impl ViscousOperator {
         form: StressForm,
         split: Option<usize>,
     ) -> Self {
-        let mut terms = Vec::new();
-        for j in 0..grid.ny() {
-            for i in 0..grid.nx() {
-                let c = grid.cell(i, j);
-                let area = grid.area(i, j);
-                let (a, b) = (&strain.dxx[c], &strain.dyy[c]);
-                if form.deviatoric {
-                    let t = Row::combine(1.0 / 3.0, a, 1.0 / 3.0, b);
-                    for r in [
-                        Row::combine(1.0, a, -1.0, &t),
-                        Row::combine(1.0, b, -1.0, &t),
-                        t,
-                    ] {
-                        terms.push(Term {
-                            row: r,
-                            source: Source::Cell(c as u32),
-                            weight: 2.0 * area,
-                        });
-                    }
-                } else {
-                    for r in [*a, *b] {
-                        terms.push(Term {
-                            row: r,
-                            source: Source::Cell(c as u32),
-                            weight: 2.0 * area,
-                        });
-                    }
-                }
-                if form.bulk {
-                    let t = Row::combine(1.0, a, 1.0, b);
-                    terms.push(Term {
-                        row: t,
-                        source: Source::Bulk(c as u32),
-                        weight: area,
-                    });
-                }
-            }
-        }
-        for j in 0..=grid.ny() {
-            for i in 0..grid.nfx() {
-                let n = grid.node(i, j);
-                if let Some(r) = strain.dxy[n] {
-                    terms.push(Term {
-                        row: r,
-                        source: Source::Node(n as u32),
-                        weight: 4.0 * grid.node_area(i, j),
-                    });
-                }
-            }
-        }
-        terms.retain(|t| t.row.len > 0);
-        let ndof = dofs.n();
+        let mut set = TermSet::default();
+        set.push_stress(
+            grid,
+            strain,
+            form,
+            0,
+            [FIELD_ETA_CELL, FIELD_ETA_NODE, FIELD_BULK],
+        );
+        Self::from_terms(dofs.n(), set, form, split)
+    }
+
+    /// The operator `diag(m) + sum_k w_k r_k r_k^T` of any term set on `ndof` unknowns.
+    pub fn from_terms(ndof: usize, set: TermSet, form: StressForm, split: Option<usize>) -> Self {
+        let terms = set.terms;
         let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
         // every (a, b) product of every term, in order
         let products = || {
@@ -198,13 +266,25 @@ impl ViscousOperator {
     }
 
     #[inline]
-    fn weight(t: &Term, eta_c: &CellField, eta_n: &NodeField, lambda: Option<&CellField>) -> f64 {
-        t.weight
-            * match t.source {
-                Source::Cell(c) => eta_c[c as usize],
-                Source::Node(n) => eta_n[n as usize],
-                Source::Bulk(c) => lambda.map_or(0.0, |l| l[c as usize]),
-            }
+    fn weight(t: &Term, fields: &[&[f64]]) -> f64 {
+        let f = fields[t.source.field as usize];
+        if f.is_empty() {
+            0.0
+        } else {
+            t.weight * f[t.source.index as usize]
+        }
+    }
+
+    fn one_phase<'a>(
+        eta_c: &'a CellField,
+        eta_n: &'a NodeField,
+        lambda: Option<&'a CellField>,
+    ) -> [&'a [f64]; 3] {
+        [
+            eta_c.as_slice(),
+            eta_n.as_slice(),
+            lambda.map_or(&[][..], |l| l.as_slice()),
+        ]
     }
 
     /// Fill the matrix `diag(mass_over_dt) + theta K(eta)`.
@@ -216,13 +296,18 @@ impl ViscousOperator {
         lambda: Option<&CellField>,
         theta: f64,
     ) {
+        self.assemble_fields(mass_over_dt, &Self::one_phase(eta_c, eta_n, lambda), theta);
+    }
+
+    /// Fill the matrix `diag(mass_over_dt) + theta K(fields)`.
+    pub fn assemble_fields(&mut self, mass_over_dt: &[f64], fields: &[&[f64]], theta: f64) {
         let vals = self.matrix.values_mut();
         vals.iter_mut().for_each(|v| *v = 0.0);
         for (d, &s) in self.mass_slots.iter().enumerate() {
             vals[s as usize] += mass_over_dt[d];
         }
         for (k, t) in self.terms.iter().enumerate() {
-            let w = theta * Self::weight(t, eta_c, eta_n, lambda);
+            let w = theta * Self::weight(t, fields);
             if w == 0.0 {
                 continue;
             }
@@ -242,6 +327,7 @@ impl ViscousOperator {
     /// Add the viscous part of the right-hand side, `-sum_k w_k ((1-theta) r_k . x_old + c_k) r_k`,
     /// and with a split the cross couplings evaluated at `x_cross` (the extrapolated velocity or
     /// the last Picard iterate).
+    #[allow(clippy::too_many_arguments)]
     pub fn add_rhs(
         &self,
         x_old: &[f64],
@@ -252,12 +338,30 @@ impl ViscousOperator {
         theta: f64,
         rhs: &mut [f64],
     ) {
+        self.add_rhs_fields(
+            x_old,
+            x_cross,
+            &Self::one_phase(eta_c, eta_n, lambda),
+            theta,
+            rhs,
+        );
+    }
+
+    /// [`Self::add_rhs`] with any coefficient fields.
+    pub fn add_rhs_fields(
+        &self,
+        x_old: &[f64],
+        x_cross: &[f64],
+        fields: &[&[f64]],
+        theta: f64,
+        rhs: &mut [f64],
+    ) {
         for (k, t) in self.terms.iter().enumerate() {
-            let w = Self::weight(t, eta_c, eta_n, lambda);
+            let w = Self::weight(t, fields);
             if w == 0.0 {
                 continue;
             }
-            if let Some(split) = self.split {
+            if self.split.is_some() {
                 let mut p = self.pair_start[k] as usize;
                 for (a, ca) in t.row.entries() {
                     for (b, cb) in t.row.entries() {
@@ -267,7 +371,6 @@ impl ViscousOperator {
                         p += 1;
                     }
                 }
-                let _ = split;
             }
             let mut s = t.row.constant;
             if theta < 1.0 {
@@ -290,9 +393,14 @@ impl ViscousOperator {
         eta_n: &NodeField,
         lambda: Option<&CellField>,
     ) -> Vec<f64> {
+        self.force_fields(x, &Self::one_phase(eta_c, eta_n, lambda))
+    }
+
+    /// [`Self::force`] with any coefficient fields.
+    pub fn force_fields(&self, x: &[f64], fields: &[&[f64]]) -> Vec<f64> {
         let mut f = vec![0.0; self.mass_slots.len()];
         for t in &self.terms {
-            let w = Self::weight(t, eta_c, eta_n, lambda);
+            let w = Self::weight(t, fields);
             let s = t.row.eval(x);
             for (d, c) in t.row.entries() {
                 f[d] -= w * s * c;
@@ -309,13 +417,20 @@ impl ViscousOperator {
         eta_n: &NodeField,
         lambda: Option<&CellField>,
     ) -> f64 {
-        self.terms
+        self.dissipation_by_field(x, &Self::one_phase(eta_c, eta_n, lambda))
             .iter()
-            .map(|t| {
-                let s = t.row.eval(x);
-                Self::weight(t, eta_c, eta_n, lambda) * s * s
-            })
             .sum()
+    }
+
+    /// The dissipation rate `sum_k w_k (r_k . x + c_k)^2` split by coefficient field (one entry
+    /// per field of the slice).
+    pub fn dissipation_by_field(&self, x: &[f64], fields: &[&[f64]]) -> Vec<f64> {
+        let mut out = vec![0.0; fields.len()];
+        for t in &self.terms {
+            let s = t.row.eval(x);
+            out[t.source.field as usize] += Self::weight(t, fields) * s * s;
+        }
+        out
     }
 }
 

@@ -72,6 +72,32 @@ impl Row {
             .for_each(|d| *d = NO_DOF);
         out
     }
+    /// The row with every unknown index moved by `shift` (the unknowns of a second phase).
+    pub fn shifted(&self, shift: u32) -> Row {
+        let mut r = *self;
+        for k in 0..r.len as usize {
+            r.dofs[k] += shift;
+        }
+        r
+    }
+    /// `x_a - x_b`.
+    pub fn pair(a: u32, b: u32) -> Row {
+        Row {
+            dofs: [a, b, NO_DOF, NO_DOF],
+            coefs: [1.0, -1.0, 0.0, 0.0],
+            len: 2,
+            constant: 0.0,
+        }
+    }
+    /// `x_a`.
+    pub fn single(a: u32) -> Row {
+        Row {
+            dofs: [a, NO_DOF, NO_DOF, NO_DOF],
+            coefs: [1.0, 0.0, 0.0, 0.0],
+            len: 1,
+            constant: 0.0,
+        }
+    }
     pub fn entries(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
         (0..self.len as usize).map(move |k| (self.dofs[k] as usize, self.coefs[k]))
     }
