@@ -177,6 +177,63 @@ fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity) -> Vec<TFace>
     faces
 }
 
+/// The packing limiter of the donor-cell fluxes: a compressing velocity (the solid velocity of the
+/// two-phase model, not divergence free) can carry more grains into a cell than `phi_max` allows.
+/// The incoming fluxes of such a cell are scaled down until it is exactly full (the grains stay in
+/// their donor cells), repeated until no cell overflows; fluxes stay antisymmetric, so the grain
+/// volume is conserved to round-off. A divergence-free velocity never triggers it (the donor-cell
+/// update is then a convex combination). Returns the number of limited cells.
+fn limit_packing(
+    faces: &[TFace],
+    low_flux: &mut [f64],
+    phi: &CellField,
+    vol: &[f64],
+    phi_max: f64,
+) -> usize {
+    let n = vol.len();
+    let mut limited = 0;
+    for _pass in 0..n.max(1) {
+        let mut net = vec![0.0; n];
+        let mut incoming = vec![0.0; n];
+        for (k, f) in faces.iter().enumerate() {
+            let q = low_flux[k];
+            if let Some(c) = f.low {
+                net[c] -= q;
+                if q < 0.0 {
+                    incoming[c] -= q;
+                }
+            }
+            if let Some(c) = f.high {
+                net[c] += q;
+                if q > 0.0 {
+                    incoming[c] += q;
+                }
+            }
+        }
+        let mut scale = vec![1.0; n];
+        let mut any = false;
+        for c in 0..n {
+            let excess = phi[c] * vol[c] + net[c] - phi_max * vol[c];
+            if excess > 1e-14 * phi_max * vol[c] && incoming[c] > 0.0 {
+                scale[c] = ((incoming[c] - excess) / incoming[c]).clamp(0.0, 1.0);
+                any = true;
+                limited += 1;
+            }
+        }
+        if !any {
+            break;
+        }
+        for (k, f) in faces.iter().enumerate() {
+            let q = low_flux[k];
+            let receiver = if q > 0.0 { f.high } else { f.low };
+            if let Some(c) = receiver {
+                low_flux[k] = q * scale[c];
+            }
+        }
+    }
+    limited
+}
+
 /// Transport `phi` over `dt` with the face velocity `u` by FCT, keeping `0 <= phi <= phi_max`.
 /// Returns the new field and the volume of grains (per unit depth) that left through outlets
 /// (negative for an inflow): the grain volume changes by nothing else.
@@ -189,6 +246,21 @@ pub fn transport_fct(
     phi_max: f64,
     flux: PhiFlux,
 ) -> (CellField, f64) {
+    let (out, outflow, _) = transport_fct_counted(grid, bc, phi, u, dt, phi_max, flux);
+    (out, outflow)
+}
+
+/// [`transport_fct`], also returning the number of cells whose incoming donor-cell fluxes the
+/// packing limiter cut ([`limit_packing`]; always 0 for a divergence-free velocity).
+pub fn transport_fct_counted(
+    grid: &Grid,
+    bc: &Boundaries,
+    phi: &CellField,
+    u: &FaceVelocity,
+    dt: f64,
+    phi_max: f64,
+    flux: PhiFlux,
+) -> (CellField, f64, usize) {
     let faces = transport_faces(grid, bc, u);
     let n = grid.ncells();
     let vol: Vec<f64> = (0..n)
@@ -224,6 +296,7 @@ pub fn transport_fct(
             };
         }
     }
+    let limited = limit_packing(&faces, &mut low_flux, phi, &vol, phi_max);
     let mut outflow = 0.0;
     for (k, f) in faces.iter().enumerate() {
         match (f.low, f.high) {
@@ -316,7 +389,7 @@ pub fn transport_fct(
         out[l] -= flux / vol[l];
         out[r] += flux / vol[r];
     }
-    (out, outflow)
+    (out, outflow, limited)
 }
 
 /// The momentum advection `(u . grad) u` on every velocity unknown (ordering of `dofs`).

@@ -18,6 +18,7 @@ pub mod simulation;
 pub mod state;
 pub mod strain;
 pub mod timestepper;
+pub mod twophase;
 pub mod writers;
 
 /// Use `threads` worker threads (0: all cores) for rayon and faer; returns the number set. The

@@ -265,6 +265,12 @@ impl ViscousOperator {
         }
     }
 
+    /// The diagonal of the assembled matrix.
+    pub fn diagonal(&self) -> Vec<f64> {
+        let vals = self.matrix.values();
+        self.mass_slots.iter().map(|&s| vals[s as usize]).collect()
+    }
+
     #[inline]
     fn weight(t: &Term, fields: &[&[f64]]) -> f64 {
         let f = fields[t.source.field as usize];

@@ -1041,6 +1041,23 @@ pub struct Jamming {
     pub p_contact: f64,
     /// fraction (-) where the contact pressure diverges, in (phi_j, 1)
     pub phi_max: f64,
+    /// how the rate-dependent part continues from phi_j - margin upwards
+    pub continuation: Continuation,
+}
+
+/// The continuation of the rate-dependent critical pressure past `phi_j - margin`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Continuation {
+    /// its tangent line (C1; grows without bound in phi at a rate proportional to the shear
+    /// rate factor: a sheared jammed packing then carries a large rate-dependent pressure)
+    Tangent,
+    /// held at its value at `phi_j - margin` (C0): past jamming, only the rate-independent contact
+    /// part grows with phi. The default: with the tangent, a settled bed whose own compaction
+    /// shears it at 0.5 1/s carries a critical pressure 500 times its weight and never comes to
+    /// rest (the settling case, validation/twophase)
+    #[default]
+    Constant,
 }
 
 impl Default for Jamming {
@@ -1049,6 +1066,7 @@ impl Default for Jamming {
             margin: 1e-3,
             p_contact: 0.0,
             phi_max: 0.64,
+            continuation: Continuation::Constant,
         }
     }
 }
@@ -1112,7 +1130,10 @@ fn total_and_slope(
     let rate = if phi < phi_s {
         eval(phi)
     } else {
-        eval(phi_s).map(|(p0, s0)| (p0 + s0 * (phi - phi_s), s0))
+        match jam.continuation {
+            Continuation::Tangent => eval(phi_s).map(|(p0, s0)| (p0 + s0 * (phi - phi_s), s0)),
+            Continuation::Constant => eval(phi_s).map(|(p0, _)| (p0, 0.0)),
+        }
     };
     // None only with an invalid margin (<= 0), which validate() rejects
     let (p_rate, dp_rate) = rate.unwrap_or((f64::INFINITY, f64::INFINITY));
@@ -1547,6 +1568,7 @@ mod tests {
                 margin: 1e-3,
                 p_contact: 1e3,
                 phi_max: 0.64,
+                continuation: Continuation::Tangent,
             },
         )
     }
@@ -1558,6 +1580,7 @@ mod tests {
                 margin: 1e-3,
                 p_contact: 50.0,
                 phi_max: 0.625,
+                continuation: Continuation::Tangent,
             },
         )
     }
@@ -1637,6 +1660,42 @@ mod tests {
     }
 
     #[test]
+    fn constant_continuation_holds_the_rate_part_past_the_join() {
+        let (d, rho_s, eta_f, gd) = (1e-3, 2500.0, 1e-3, 2.0);
+        for (rheo, mut jam) in [bougouin_contact(), rondon_contact()] {
+            jam.continuation = Continuation::Constant;
+            let phi_j = rheo.phi_jam();
+            let phi_s = phi_j - jam.margin;
+            let f = |phi| critical_pressure_total(&rheo, &jam, phi, gd, d, rho_s, eta_f);
+            let df = |phi| critical_pressure_derivative(&rheo, &jam, phi, gd, d, rho_s, eta_f);
+            let p_join = rheo.critical_pressure(phi_s, gd, d, rho_s, eta_f).unwrap();
+            // between the join and phi_j: the rate part held, no slope
+            for phi in [phi_s + 1e-5, 0.5 * (phi_s + phi_j), phi_j - 1e-6] {
+                assert!(rel(f(phi), p_join) < 1e-12);
+                assert_eq!(df(phi), 0.0);
+            }
+            // past phi_j: held rate part plus the contact part only
+            let phi = 0.5 * (phi_j + jam.phi_max);
+            let contact = jam.p_contact * (phi - phi_j) / (jam.phi_max - phi);
+            assert!(rel(f(phi), p_join + contact) < 1e-12);
+            assert!(
+                rel(
+                    df(phi),
+                    jam.p_contact * (jam.phi_max - phi_j) / (jam.phi_max - phi).powi(2)
+                ) < 1e-12
+            );
+            // below the join: the inverted law
+            let phi = phi_s - 0.01;
+            assert!(
+                rel(
+                    f(phi),
+                    rheo.critical_pressure(phi, gd, d, rho_s, eta_f).unwrap()
+                ) < 1e-12
+            );
+        }
+    }
+
+    #[test]
     fn jamming_validate_and_serde() {
         let phi_j = 0.592;
         assert!(Jamming::default().validate(phi_j).is_ok());
@@ -1645,6 +1704,7 @@ mod tests {
                 margin,
                 p_contact,
                 phi_max,
+                ..Jamming::default()
             }
             .validate(phi_j)
         };

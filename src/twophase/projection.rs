@@ -1,0 +1,253 @@
+//! The two-field projection: pore pressure and solid pressure corrected together.
+//!
+//! After the predictor `(v*, u*)` (implicit in the viscous, bulk and drag terms) the corrections of
+//! the pore pressure `dp_f` and of the solid pressure `dp_s` move each face by the per-face
+//! elimination of the drag. On a face the forces of the increments are
+//!
+//! ```text
+//!   solid: -(phi g_f + g_s),   fluid: -(1 - phi) g_f,      g_f = G dp_f,  g_s = G dp_s
+//! ```
+//!
+//! and with `B = [[M_s + b, -b], [-b, M_f + b]]^-1` (`M = a0 m / dt`, `b` the face drag) the
+//! velocity corrections are `(dv, du) = -B C^T (g_f, g_s)` with `C = [[phi, 1 - phi], [1, 0]]`
+//! mapping `(v, u)` to the mixture flux `w = phi v + (1 - phi) u` and the solid velocity. So the
+//! constrained quantities move by `(dw, dv) = -A (g_f, g_s)`, `A = C B C^T` (symmetric positive
+//! definite per face):
+//!
+//! ```text
+//!   det  = M_s M_f + b (M_s + M_f)
+//!   A_ww = (phi^2 M_f + (1 - phi)^2 M_s + b) / det,   A_wv = (phi M_f + b) / det,   A_vv = (M_f + b) / det
+//! ```
+//!
+//! The two conditions per cell `c` (area `A_c`, `lambda` the bulk viscosity of the closure):
+//!
+//! ```text
+//!   mixture:  D w = 0                                  -> (G^T A G)_w z = G^T w*
+//!   closure:  D v + A_c (p_s - p_c) / lambda = 0       -> (G^T A G)_v z + A_c dp_s / lambda
+//!                                                          = G^T v* - A_c (p_s* - p_c) / lambda
+//! ```
+//!
+//! with `z = (dp_f, dp_s)` interleaved per cell. The matrix `G^T A G + diag(0, A_c / lambda)` is
+//! symmetric positive definite (the pore pressure pinned in one cell when no outlet fixes its
+//! level). In a packing that cannot compact (`lambda -> inf`) the correction then keeps `D v`
+//! unchanged and moves the fluid through the grains (Darcy), which a correction of the pore
+//! pressure alone cannot do: it would split the correction between the phases by their masses and
+//! drag only, and compact the grains against their bulk stiffness. Outside contact the solid
+//! pressure is zero: its increment is held at zero by a diagonal `1e6` times the cell's coupling.
+
+use crate::linsolve::SpdMatrix;
+use crate::operators::FaceGeometry;
+
+const NONE: u32 = u32::MAX;
+
+/// The two-field projection operator of one grid.
+#[derive(Clone, Debug)]
+pub struct TwoFieldProjection {
+    /// per face: slots of the 2x2 blocks (L,L), (R,R), (L,R), (R,L), each [ff, fs, sf, ss]
+    slots: Vec<[[u32; 4]; 4]>,
+    /// per cell: slot of the (s, s) diagonal and of the (f, f) diagonal
+    diag_s: Vec<u32>,
+    diag_f: Vec<u32>,
+    pin: bool,
+    pub matrix: SpdMatrix,
+}
+
+impl TwoFieldProjection {
+    pub fn new(geo: &FaceGeometry, ncells: usize, has_outlet: bool) -> Self {
+        let mut pairs = Vec::new();
+        let mut idx = Vec::with_capacity(geo.length.len());
+        let block = |a: usize, b: usize, pairs: &mut Vec<(usize, usize)>| -> [u32; 4] {
+            let mut s = [NONE; 4];
+            for (k, (fa, fb)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
+                s[k] = pairs.len() as u32;
+                pairs.push((2 * a + fa, 2 * b + fb));
+            }
+            s
+        };
+        for d in 0..geo.length.len() {
+            let mut s = [[NONE; 4]; 4];
+            match (geo.low[d], geo.high[d]) {
+                (Some(l), Some(r)) => {
+                    s[0] = block(l, l, &mut pairs);
+                    s[1] = block(r, r, &mut pairs);
+                    s[2] = block(l, r, &mut pairs);
+                    s[3] = block(r, l, &mut pairs);
+                }
+                (Some(c), None) | (None, Some(c)) => {
+                    s[0] = block(c, c, &mut pairs);
+                }
+                (None, None) => {}
+            }
+            idx.push(s);
+        }
+        let start = pairs.len();
+        for c in 0..ncells {
+            pairs.push((2 * c, 2 * c));
+            pairs.push((2 * c + 1, 2 * c + 1));
+        }
+        let (matrix, all) = SpdMatrix::from_pairs(2 * ncells, &pairs);
+        let map = |k: u32| {
+            if k == NONE {
+                NONE
+            } else {
+                all[k as usize] as u32
+            }
+        };
+        let slots = idx.iter().map(|s| s.map(|b| b.map(map))).collect();
+        let diag_f = (0..ncells).map(|c| all[start + 2 * c] as u32).collect();
+        let diag_s = (0..ncells).map(|c| all[start + 2 * c + 1] as u32).collect();
+        Self {
+            slots,
+            diag_s,
+            diag_f,
+            pin: !has_outlet,
+            matrix,
+        }
+    }
+
+    /// Fill `G^T A G + diag(0, A_c / lambda)`; `a[d] = [A_ww, A_wv, A_vv]`, `closure[c] =
+    /// Some(A_c / lambda)` in contact cells, `None` where the solid pressure is zero.
+    pub fn assemble(&mut self, geo: &FaceGeometry, a: &[[f64; 3]], closure: &[Option<f64>]) {
+        let vals = self.matrix.values_mut();
+        vals.iter_mut().for_each(|v| *v = 0.0);
+        for (d, s) in self.slots.iter().enumerate() {
+            let l2 = geo.length[d] * geo.length[d];
+            let e = [a[d][0] * l2, a[d][1] * l2, a[d][1] * l2, a[d][2] * l2];
+            for (b, sign) in [(0, 1.0), (1, 1.0), (2, -1.0), (3, -1.0)] {
+                if s[b][0] == NONE {
+                    continue;
+                }
+                for k in 0..4 {
+                    vals[s[b][k] as usize] += sign * e[k];
+                }
+            }
+        }
+        for (c, cl) in closure.iter().enumerate() {
+            let ds = self.diag_s[c] as usize;
+            match cl {
+                Some(w) => vals[ds] += w,
+                None => {
+                    let coupling = vals[ds].abs().max(1e-300);
+                    vals[ds] += 1e6 * coupling;
+                }
+            }
+        }
+        if self.pin {
+            let p = self.diag_f[0] as usize;
+            let d = vals[p];
+            vals[p] += if d > 0.0 { d } else { 1.0 };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::boundary::{Boundaries, Wall};
+    use crate::grid::Grid;
+    use crate::linsolve::{SolverParams, SpdSolver};
+    use crate::operators::FaceDofs;
+
+    /// After the correction the mixture flux is discretely divergence free and the closure holds
+    /// for the increments, `D (v - v*) = -A_c dp_s / lambda`, in the contact cells (the predictor
+    /// satisfies it with `p_s*`), `dp_s = 0` elsewhere; with an
+    /// incompressible packing (`lambda -> inf`) the correction leaves `D v` unchanged.
+    #[test]
+    fn correction_satisfies_the_constraint_and_the_closure() {
+        for outlet in [false, true] {
+            let mut bc = Boundaries::closed_box();
+            if outlet {
+                bc.top = Wall::Outlet { pressure: 0.0 };
+            }
+            let g = Grid::uniform(1.0, 0.6, 10, 6, false).unwrap();
+            let dofs = FaceDofs::new(&g, &bc);
+            let geo = FaceGeometry::new(&g, &bc, &dofs);
+            let n = dofs.n();
+            let nc = g.ncells();
+            let mut op = TwoFieldProjection::new(&geo, nc, bc.has_outlet());
+            // phi, masses, drag varying over decades
+            let phi: Vec<f64> = (0..n)
+                .map(|d| 0.05 + 0.55 * ((d * 7) % 11) as f64 / 10.0)
+                .collect();
+            let (ms, mf): (Vec<f64>, Vec<f64>) = (0..n)
+                .map(|d| (2500.0 * phi[d], 1000.0 * (1.0 - phi[d])))
+                .unzip();
+            let b: Vec<f64> = (0..n).map(|d| 10f64.powi((d % 7) as i32 - 2)).collect();
+            let mob: Vec<[f64; 3]> = (0..n)
+                .map(|d| {
+                    let det = ms[d] * mf[d] + b[d] * (ms[d] + mf[d]);
+                    [
+                        (phi[d] * phi[d] * mf[d] + (1.0 - phi[d]).powi(2) * ms[d] + b[d]) / det,
+                        (phi[d] * mf[d] + b[d]) / det,
+                        (mf[d] + b[d]) / det,
+                    ]
+                })
+                .collect();
+            // contact in the lower half: lambda 1 there, 1e12 in one cell, none above
+            let lambda: Vec<Option<f64>> = (0..nc)
+                .map(|c| match c {
+                    3 => Some(1e12),
+                    c if c < nc / 2 => Some(1.0),
+                    _ => None,
+                })
+                .collect();
+            let closure: Vec<Option<f64>> = lambda
+                .iter()
+                .enumerate()
+                .map(|(c, l)| l.map(|l| g.area(c % 10, c / 10) / l))
+                .collect();
+            op.assemble(&geo, &mob, &closure);
+            assert!(op.matrix.asymmetry() < 1e-14);
+            let v: Vec<f64> = (0..n).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
+            let u: Vec<f64> = (0..n).map(|k| ((k * 5) % 9) as f64 - 4.0).collect();
+            let w: Vec<f64> = (0..n)
+                .map(|d| phi[d] * v[d] + (1.0 - phi[d]) * u[d])
+                .collect();
+            let bw = crate::pressure::rhs(&geo, &w, nc);
+            let mut rhs = vec![0.0; 2 * nc];
+            for c in 0..nc {
+                rhs[2 * c] = bw[c];
+            }
+            let mut z = vec![0.0; 2 * nc];
+            let mut s = SpdSolver::new(
+                "p",
+                SolverParams {
+                    rel_tol: 1e-13,
+                    ..Default::default()
+                },
+            );
+            s.solve(&op.matrix, &rhs, &mut z).unwrap();
+            let dpf: Vec<f64> = (0..nc).map(|c| z[2 * c]).collect();
+            let dps: Vec<f64> = (0..nc).map(|c| z[2 * c + 1]).collect();
+            let (mut gf, mut gs) = (vec![0.0; n], vec![0.0; n]);
+            geo.grad_increment(&dpf, &mut gf);
+            geo.grad_increment(&dps, &mut gs);
+            let w1: Vec<f64> = (0..n)
+                .map(|d| w[d] - mob[d][0] * gf[d] - mob[d][1] * gs[d])
+                .collect();
+            let v1: Vec<f64> = (0..n)
+                .map(|d| v[d] - mob[d][1] * gf[d] - mob[d][2] * gs[d])
+                .collect();
+            let div_w = geo.div(&w1, nc);
+            let div_v0 = geo.div(&v, nc);
+            let div_v = geo.div(&v1, nc);
+            let m = div_w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            assert!(m < 1e-9, "outlet={outlet}: max |D w| = {m:.2e}");
+            for c in 0..nc {
+                match lambda[c] {
+                    Some(l) if l < 1e6 => {
+                        let r = div_v[c] - div_v0[c] + g.area(c % 10, c / 10) * dps[c] / l;
+                        assert!(r.abs() < 1e-8, "closure residual {r:.2e} in cell {c}");
+                    }
+                    Some(_) => assert!(
+                        (div_v[c] - div_v0[c]).abs() < 1e-8,
+                        "an incompressible packing compacted"
+                    ),
+                    None => assert!(
+                        dps[c].abs() < 1e-5 * dps.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+                    ),
+                }
+            }
+        }
+    }
+}

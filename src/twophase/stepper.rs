@@ -1,0 +1,877 @@
+//! One time step of the two-phase model.
+//!
+//! Unknowns: the solid face velocities `v` and the fluid ones `u`, numbered `x = [v; u]` on the same
+//! faces ([`FaceDofs`]: both phases share the normal wall conditions); `p_f`, `p_s`, `phi` at cell
+//! centres. Per face `d` (control area `V_d`, length `A_d`, `phi_d` the area-weighted mean of its two
+//! cells, `phi_e = max(phi_d, phi_empty)`):
+//!
+//! ```text
+//!   m_s = rho_s phi_e V_d,   m_f = rho_f (1 - phi_d) V_d,   b_d = beta(phi_e, |u - v|) V_d
+//! ```
+//!
+//! With the variable-step BDF2 coefficients `a0, a1, a2` of [`crate::timestepper`] (backward Euler on
+//! the first step), `G` the pressure force of [`crate::operators`] (`(G p)_d = A_d (p_R - p_L)`) and
+//! `K_s`, `K_f` the viscous operators of the strain rows of each phase's walls ([`crate::momentum`]):
+//!
+//! 1. the coefficients of the step are those of `phi^n` (phi is transported last, step 6);
+//! 2. coefficients from the iterate `(x_k, p_s,k)` (first the extrapolation to `t^{n+1}`): per cell
+//!    `gammadot_e`, `X`, `mu = mu_eq + tan psi`, `eta_s = min(mu p_s / gammadot_e, eta_max)`,
+//!    `p_c(phi^n, gammadot_e)` and its slope `p_c'`, the closure's `lambda`, and the implicit
+//!    part of the critical pressure, `lambda_c = dt phi p_c'` (the change of `p_c` through the
+//!    change of `phi` that the new `div v` makes in step 6, `dphi = -dt phi div v`); a cell is in
+//!    contact when `phi >= phi_contact` and `p_c - lambda div v_k > 0`, else its `p_s`, `lambda`,
+//!    `lambda_c` and `p_c` are zero; a cell at `phi_max` gets `lambda = eta_max` (it cannot compact);
+//! 3. the coupled predictor, one SPD system in `x* = [v*; u*]`, implicit in the viscous, bulk and
+//!    drag terms (the drag pair `b (v - u)^2 / 2` is positive semi-definite):
+//!
+//!    ```text
+//!      (a0 m_s/dt) v* + K_s(eta_s, lambda + lambda_c) v* + b (v* - u*) =
+//!          -m_s (a1 v^n + a2 v^{n-1})/dt + m_s (g - A_s) - phi_e G p_f,k - G p_c
+//!      (a0 m_f/dt) u* + K_f(eta_f (1 - phi)) u* + b (u* - v*) =
+//!          -m_f (a1 u^n + a2 u^{n-1})/dt + m_f (g - A_f) - (1 - phi_d) G p_f,k
+//!    ```
+//!
+//!    `A_s`, `A_f` the explicit advection of each phase (extrapolated in time with BDF2);
+//! 4. projection on the mixture constraint *and* the closure together
+//!    ([`super::projection`]): the increments of the pore pressure and of the solid pressure move
+//!    each face through the 2x2 elimination of the drag, so that after the correction
+//!    `D(phi_d v + (1 - phi_d) u) = 0` and `D v = -A_c (p_s - p_c) / (lambda + lambda_c)` hold
+//!    exactly. (The sketch of MODEL.md corrects the pore pressure alone; that correction splits
+//!    between the phases by their masses and drag only and compacts a packing against its bulk
+//!    stiffness: a settled bed then carried 10^3-10^4 times its weight in p_s. Departure
+//!    recorded in validation/twophase/README.md.) `p_f = p_f,k + dp_f`;
+//! 5. solid pressure: `p_s = max(0, p_c - (lambda + lambda_c) div v)` in the contact cells;
+//! 6. Picard: repeat 2-5 with the new iterate (and its pore pressure in the predictor) until the
+//!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached; then
+//!    transport `phi^{n+1}` by FCT with the new solid velocity (bounded, conservative;
+//!    [`crate::advection::transport_fct_counted`]: a compressing velocity cannot pack a cell
+//!    beyond `phi_max`, the packing limiter keeps the excess grains in their donor cells).
+//!    Several passes are needed where cells enter or leave contact: with one pass the surface of
+//!    a forming bed oscillates and the step fails (the settling case).
+//!
+//! The step is rejected and retried with a smaller dt when a solve fails, a value is not finite,
+//! phi leaves `[0, phi_max]`, or the end velocities give a Courant number above `cfl_reject`.
+//!
+//! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A`, and the
+//! dissipation rates of the solid shear stress, the bulk term `lambda (div v)^2`, the drag
+//! `b (u - v)^2` and the fluid stress, with the work of the critical pressure `-p_c div v` (the
+//! reversible storage of paper 000's `e_c`) reported beside them, in the budget
+//! `E = E_kin + E_pot + int (dissipation - p_c div v) dt`. Paper 000's inequality (E can only fall)
+//! assumes `p_c(phi)`; with the rate-dependent `p_c(phi, gammadot)` of MODEL.md the critical work is
+//! not a stored energy, and the budget is a check only where `p_c` is small against `p_s`
+//! (measured: validation/twophase/README.md).
+
+use super::projection::TwoFieldProjection;
+use super::{Closure, TwoPhaseModel};
+use crate::advection::{max_courant, momentum_advection, transport_fct_counted};
+use crate::error::{Error, Result};
+use crate::field::{CellField, FaceVelocity};
+use crate::linsolve::{SolveInfo, SpdSolver};
+use crate::model::{Numerics, TimeScheme};
+use crate::momentum::{StressForm, TermSet, ViscousOperator};
+use crate::operators::{DofFace, FaceDofs, FaceGeometry, interp_c2n, velocity_c};
+use crate::physics::closures;
+use crate::pressure;
+use crate::strain::StrainOperator;
+
+/// The coefficient fields of the coupled operator, in the slice passed to its assembly.
+const F_S_CELL: u8 = 0;
+const F_S_NODE: u8 = 1;
+const F_S_BULK: u8 = 2;
+const F_F_CELL: u8 = 3;
+const F_F_NODE: u8 = 4;
+const F_F_BULK: u8 = 5;
+const F_DRAG: u8 = 6;
+
+/// Width of the band below phi_max where a packing counts as full.
+const PHI_MAX_BAND: f64 = 1e-6;
+
+/// The state of a two-phase run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TwoPhaseState {
+    pub t: f64,
+    pub step: u64,
+    pub dt: f64,
+    pub phi: CellField,
+    /// solid velocity (m/s)
+    pub v: FaceVelocity,
+    /// fluid velocity (m/s)
+    pub u: FaceVelocity,
+    /// pore (fluid) pressure (Pa)
+    pub p_f: CellField,
+    /// solid (granular) pressure (Pa)
+    pub p_s: CellField,
+    /// one step back (BDF2): v, u, p_f
+    pub prev: Option<Box<(FaceVelocity, FaceVelocity, CellField)>>,
+    /// the last pressure increment (initial guess of the next projection)
+    pub dp: CellField,
+    /// accumulated energy terms (J per unit depth)
+    pub energy: EnergyAccount,
+}
+
+/// Time integrals of the dissipation rates and of the critical-pressure work.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnergyAccount {
+    pub solid_shear: f64,
+    pub solid_bulk: f64,
+    pub drag: f64,
+    pub fluid_viscous: f64,
+    /// `-int int p_c div v`: the energy stored in (or released from) the critical state
+    pub critical_work: f64,
+    /// work of the outlet pressure on the mixture flux leaving the domain
+    pub outlet_work: f64,
+}
+
+impl EnergyAccount {
+    pub fn total_dissipated(&self) -> f64 {
+        self.solid_shear + self.solid_bulk + self.drag + self.fluid_viscous
+    }
+}
+
+/// The energy of a state (J per unit depth).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Energy {
+    pub kinetic_solid: f64,
+    pub kinetic_fluid: f64,
+    pub potential: f64,
+    /// kinetic + potential + dissipated + critical work + outlet work: non-increasing
+    pub budget: f64,
+}
+
+impl TwoPhaseState {
+    /// A state at rest.
+    pub fn at_rest(
+        grid: &crate::grid::Grid,
+        phi: CellField,
+        p_f: CellField,
+        p_s: CellField,
+    ) -> Self {
+        Self {
+            t: 0.0,
+            step: 0,
+            dt: 0.0,
+            phi,
+            v: FaceVelocity::zeros(grid),
+            u: FaceVelocity::zeros(grid),
+            p_f,
+            p_s,
+            prev: None,
+            dp: CellField::zeros(grid),
+            energy: EnergyAccount::default(),
+        }
+    }
+
+    pub fn all_finite(&self) -> bool {
+        self.phi.all_finite()
+            && self.v.all_finite()
+            && self.u.all_finite()
+            && self.p_f.all_finite()
+            && self.p_s.all_finite()
+    }
+}
+
+/// What one accepted step did.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct TwoPhaseReport {
+    pub dt: f64,
+    pub momentum: SolveInfo,
+    pub pressure: SolveInfo,
+    pub momentum_iters: usize,
+    pub pressure_iters: usize,
+    pub momentum_residual: f64,
+    pub pressure_residual: f64,
+    pub picard_iters: usize,
+    pub picard_change: f64,
+    pub retries: usize,
+    pub courant: f64,
+    pub grain_outflow: f64,
+    /// cells in enduring contact (p_s from the closure)
+    pub contact_cells: usize,
+    /// cells whose incoming grain fluxes the packing limiter cut
+    pub packing_limited: usize,
+}
+
+enum Reject {
+    Solve(Error),
+    Courant(f64),
+    Invalid(String),
+}
+
+/// Per-cell closure coefficients of one iterate.
+#[derive(Clone, Debug)]
+pub struct CellCoefficients {
+    pub gammadot: CellField,
+    /// friction coefficient mu (0 outside contact), the number X, tan psi, phi_eq
+    pub mu: CellField,
+    pub number: CellField,
+    pub tan_psi: CellField,
+    pub phi_eq: CellField,
+    /// solid shear viscosity, bulk viscosity lambda, its critical-pressure part lambda_c
+    pub eta_s: CellField,
+    pub lambda: CellField,
+    pub lambda_c: CellField,
+    /// critical pressure (0 outside contact)
+    pub p_c: CellField,
+    /// contact flag (1 or 0)
+    pub contact: Vec<bool>,
+}
+
+impl CellCoefficients {
+    fn new(g: &crate::grid::Grid) -> Self {
+        let z = CellField::zeros(g);
+        Self {
+            gammadot: z.clone(),
+            mu: z.clone(),
+            number: z.clone(),
+            tan_psi: z.clone(),
+            phi_eq: z.clone(),
+            eta_s: z.clone(),
+            lambda: z.clone(),
+            lambda_c: z.clone(),
+            p_c: z,
+            contact: vec![false; g.ncells()],
+        }
+    }
+}
+
+/// The two-phase solver: operators, factorisations, workspace.
+pub struct TwoPhaseStepper {
+    pub model: TwoPhaseModel,
+    pub num: Numerics,
+    pub dofs: FaceDofs,
+    pub geo: FaceGeometry,
+    pub strain_s: StrainOperator,
+    pub strain_f: StrainOperator,
+    op: ViscousOperator,
+    press: TwoFieldProjection,
+    pub mom_solver: SpdSolver,
+    pub p_solver: SpdSolver,
+    g_dof: Vec<f64>,
+    /// the coefficients of the last iterate (for output)
+    pub coef: CellCoefficients,
+    cell_area: Vec<f64>,
+    /// cell-centre heights (for the potential energy)
+    cell_y: Vec<f64>,
+}
+
+impl TwoPhaseStepper {
+    pub fn new(model: TwoPhaseModel, num: Numerics) -> Result<Self> {
+        let g = &model.grid;
+        let dofs = FaceDofs::new(g, &model.solid_bc);
+        let dofs_f = FaceDofs::new(g, &model.fluid_bc);
+        if dofs_f.faces != dofs.faces {
+            return Err(Error::Other(
+                "walls: the solid and fluid walls number different velocity unknowns".into(),
+            ));
+        }
+        let geo = FaceGeometry::new(g, &model.solid_bc, &dofs);
+        let strain_s = StrainOperator::new(g, &model.solid_bc, &dofs);
+        let strain_f = StrainOperator::new(g, &model.fluid_bc, &dofs);
+        let n = dofs.n();
+        let mut set = TermSet::default();
+        set.push_stress(
+            g,
+            &strain_s,
+            StressForm {
+                deviatoric: true,
+                bulk: true,
+            },
+            0,
+            [F_S_CELL, F_S_NODE, F_S_BULK],
+        );
+        set.push_stress(
+            g,
+            &strain_f,
+            StressForm {
+                deviatoric: true,
+                bulk: false,
+            },
+            n as u32,
+            [F_F_CELL, F_F_NODE, F_F_BULK],
+        );
+        for d in 0..n {
+            set.push_pair(d, d + n, F_DRAG, d, geo.volume[d]);
+        }
+        let op = ViscousOperator::from_terms(
+            2 * n,
+            set,
+            StressForm {
+                deviatoric: true,
+                bulk: true,
+            },
+            None,
+        );
+        let press = TwoFieldProjection::new(&geo, g.ncells(), model.solid_bc.has_outlet());
+        let g_dof = dofs
+            .faces
+            .iter()
+            .map(|f| match f {
+                DofFace::X { .. } => model.gravity[0],
+                DofFace::Y { .. } => model.gravity[1],
+            })
+            .collect();
+        let cell_area = (0..g.ncells())
+            .map(|c| g.area(c % g.nx(), c / g.nx()))
+            .collect();
+        let cell_y = (0..g.ncells()).map(|c| g.y.c(c / g.nx())).collect();
+        let cell_x: Vec<f64> = (0..g.ncells()).map(|c| g.x.c(c % g.nx())).collect();
+        let _ = cell_x;
+        Ok(Self {
+            mom_solver: SpdSolver::new("two-phase momentum", num.momentum_solver),
+            p_solver: SpdSolver::new("pore pressure", num.pressure_solver),
+            coef: CellCoefficients::new(g),
+            dofs,
+            geo,
+            strain_s,
+            strain_f,
+            op,
+            press,
+            g_dof,
+            cell_area,
+            cell_y,
+            model,
+            num,
+        })
+    }
+
+    pub fn phi_max(&self) -> f64 {
+        self.model.phys.phi_max
+    }
+
+    /// Face volume fractions `phi_d` (area-weighted mean of the two cells).
+    pub fn face_phi(&self, phi: &CellField) -> Vec<f64> {
+        let m = self.geo.masses(&self.model.grid, phi);
+        m.iter().zip(&self.geo.volume).map(|(a, v)| a / v).collect()
+    }
+
+    /// Courant rate of both velocities.
+    pub fn courant_rate(&self, s: &TwoPhaseState) -> f64 {
+        let g = &self.model.grid;
+        max_courant(g, &s.v).max(max_courant(g, &s.u))
+    }
+
+    /// The dt for the next step: `cfl / C`, the growth limit and `dt_max`.
+    pub fn propose_dt(&self, s: &TwoPhaseState, dt_max: f64, dt_init: f64) -> f64 {
+        let rate = self.courant_rate(s);
+        let mut dt = if rate > 0.0 {
+            self.num.cfl / rate
+        } else {
+            f64::INFINITY
+        };
+        dt = if s.dt > 0.0 {
+            dt.min(self.num.dt_growth * s.dt)
+        } else {
+            dt.min(dt_init)
+        };
+        dt.min(dt_max)
+    }
+
+    /// Divergence of the solid velocity per cell (1/s).
+    fn div_cells(&self, xv: &[f64]) -> Vec<f64> {
+        let mut d = self.geo.div(xv, self.model.grid.ncells());
+        for (v, a) in d.iter_mut().zip(&self.cell_area) {
+            *v /= a;
+        }
+        d
+    }
+
+    /// Closure coefficients of every cell for `phi`, the solid velocity `xv`, the solid pressure
+    /// `p_s` and the implicit-weight `dt_a0 = dt / a0` (0: no implicit critical-pressure part).
+    pub fn coefficients(&mut self, phi: &CellField, xv: &[f64], p_s: &CellField, dt_a0: f64) {
+        let g = &self.model.grid;
+        let ph = &self.model.phys;
+        let gd = self.strain_s.shear_rate(g, xv);
+        let div = self.div_cells(xv);
+        let c = &mut self.coef;
+        let k_dil = ph.rheology.dilatancy.map_or(0.0, |d| d.k_dil);
+        for k in 0..phi.len() {
+            let gde = (gd[k] * gd[k] + ph.gammadot_reg * ph.gammadot_reg).sqrt();
+            c.gammadot[k] = gd[k];
+            let (p_c, dpc) = if phi[k] >= ph.phi_contact {
+                (
+                    closures::critical_pressure_total(
+                        &ph.rheology,
+                        &ph.jamming,
+                        phi[k],
+                        gde,
+                        ph.d,
+                        ph.rho_s,
+                        ph.eta_f,
+                    ),
+                    closures::critical_pressure_derivative(
+                        &ph.rheology,
+                        &ph.jamming,
+                        phi[k],
+                        gde,
+                        ph.d,
+                        ph.rho_s,
+                        ph.eta_f,
+                    ),
+                )
+            } else {
+                (0.0, 0.0)
+            };
+            let lambda = match ph.closure {
+                Closure::CriticalPressure { k_p } => 1.0 / (k_p * gde),
+                Closure::TanPsi => dpc.max(0.0) / (k_dil * gde),
+            };
+            // a packing at phi_max cannot compact further: its bulk viscosity is the cap (the
+            // transport's packing limiter holds phi there; the momentum has to agree with it)
+            let lambda = if phi[k] >= ph.phi_max - PHI_MAX_BAND {
+                ph.eta_max
+            } else {
+                lambda
+            };
+            let lambda_c = dt_a0 * phi[k] * dpc.max(0.0);
+            let contact = phi[k] >= ph.phi_contact && p_c - lambda * div[k] > 0.0;
+            c.contact[k] = contact;
+            let loc = ph
+                .rheology
+                .local(phi[k], gde, p_s[k], ph.d, ph.rho_s, ph.eta_f);
+            c.number[k] = loc.x.min(1e6);
+            c.phi_eq[k] = loc.phi_eq;
+            if contact {
+                c.p_c[k] = p_c;
+                c.lambda[k] = lambda.min(ph.eta_max);
+                c.lambda_c[k] = lambda_c;
+                c.mu[k] = loc.mu.max(0.0);
+                c.tan_psi[k] = loc.tan_psi;
+                c.eta_s[k] = (c.mu[k] * p_s[k].max(0.0) / gde).min(ph.eta_max);
+            } else {
+                c.p_c[k] = 0.0;
+                c.lambda[k] = 0.0;
+                c.lambda_c[k] = 0.0;
+                c.mu[k] = 0.0;
+                c.tan_psi[k] = 0.0;
+                c.eta_s[k] = 0.0;
+            }
+        }
+    }
+
+    /// Drag coefficients `beta` on every face (kg m^-3 s^-1) for face fractions `phi_e` and the
+    /// slip of the iterate (cell-centred magnitude averaged to the faces).
+    fn face_drag(&self, phi_e: &[f64], v: &FaceVelocity, u: &FaceVelocity) -> Vec<f64> {
+        let g = &self.model.grid;
+        let ph = &self.model.phys;
+        let (vx, vy) = velocity_c(g, v);
+        let (ux, uy) = velocity_c(g, u);
+        let mut slip = CellField::zeros(g);
+        for k in 0..slip.len() {
+            slip[k] = ((ux[k] - vx[k]).powi(2) + (uy[k] - vy[k]).powi(2)).sqrt();
+        }
+        let sf = self.face_phi(&slip);
+        (0..phi_e.len())
+            .map(|d| ph.drag.beta(phi_e[d], sf[d], ph.eta_f, ph.rho_f, ph.d))
+            .collect()
+    }
+
+    /// Energy of a state.
+    pub fn energy(&self, s: &TwoPhaseState) -> Energy {
+        let g = &self.model.grid;
+        let ph = &self.model.phys;
+        let phi_d = self.face_phi(&s.phi);
+        let xv = self.dofs.gather(g, &s.v);
+        let xu = self.dofs.gather(g, &s.u);
+        let mut e = Energy::default();
+        for d in 0..xv.len() {
+            let vol = self.geo.volume[d];
+            e.kinetic_solid += 0.5 * ph.rho_s * phi_d[d] * vol * xv[d] * xv[d];
+            e.kinetic_fluid += 0.5 * ph.rho_f * (1.0 - phi_d[d]) * vol * xu[d] * xu[d];
+        }
+        for c in 0..s.phi.len() {
+            let rho = ph.rho_s * s.phi[c] + ph.rho_f * (1.0 - s.phi[c]);
+            let x = g.x.c(c % g.nx());
+            e.potential -= rho
+                * (self.model.gravity[0] * x + self.model.gravity[1] * self.cell_y[c])
+                * self.cell_area[c];
+        }
+        e.budget = e.kinetic_solid
+            + e.kinetic_fluid
+            + e.potential
+            + s.energy.total_dissipated()
+            + s.energy.critical_work
+            + s.energy.outlet_work;
+        e
+    }
+
+    fn attempt(
+        &mut self,
+        state: &TwoPhaseState,
+        dt: f64,
+    ) -> std::result::Result<(TwoPhaseState, TwoPhaseReport), Reject> {
+        let grid = self.model.grid.clone();
+        let g = &grid;
+        let ph = self.model.phys;
+        let n = self.dofs.n();
+        let nc = g.ncells();
+        let prev = match (self.num.time_scheme, &state.prev) {
+            (TimeScheme::Bdf2, Some(p)) if state.dt > 0.0 => Some(p.as_ref()),
+            _ => None,
+        };
+        let (a0, a1, a2, w) = match prev {
+            Some(_) => {
+                let w = dt / state.dt;
+                (
+                    (1.0 + 2.0 * w) / (1.0 + w),
+                    -(1.0 + w),
+                    w * w / (1.0 + w),
+                    w,
+                )
+            }
+            None => (1.0, -1.0, 0.0, 0.0),
+        };
+        let extrapolate = |a: &[f64], b: &[f64], c: f64| -> Vec<f64> {
+            a.iter().zip(b).map(|(x, y)| x + c * (x - y)).collect()
+        };
+        // the coefficients of the step are those of phi^n; phi is transported last, with the new
+        // solid velocity, so that the implicit critical-pressure term sees the compaction it makes
+        let phi = state.phi.clone();
+        let phi_d = self.face_phi(&phi);
+        let phi_e: Vec<f64> = phi_d.iter().map(|p| p.max(ph.phi_empty)).collect();
+        let m_s: Vec<f64> = (0..n)
+            .map(|d| ph.rho_s * phi_e[d] * self.geo.volume[d])
+            .collect();
+        let m_f: Vec<f64> = (0..n)
+            .map(|d| ph.rho_f * (1.0 - phi_d[d]) * self.geo.volume[d])
+            .collect();
+        let mut mass_dt = Vec::with_capacity(2 * n);
+        mass_dt.extend(m_s.iter().map(|m| a0 * m / dt));
+        mass_dt.extend(m_f.iter().map(|m| a0 * m / dt));
+        // explicit parts: history, gravity, advection, old pore pressure
+        let adv = |vel: &FaceVelocity, bc, vp: Option<&FaceVelocity>| -> Vec<f64> {
+            match vp {
+                None => momentum_advection(g, bc, &self.dofs, vel, dt, self.num.limiter),
+                Some(p) => {
+                    let an = momentum_advection(g, bc, &self.dofs, vel, 0.0, self.num.limiter);
+                    let ap = momentum_advection(g, bc, &self.dofs, p, 0.0, self.num.limiter);
+                    an.iter()
+                        .zip(&ap)
+                        .map(|(x, y)| (1.0 + w) * x - w * y)
+                        .collect()
+                }
+            }
+        };
+        let adv_s = adv(&state.v, &self.model.solid_bc, prev.map(|p| &p.0));
+        let adv_f = adv(&state.u, &self.model.fluid_bc, prev.map(|p| &p.1));
+        let xv_n = self.dofs.gather(g, &state.v);
+        let xu_n = self.dofs.gather(g, &state.u);
+        let xv_p = prev.map(|p| self.dofs.gather(g, &p.0));
+        let xu_p = prev.map(|p| self.dofs.gather(g, &p.1));
+        let mut gp = vec![0.0; n];
+        let mut rhs_base = vec![0.0; 2 * n];
+        for d in 0..n {
+            let hs = -a1 * xv_n[d] - xv_p.as_ref().map_or(0.0, |x| a2 * x[d]);
+            let hf = -a1 * xu_n[d] - xu_p.as_ref().map_or(0.0, |x| a2 * x[d]);
+            rhs_base[d] = m_s[d] * hs / dt + m_s[d] * (self.g_dof[d] - adv_s[d]);
+            rhs_base[n + d] = m_f[d] * hf / dt + m_f[d] * (self.g_dof[d] - adv_f[d]);
+        }
+        // the fluid stress coefficients (Jackson's form)
+        let mut eta_fc = CellField::zeros(g);
+        for k in 0..nc {
+            eta_fc[k] = ph.eta_f * ph.fluid_stress.eta_eff_ratio(phi[k]) * (1.0 - phi[k]);
+        }
+        let eta_fn = interp_c2n(g, &eta_fc);
+
+        let mut report = TwoPhaseReport {
+            dt,
+            ..Default::default()
+        };
+        // the first iterate: extrapolated to t^{n+1}
+        let (mut xv_k, mut xu_k) = match (&xv_p, &xu_p) {
+            (Some(vp), Some(up)) => (extrapolate(&xv_n, vp, w), extrapolate(&xu_n, up, w)),
+            _ => (xv_n.clone(), xu_n.clone()),
+        };
+        let mut ps_k = state.p_s.clone();
+        let mut pf_k = state.p_f.clone();
+        let mut last_dp = state.dp.as_slice().to_vec();
+        let mut gdp = vec![0.0; n];
+        let mut gdps = vec![0.0; n];
+        let mut mob = vec![[0.0; 3]; n];
+        let mut closure_w: Vec<Option<f64>> = vec![None; nc];
+        let mut beta = vec![0.0; n];
+        let mut p_eff = CellField::zeros(g);
+        let mut lam_tot = CellField::zeros(g);
+        let mut vel_v = state.v.clone();
+        let mut vel_u = state.u.clone();
+        for it in 0..self.num.picard_max_iters.max(1) {
+            self.dofs.scatter(g, &xv_k, &mut vel_v);
+            self.dofs.scatter(g, &xu_k, &mut vel_u);
+            self.coefficients(&phi, &xv_k, &ps_k, dt);
+            beta = self.face_drag(&phi_e, &vel_v, &vel_u);
+            let c = &self.coef;
+            for k in 0..nc {
+                lam_tot[k] = c.lambda[k] + c.lambda_c[k];
+                p_eff[k] = c.p_c[k];
+            }
+            let eta_sn = interp_c2n(g, &c.eta_s);
+            let fields: [&[f64]; 7] = [
+                c.eta_s.as_slice(),
+                eta_sn.as_slice(),
+                lam_tot.as_slice(),
+                eta_fc.as_slice(),
+                eta_fn.as_slice(),
+                &[],
+                &beta,
+            ];
+            self.op.assemble_fields(&mass_dt, &fields, 1.0);
+            // the pore pressure of the iterate (p_f^n on the first pass): later passes converge
+            // the splitting of the projection
+            let mut rhs = rhs_base.clone();
+            self.geo.grad_p(&pf_k, &mut gp);
+            let mut gpc = vec![0.0; n];
+            self.geo.grad_increment(p_eff.as_slice(), &mut gpc);
+            for d in 0..n {
+                rhs[d] -= gpc[d] + phi_e[d] * gp[d];
+                rhs[n + d] -= (1.0 - phi_d[d]) * gp[d];
+            }
+            let x_k: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
+            self.op.add_rhs_fields(&x_k, &x_k, &fields, 1.0, &mut rhs);
+            let mut x_star = x_k.clone();
+            let mi = self
+                .mom_solver
+                .solve(&self.op.matrix, &rhs, &mut x_star)
+                .map_err(Reject::Solve)?;
+            // the two-field projection (pore and solid pressure) with the drag eliminated per face
+            let mut w_star = vec![0.0; n];
+            for d in 0..n {
+                let b = beta[d] * self.geo.volume[d];
+                let ms = mass_dt[d];
+                let mf = mass_dt[n + d];
+                let det = ms * mf + b * (ms + mf);
+                let ph_d = phi_d[d];
+                mob[d] = [
+                    (ph_d * ph_d * mf + (1.0 - ph_d).powi(2) * ms + b) / det,
+                    (ph_d * mf + b) / det,
+                    (mf + b) / det,
+                ];
+                w_star[d] = ph_d * x_star[d] + (1.0 - ph_d) * x_star[n + d];
+            }
+            for k in 0..nc {
+                closure_w[k] = (self.coef.contact[k] && lam_tot[k] > 0.0)
+                    .then(|| self.cell_area[k] / lam_tot[k]);
+            }
+            self.press.assemble(&self.geo, &mob, &closure_w);
+            let bw = pressure::rhs(&self.geo, &w_star, nc);
+            let mut rhs_p = vec![0.0; 2 * nc];
+            let mut z = vec![0.0; 2 * nc];
+            for k in 0..nc {
+                rhs_p[2 * k] = bw[k];
+                z[2 * k] = last_dp[k];
+            }
+            let pi = self
+                .p_solver
+                .solve(&self.press.matrix, &rhs_p, &mut z)
+                .map_err(Reject::Solve)?;
+            let dp: Vec<f64> = (0..nc).map(|k| z[2 * k]).collect();
+            let dps: Vec<f64> = (0..nc).map(|k| z[2 * k + 1]).collect();
+            self.geo.grad_increment(&dp, &mut gdp);
+            self.geo.grad_increment(&dps, &mut gdps);
+            let mut xv_new = vec![0.0; n];
+            let mut xu_new = vec![0.0; n];
+            for d in 0..n {
+                let dw = -(mob[d][0] * gdp[d] + mob[d][1] * gdps[d]);
+                let dv = -(mob[d][1] * gdp[d] + mob[d][2] * gdps[d]);
+                xv_new[d] = x_star[d] + dv;
+                xu_new[d] = x_star[n + d] + (dw - phi_d[d] * dv) / (1.0 - phi_d[d]);
+            }
+            let mut pf_new = pf_k.clone();
+            for k in 0..nc {
+                pf_new[k] += dp[k];
+            }
+            // solid pressure from the closure
+            let div = self.div_cells(&xv_new);
+            let mut ps_new = CellField::zeros(g);
+            for k in 0..nc {
+                if self.coef.contact[k] {
+                    ps_new[k] = (p_eff[k] - lam_tot[k] * div[k]).max(0.0);
+                }
+            }
+            let (mut num, mut den) = (0.0, 0.0);
+            for d in 0..n {
+                num += (xv_new[d] - xv_k[d]).powi(2) + (xu_new[d] - xu_k[d]).powi(2);
+                den += xv_new[d].powi(2) + xu_new[d].powi(2);
+            }
+            report.picard_change = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
+            report.picard_iters = it + 1;
+            report.momentum = mi;
+            report.pressure = pi;
+            report.momentum_iters += mi.iterations;
+            report.pressure_iters += pi.iterations;
+            report.momentum_residual = report.momentum_residual.max(mi.rel_residual);
+            report.pressure_residual = report.pressure_residual.max(pi.rel_residual);
+            xv_k = xv_new;
+            xu_k = xu_new;
+            ps_k = ps_new;
+            pf_k = pf_new;
+            last_dp = dp;
+            if report.picard_change < self.num.picard_tol {
+                break;
+            }
+        }
+        report.contact_cells = self.coef.contact.iter().filter(|c| **c).count();
+        let mut v = state.v.clone();
+        let mut u = state.u.clone();
+        self.dofs.scatter(g, &xv_k, &mut v);
+        self.dofs.scatter(g, &xu_k, &mut u);
+        // transport with the new solid velocity (bounded, conservative)
+        let (phi_new, outflow, limited) = transport_fct_counted(
+            g,
+            &self.model.solid_bc,
+            &state.phi,
+            &v,
+            dt,
+            ph.phi_max,
+            self.num.phi_flux,
+        );
+        report.grain_outflow = outflow;
+        report.packing_limited = limited;
+        if limited > 0 && self.model.phys.reject_packing_limited {
+            return Err(Reject::Invalid(format!(
+                "the transport packed {limited} cells beyond phi_max"
+            )));
+        }
+        if !phi_new.all_finite() {
+            return Err(Reject::Invalid("phi is not finite".into()));
+        }
+        let tol = 1e-12;
+        let (lo, hi) = (phi_new.min(), phi_new.max());
+        if lo < -tol || hi > ph.phi_max + tol {
+            return Err(Reject::Invalid(format!(
+                "phi left [0, {}]: min {lo:.3e}, max {hi:.6}",
+                ph.phi_max
+            )));
+        }
+        // energy: dissipation rates at the new level (the implicit terms' own rates)
+        let mut energy = state.energy;
+        {
+            let c = &self.coef;
+            let eta_sn = interp_c2n(g, &c.eta_s);
+            let lam: Vec<f64> = c.lambda.as_slice().to_vec();
+            let fields: [&[f64]; 7] = [
+                c.eta_s.as_slice(),
+                eta_sn.as_slice(),
+                &lam,
+                eta_fc.as_slice(),
+                eta_fn.as_slice(),
+                &[],
+                &beta,
+            ];
+            let x: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
+            let r = self.op.dissipation_by_field(&x, &fields);
+            energy.solid_shear += dt * (r[F_S_CELL as usize] + r[F_S_NODE as usize]);
+            energy.solid_bulk += dt * r[F_S_BULK as usize];
+            energy.fluid_viscous += dt * (r[F_F_CELL as usize] + r[F_F_NODE as usize]);
+            energy.drag += dt * r[F_DRAG as usize];
+            let div = self.div_cells(&xv_k);
+            let mut wc = 0.0;
+            for k in 0..nc {
+                // the elastic part lambda_c acts with p_c: both are the critical-state pressure
+                wc -= (p_eff[k] - c.lambda_c[k] * div[k]) * div[k] * self.cell_area[k];
+            }
+            energy.critical_work += dt * wc;
+            // outlet: power of the outlet pressure on the outgoing mixture flux
+            let mut pw = 0.0;
+            for d in 0..n {
+                let outl = self.geo.low[d].is_none() as i32 as f64
+                    - self.geo.high[d].is_none() as i32 as f64;
+                if outl != 0.0 {
+                    let wflux = phi_d[d] * xv_k[d] + (1.0 - phi_d[d]) * xu_k[d];
+                    pw -= outl * self.geo.outlet_pressure[d] * self.geo.length[d] * wflux;
+                }
+            }
+            energy.outlet_work += dt * pw;
+        }
+        let keep_prev = self.num.time_scheme == TimeScheme::Bdf2;
+        let next = TwoPhaseState {
+            t: state.t + dt,
+            step: state.step + 1,
+            dt,
+            phi: phi_new,
+            v,
+            u,
+            p_f: pf_k,
+            p_s: ps_k,
+            prev: keep_prev
+                .then(|| Box::new((state.v.clone(), state.u.clone(), state.p_f.clone()))),
+            dp: CellField::from_vec(g, last_dp),
+            energy,
+        };
+        if !next.all_finite() {
+            return Err(Reject::Invalid("a field is not finite".into()));
+        }
+        report.courant = dt * self.courant_rate(&next);
+        if report.courant > self.num.cfl_reject {
+            return Err(Reject::Courant(report.courant));
+        }
+        Ok((next, report))
+    }
+
+    /// Advance by one accepted step, halving dt (or cutting it to the Courant limit) until accepted.
+    pub fn advance(&mut self, state: &mut TwoPhaseState, dt: f64) -> Result<TwoPhaseReport> {
+        let mut dt = dt;
+        let mut retries = 0;
+        loop {
+            match self.attempt(state, dt) {
+                Ok((next, mut rep)) => {
+                    rep.retries = retries;
+                    *state = next;
+                    return Ok(rep);
+                }
+                Err(why) => {
+                    let message = match &why {
+                        Reject::Solve(e) => e.to_string(),
+                        Reject::Courant(c) => format!("Courant number {c:.3} above cfl_reject"),
+                        Reject::Invalid(m) => m.clone(),
+                    };
+                    let new_dt = match why {
+                        Reject::Courant(c) => dt * self.num.cfl / c,
+                        _ => 0.5 * dt,
+                    };
+                    retries += 1;
+                    self.mom_solver.invalidate();
+                    self.p_solver.invalidate();
+                    if new_dt < self.num.dt_min || retries > 30 {
+                        return Err(Error::Step {
+                            step: state.step + 1,
+                            t: state.t,
+                            message: format!(
+                                "{message}; dt reduced to {new_dt:.3e} without success"
+                            ),
+                        });
+                    }
+                    dt = new_dt;
+                }
+            }
+        }
+    }
+
+    /// Hydrostatic pore pressure of the fluid and the lithostatic solid pressure (the buoyant
+    /// weight of the grains above, in the contact cells): the initial state of a packing at rest.
+    pub fn rest_pressures(&self, phi: &CellField, p_top: f64) -> (CellField, CellField) {
+        let g = &self.model.grid;
+        let ph = &self.model.phys;
+        let gy = -self.model.gravity[1];
+        let mut p_f = CellField::zeros(g);
+        let mut p_s = CellField::zeros(g);
+        for i in 0..g.nx() {
+            // integrated down from the top, trapezoidal between cell centres
+            let (mut pf, mut ws) = (p_top, 0.0);
+            for j in (0..g.ny()).rev() {
+                let k = g.cell(i, j);
+                let h = g.y.w(j);
+                let (df, ds) = if j + 1 == g.ny() {
+                    (0.5 * h, 0.5 * h * phi[k])
+                } else {
+                    let ka = g.cell(i, j + 1);
+                    let ha = g.y.w(j + 1);
+                    (0.5 * (h + ha), 0.5 * (h * phi[k] + ha * phi[ka]))
+                };
+                pf += gy * ph.rho_f * df;
+                ws += gy * (ph.rho_s - ph.rho_f) * ds;
+                p_f[k] = pf;
+                p_s[k] = if phi[k] >= ph.phi_contact { ws } else { 0.0 };
+            }
+        }
+        (p_f, p_s)
+    }
+}
