@@ -64,10 +64,66 @@ pub struct StepReport {
 }
 
 /// Why an attempt was not accepted.
-enum Reject {
+pub(crate) enum Reject {
     Solve(Error),
     Courant(f64),
     Invalid(String),
+}
+
+/// The variable-step BDF2 coefficients `(a0, a1, a2, w)` for the step `dt` after the step
+/// `dt_prev` (`w = dt / dt_prev`); backward Euler `(1, -1, 0, 0)` without a previous level.
+pub(crate) fn bdf2_coefficients(has_prev: bool, dt: f64, dt_prev: f64) -> (f64, f64, f64, f64) {
+    if has_prev {
+        let w = dt / dt_prev;
+        (
+            (1.0 + 2.0 * w) / (1.0 + w),
+            -(1.0 + w),
+            w * w / (1.0 + w),
+            w,
+        )
+    } else {
+        (1.0, -1.0, 0.0, 0.0)
+    }
+}
+
+/// Try `attempt(dt)` until it is accepted, halving dt (or cutting it to the Courant limit of the
+/// rejected end velocity), calling `on_reject` after each rejection; fails below `dt_min` or after
+/// 30 retries. Returns the accepted result and the number of retries.
+pub(crate) fn with_retries<T>(
+    num: &Numerics,
+    step: u64,
+    t: f64,
+    mut dt: f64,
+    mut attempt: impl FnMut(f64) -> std::result::Result<T, Reject>,
+    mut on_reject: impl FnMut(),
+) -> Result<(T, usize)> {
+    let mut retries = 0;
+    loop {
+        match attempt(dt) {
+            Ok(r) => return Ok((r, retries)),
+            Err(why) => {
+                let message = match &why {
+                    Reject::Solve(e) => e.to_string(),
+                    Reject::Courant(c) => format!("Courant number {c:.3} above cfl_reject"),
+                    Reject::Invalid(m) => m.clone(),
+                };
+                let new_dt = match why {
+                    Reject::Courant(c) => dt * num.cfl / c,
+                    _ => 0.5 * dt,
+                };
+                retries += 1;
+                on_reject();
+                if new_dt < num.dt_min || retries > 30 {
+                    return Err(Error::Step {
+                        step: step + 1,
+                        t,
+                        message: format!("{message}; dt reduced to {new_dt:.3e} without success"),
+                    });
+                }
+                dt = new_dt;
+            }
+        }
+    }
 }
 
 /// The solver of a model: operators, their factorisations and workspace.
@@ -213,18 +269,7 @@ impl Stepper {
             _ => None,
         };
         // BDF2 with variable steps (w = dt_n / dt_{n-1}); backward Euler on the first step
-        let (a0, a1, a2, w) = match prev {
-            Some(_) => {
-                let w = dt / state.dt;
-                (
-                    (1.0 + 2.0 * w) / (1.0 + w),
-                    -(1.0 + w),
-                    w * w / (1.0 + w),
-                    w,
-                )
-            }
-            None => (1.0, -1.0, 0.0, 0.0),
-        };
+        let (a0, a1, a2, w) = bdf2_coefficients(prev.is_some(), dt, state.dt);
         let theta = if prev.is_some() { 1.0 } else { self.num.theta };
         // the transport velocity: u^n, or the extrapolated mid-step u^{n+1/2} (divergence free)
         let extrapolate = |a: &[f64], b: &[f64], c: f64| -> Vec<f64> {
@@ -383,40 +428,23 @@ impl Stepper {
     /// Advance by one accepted step, starting from `dt` and halving it (or cutting it to the
     /// Courant limit of the rejected end velocity) until the step is accepted.
     pub fn advance(&mut self, state: &mut State, dt: f64) -> Result<StepReport> {
-        let mut dt = dt;
-        let mut retries = 0;
-        loop {
-            match self.attempt(state, dt) {
-                Ok((next, mut rep)) => {
-                    rep.retries = retries;
-                    *state = next;
-                    return Ok(rep);
-                }
-                Err(why) => {
-                    let message = match &why {
-                        Reject::Solve(e) => e.to_string(),
-                        Reject::Courant(c) => format!("Courant number {c:.3} above cfl_reject"),
-                        Reject::Invalid(m) => m.clone(),
-                    };
-                    let new_dt = match why {
-                        Reject::Courant(c) => dt * self.num.cfl / c,
-                        _ => 0.5 * dt,
-                    };
-                    retries += 1;
-                    self.mom_solver.invalidate();
-                    self.p_solver.invalidate();
-                    if new_dt < self.num.dt_min || retries > 30 {
-                        return Err(Error::Step {
-                            step: state.step + 1,
-                            t: state.t,
-                            message: format!(
-                                "{message}; dt reduced to {new_dt:.3e} without success"
-                            ),
-                        });
-                    }
-                    dt = new_dt;
-                }
-            }
-        }
+        let (step, t) = (state.step, state.t);
+        let num = self.num;
+        let this = std::cell::RefCell::new(self);
+        let ((next, mut rep), retries) = with_retries(
+            &num,
+            step,
+            t,
+            dt,
+            |dt| this.borrow_mut().attempt(state, dt),
+            || {
+                let mut s = this.borrow_mut();
+                s.mom_solver.invalidate();
+                s.p_solver.invalidate();
+            },
+        )?;
+        rep.retries = retries;
+        *state = next;
+        Ok(rep)
     }
 }

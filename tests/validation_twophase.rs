@@ -178,3 +178,68 @@ fn a_packed_bed_under_clear_fluid_stays_at_rest() {
     assert!((ps_bottom / ps.at(0, 0) - 1.0).abs() < 0.02);
     assert!(dev < 1e-3 * weight);
 }
+
+/// Exploration of the Rondon et al. (2011) loose column (ignored: not yet a validation case):
+/// 6 cm x 4.8 cm at phi = 0.55 (or 4.2 cm at 0.60 with PHI_I=0.6) in a 25 cm x 8 cm tank of water-glycerol, 75 x 24 cells, rough
+/// (no-slip) bottom, open top; the 003 rheology with the critical-pressure closure. Reports the
+/// front and the base excess pore pressure over the first `t_end` seconds.
+#[test]
+#[ignore]
+fn rondon_loose_column_explore() {
+    let t_end: f64 = std::env::var("T_END").map_or(0.2, |v| v.parse().unwrap());
+    let (lx, ly, nx, ny) = (0.25, 0.08, 75, 24);
+    let grid = Grid::uniform(lx, ly, nx, ny, false).unwrap();
+    let mut bc = Boundaries::closed_box();
+    bc.top = Wall::Outlet { pressure: 0.0 };
+    let mut phys = beads(1e-3, 1e-4);
+    phys.d = 225e-6;
+    phys.rho_f = 1010.0;
+    phys.eta_f = 1010.0 * 1.2e-5;
+    let mut fluid_bc = bc;
+    fluid_bc.left = Wall::FreeSlip;
+    fluid_bc.right = Wall::FreeSlip;
+    let model = TwoPhaseModel::new(grid.clone(), bc, fluid_bc, [0.0, -G], phys).unwrap();
+    let mut st = TwoPhaseStepper::new(model, numerics()).unwrap();
+    // PHI_I = 0.55 (loose, 4.8 cm high) or 0.60 (dense, 4.2 cm high)
+    let phi_i: f64 = std::env::var("PHI_I").map_or(0.55, |v| v.parse().unwrap());
+    let h_i = if phi_i > 0.575 { 0.042 } else { 0.048 };
+    let phi = CellField::from_fn(&grid, |x, y| if x < 0.06 && y < h_i { phi_i } else { 0.0 });
+    let (pf, ps) = st.rest_pressures(&phi, 0.0);
+    let pf_hyd = pf.clone();
+    let mut s = TwoPhaseState::at_rest(&grid, phi, pf, ps);
+    let m0 = s.phi.integral(&grid);
+    let wall = std::time::Instant::now();
+    let mut next = 0.0;
+    while s.t < t_end {
+        let dt = st.propose_dt(&s, 1e-2, 1e-5);
+        let rep = st.advance(&mut s, dt).unwrap();
+        if s.t >= next {
+            next += t_end / 10.0;
+            // front: the farthest column holding more than one grain of material
+            let mut xf = 0.0;
+            for i in 0..nx {
+                let h: f64 = (0..ny).map(|j| s.phi.at(i, j) * grid.y.w(j)).sum::<f64>() / phi_i;
+                if h >= phys.d {
+                    xf = grid.x.node(i + 1);
+                }
+            }
+            let ib = grid.x.locate(0.025);
+            println!(
+                "t {:.4} steps {} dt {:.2e} front {:.4} m  base excess p_f(x=2.5 cm) {:.2} Pa  p_s max {:.1}  phi [{:.3e}, {:.4}]  vmax {:.3e}  picard {} contact {} mass {:.1e}  wall {:.1} s",
+                s.t,
+                s.step,
+                rep.dt,
+                xf,
+                s.p_f.at(ib, 0) - pf_hyd.at(ib, 0),
+                s.p_s.max(),
+                s.phi.min(),
+                s.phi.max(),
+                s.v.x.max_abs().max(s.v.y.max_abs()),
+                rep.picard_iters,
+                rep.contact_cells,
+                (s.phi.integral(&grid) / m0 - 1.0).abs(),
+                wall.elapsed().as_secs_f64()
+            );
+        }
+    }
+}

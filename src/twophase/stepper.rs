@@ -73,6 +73,7 @@ use crate::operators::{DofFace, FaceDofs, FaceGeometry, interp_c2n, velocity_c};
 use crate::physics::closures;
 use crate::pressure;
 use crate::strain::StrainOperator;
+use crate::timestepper::{Reject, bdf2_coefficients, with_retries};
 
 /// The coefficient fields of the coupled operator, in the slice passed to its assembly.
 const F_S_CELL: u8 = 0;
@@ -189,12 +190,6 @@ pub struct TwoPhaseReport {
     pub contact_cells: usize,
     /// cells whose incoming grain fluxes the packing limiter cut
     pub packing_limited: usize,
-}
-
-enum Reject {
-    Solve(Error),
-    Courant(f64),
-    Invalid(String),
 }
 
 /// Per-cell closure coefficients of one iterate.
@@ -508,18 +503,7 @@ impl TwoPhaseStepper {
             (TimeScheme::Bdf2, Some(p)) if state.dt > 0.0 => Some(p.as_ref()),
             _ => None,
         };
-        let (a0, a1, a2, w) = match prev {
-            Some(_) => {
-                let w = dt / state.dt;
-                (
-                    (1.0 + 2.0 * w) / (1.0 + w),
-                    -(1.0 + w),
-                    w * w / (1.0 + w),
-                    w,
-                )
-            }
-            None => (1.0, -1.0, 0.0, 0.0),
-        };
+        let (a0, a1, a2, w) = bdf2_coefficients(prev.is_some(), dt, state.dt);
         let extrapolate = |a: &[f64], b: &[f64], c: f64| -> Vec<f64> {
             a.iter().zip(b).map(|(x, y)| x + c * (x - y)).collect()
         };
@@ -808,41 +792,24 @@ impl TwoPhaseStepper {
 
     /// Advance by one accepted step, halving dt (or cutting it to the Courant limit) until accepted.
     pub fn advance(&mut self, state: &mut TwoPhaseState, dt: f64) -> Result<TwoPhaseReport> {
-        let mut dt = dt;
-        let mut retries = 0;
-        loop {
-            match self.attempt(state, dt) {
-                Ok((next, mut rep)) => {
-                    rep.retries = retries;
-                    *state = next;
-                    return Ok(rep);
-                }
-                Err(why) => {
-                    let message = match &why {
-                        Reject::Solve(e) => e.to_string(),
-                        Reject::Courant(c) => format!("Courant number {c:.3} above cfl_reject"),
-                        Reject::Invalid(m) => m.clone(),
-                    };
-                    let new_dt = match why {
-                        Reject::Courant(c) => dt * self.num.cfl / c,
-                        _ => 0.5 * dt,
-                    };
-                    retries += 1;
-                    self.mom_solver.invalidate();
-                    self.p_solver.invalidate();
-                    if new_dt < self.num.dt_min || retries > 30 {
-                        return Err(Error::Step {
-                            step: state.step + 1,
-                            t: state.t,
-                            message: format!(
-                                "{message}; dt reduced to {new_dt:.3e} without success"
-                            ),
-                        });
-                    }
-                    dt = new_dt;
-                }
-            }
-        }
+        let (step, t) = (state.step, state.t);
+        let num = self.num;
+        let this = std::cell::RefCell::new(self);
+        let ((next, mut rep), retries) = with_retries(
+            &num,
+            step,
+            t,
+            dt,
+            |dt| this.borrow_mut().attempt(state, dt),
+            || {
+                let mut s = this.borrow_mut();
+                s.mom_solver.invalidate();
+                s.p_solver.invalidate();
+            },
+        )?;
+        rep.retries = retries;
+        *state = next;
+        Ok(rep)
     }
 
     /// Hydrostatic pore pressure of the fluid and the lithostatic solid pressure (the buoyant
