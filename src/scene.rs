@@ -41,6 +41,9 @@ pub struct SceneFile {
     pub output: OutputSpec,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub collapse: Option<CollapseSpec>,
+    /// the two-phase (Jackson) model: grains and fluid with their own velocities
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub two_phase: Option<TwoPhaseSpec>,
 }
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
@@ -170,7 +173,10 @@ pub struct GrainsSpec {
     /// maximum (random close) packing fraction
     #[serde(default = "default_phi_max")]
     pub phi_max: f64,
-    pub rheology: RheologySpec,
+    /// the friction law of the one-velocity model (a two-phase scene gives its rheology in
+    /// `[two_phase.rheology]` instead)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rheology: Option<RheologySpec>,
     #[serde(default)]
     pub regularisation: Regularisation,
     /// how granular and fluid viscosities combine in a cell holding both: "arithmetic" or "harmonic"
@@ -188,6 +194,59 @@ fn default_phi_max() -> f64 {
 pub enum RheologySpec {
     /// mu(I) of Jop, Forterre & Pouliquen (2006)
     MuI { mu_s: f64, mu_2: f64, i_0: f64 },
+}
+
+/// The two-phase model of a scene (`[two_phase]`): closures, constants and the walls of the fluid
+/// where they differ from `[boundary]` (which then holds for the grains). The grains' density,
+/// diameter and largest fraction come from `[grains]`, the fluid's from `[fluid]`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TwoPhaseSpec {
+    /// drag law, e.g. `{ law = "richardson_zaki", xi = 1.0 }` (default), `{ law = "kozeny_carman" }`,
+    /// `{ law = "ergun" }`
+    #[serde(default)]
+    pub drag: crate::physics::closures::DragLaw,
+    /// fluid stress: `{ law = "jackson" }` (default)
+    #[serde(default)]
+    pub fluid_stress: crate::physics::closures::FluidStress,
+    /// the granular rheology (number, friction, packing, dilatancy, out_of_equilibrium)
+    pub rheology: crate::physics::closures::GranularRheology,
+    /// the solid-pressure closure: `{ law = "critical_pressure", k_p = ... }` or `{ law = "tan_psi" }`
+    pub closure: crate::twophase::Closure,
+    /// contact pressure and the continuation of p_c past jamming
+    #[serde(default)]
+    pub jamming: crate::physics::closures::Jamming,
+    /// regularisation shear rate of the solid (1/s)
+    #[serde(default = "default_tp_gammadot_reg")]
+    pub gammadot_reg: f64,
+    /// cap of the solid shear and bulk viscosities (Pa s)
+    #[serde(default = "default_tp_eta_max")]
+    pub eta_max: f64,
+    /// below this fraction the grains are not in enduring contact
+    #[serde(default = "default_tp_phi_contact")]
+    pub phi_contact: f64,
+    /// below this fraction a cell holds no grains
+    #[serde(default = "default_tp_phi_empty")]
+    pub phi_empty: f64,
+    /// walls of the fluid (default: those of `[boundary]`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fluid_boundary: Option<BoundarySpec>,
+    /// points `[x, y]` (m) where p_f, p_s and phi are written to probes.csv every step
+    #[serde(default)]
+    pub probes: Vec<[f64; 2]>,
+}
+
+fn default_tp_gammadot_reg() -> f64 {
+    1e-4
+}
+fn default_tp_eta_max() -> f64 {
+    1e9
+}
+fn default_tp_phi_contact() -> f64 {
+    0.5
+}
+fn default_tp_phi_empty() -> f64 {
+    1e-6
 }
 
 /// Walls by side: a name (`"no_slip"`, `"free_slip"`, `"outlet"`, `"periodic"`) or a table
@@ -315,6 +374,19 @@ fn value_err(file: &Path, key: &str, value: impl std::fmt::Display, allowed: &st
         value: value.to_string(),
         allowed: allowed.to_string(),
     }
+}
+
+/// A validation message `"part: key = value: allowed"` as an error naming `prefix.part.key`.
+fn keyed_err(file: &Path, prefix: &str, message: &str) -> Error {
+    let parts: Vec<&str> = message.split(": ").collect();
+    if let Some(k) = parts.iter().position(|p| p.contains(" = ")) {
+        let (key, value) = parts[k].split_once(" = ").unwrap();
+        let mut path = vec![prefix];
+        path.extend(parts[..k].iter().copied());
+        path.push(key.trim());
+        return value_err(file, &path.join("."), value, &parts[k + 1..].join(": "));
+    }
+    value_err(file, prefix, "(table)", message)
 }
 
 /// `extends = "base.toml"` (a path relative to the scene): the scene is the base with the scene's
@@ -628,13 +700,22 @@ impl Scene {
                 ));
             }
             match &g.rheology {
-                RheologySpec::MuI { mu_s, mu_2, i_0 } => JopMuI {
+                Some(RheologySpec::MuI { mu_s, mu_2, i_0 }) => JopMuI {
                     mu_s: *mu_s,
                     mu_2: *mu_2,
                     i_0: *i_0,
                 }
                 .validate()
                 .map_err(|m| value_err(f, "grains.rheology", "mu_i", &m))?,
+                None if s.two_phase.is_none() => {
+                    return Err(value_err(
+                        f,
+                        "grains.rheology",
+                        "(missing)",
+                        "required for the one-velocity model: e.g. { law = \"mu_i\", mu_s = 0.32, mu_2 = 0.6, i_0 = 0.4 } (a two-phase scene gives [two_phase.rheology] instead)",
+                    ));
+                }
+                None => {}
             }
             g.regularisation
                 .validate()
@@ -765,13 +846,19 @@ impl Scene {
         let _ = bc;
         let grid = self.grid()?;
         let _ = grid;
+        // the two-phase constants, walls and probes
+        self.two_phase_model()?;
         Ok(())
     }
 
     /// The walls.
     pub fn boundaries(&self) -> Result<Boundaries> {
+        self.boundaries_of(&self.spec.boundary, "boundary")
+    }
+
+    /// The walls of a boundary table whose keys are named `{table}.left` etc. in errors.
+    pub fn boundaries_of(&self, b: &BoundarySpec, tname: &str) -> Result<Boundaries> {
         let f = self.file.as_path();
-        let b = &self.spec.boundary;
         let wall = |key: &str, v: &toml::Value| -> Result<Wall> {
             let allowed = "one of \"no_slip\", \"free_slip\", \"outlet\", \"periodic\", or a table { kind = \"no_slip\", velocity = U } / { kind = \"outlet\", pressure = p }";
             let (kind, table) = match v {
@@ -781,13 +868,13 @@ impl Scene {
                     other => {
                         return Err(value_err(
                             f,
-                            &format!("boundary.{key}.kind"),
+                            &format!("{tname}.{key}.kind"),
                             other.map_or("(missing)".to_string(), |v| v.to_string()),
                             allowed,
                         ));
                     }
                 },
-                other => return Err(value_err(f, &format!("boundary.{key}"), other, allowed)),
+                other => return Err(value_err(f, &format!("{tname}.{key}"), other, allowed)),
             };
             let num = |name: &str| -> Result<f64> {
                 match table.and_then(|t| t.get(name)) {
@@ -796,7 +883,7 @@ impl Scene {
                     Some(toml::Value::Integer(i)) => Ok(*i as f64),
                     Some(other) => Err(value_err(
                         f,
-                        &format!("boundary.{key}.{name}"),
+                        &format!("{tname}.{key}.{name}"),
                         other,
                         &format!(
                             "must be a finite number ({})",
@@ -814,7 +901,7 @@ impl Scene {
                 if let Some(k) = t.keys().find(|k| !ok.contains(&k.as_str())) {
                     return Err(value_err(
                         f,
-                        &format!("boundary.{key}.{k}"),
+                        &format!("{tname}.{key}.{k}"),
                         "(key)",
                         &format!(
                             "unknown key for a `{kind}` wall; allowed: {}",
@@ -834,7 +921,7 @@ impl Scene {
                 "periodic" => Ok(Wall::Periodic),
                 other => Err(value_err(
                     f,
-                    &format!("boundary.{key}"),
+                    &format!("{tname}.{key}"),
                     format!("\"{other}\""),
                     allowed,
                 )),
@@ -851,17 +938,17 @@ impl Scene {
             (true, false) => {
                 return Err(value_err(
                     f,
-                    "boundary.right",
+                    &format!("{tname}.right"),
                     format!("\"{}\"", bc.right.name()),
-                    "must be \"periodic\" because boundary.left is \"periodic\" (periodic pairs left with right)",
+                    "must be \"periodic\" because {tname}.left is \"periodic\" (periodic pairs left with right)",
                 ));
             }
             (false, true) => {
                 return Err(value_err(
                     f,
-                    "boundary.left",
+                    &format!("{tname}.left"),
                     format!("\"{}\"", bc.left.name()),
-                    "must be \"periodic\" because boundary.right is \"periodic\" (periodic pairs left with right)",
+                    "must be \"periodic\" because {tname}.right is \"periodic\" (periodic pairs left with right)",
                 ));
             }
             _ => {}
@@ -870,14 +957,14 @@ impl Scene {
             if w == Wall::Periodic {
                 return Err(value_err(
                     f,
-                    &format!("boundary.{key}"),
+                    &format!("{tname}.{key}"),
                     "\"periodic\"",
                     "one of \"no_slip\", \"free_slip\", \"outlet\" (periodic is allowed on left and right only)",
                 ));
             }
         }
         bc.validate()
-            .map_err(|e| value_err(f, "boundary", "(table)", &e.to_string()))?;
+            .map_err(|e| value_err(f, tname, "(table)", &e.to_string()))?;
         Ok(bc)
     }
 
@@ -889,6 +976,73 @@ impl Scene {
         let x = build_axis(&self.mesh.x, rx, periodic, f, "mesh.x")?;
         let y = build_axis(&self.mesh.y, ry, false, f, "mesh.y")?;
         Grid::new(x, y).map_err(|e| value_err(f, "mesh", "(table)", &e.to_string()))
+    }
+
+    /// The two-phase model of a scene with `[two_phase]` (None without). Every constant is
+    /// checked; an error names the key as it is written in the scene (`two_phase.closure.k_p`).
+    pub fn two_phase_model(&self) -> Result<Option<crate::twophase::TwoPhaseModel>> {
+        let Some(tp) = &self.spec.two_phase else {
+            return Ok(None);
+        };
+        let f = self.file.as_path();
+        let Some(g) = &self.spec.grains else {
+            return Err(value_err(
+                f,
+                "grains",
+                "(missing)",
+                "a two-phase scene needs [grains] with rho_s, d and phi_max",
+            ));
+        };
+        let s = &self.spec;
+        if s.fluid.yield_stress > 0.0 {
+            return Err(value_err(
+                f,
+                "fluid.yield_stress",
+                s.fluid.yield_stress,
+                "must be 0 in a two-phase scene (the interstitial fluid is Newtonian)",
+            ));
+        }
+        let grid = self.grid()?;
+        let solid_bc = self.boundaries()?;
+        let fluid_bc = match &tp.fluid_boundary {
+            Some(b) => self.boundaries_of(b, "two_phase.fluid_boundary")?,
+            None => solid_bc,
+        };
+        let a = s.gravity.slope_deg.to_radians();
+        let gravity = [s.gravity.g * a.sin(), -s.gravity.g * a.cos()];
+        let phys = crate::twophase::TwoPhase {
+            rho_s: g.rho_s,
+            d: g.d,
+            phi_max: g.phi_max,
+            rho_f: s.fluid.rho,
+            eta_f: s.fluid.eta,
+            drag: tp.drag,
+            fluid_stress: tp.fluid_stress,
+            rheology: tp.rheology,
+            closure: tp.closure,
+            jamming: tp.jamming,
+            gammadot_reg: tp.gammadot_reg,
+            eta_max: tp.eta_max,
+            phi_contact: tp.phi_contact,
+            phi_empty: tp.phi_empty,
+            reject_packing_limited: false,
+        };
+        phys.validate().map_err(|m| keyed_err(f, "two_phase", &m))?;
+        let (x0, x1) = grid.x.range();
+        let (y0, y1) = grid.y.range();
+        for (k, p) in tp.probes.iter().enumerate() {
+            if !(p[0] >= x0 && p[0] <= x1 && p[1] >= y0 && p[1] <= y1) {
+                return Err(value_err(
+                    f,
+                    &format!("two_phase.probes[{k}]"),
+                    format!("[{}, {}]", p[0], p[1]),
+                    &format!("must lie in the domain x in [{x0}, {x1}], y in [{y0}, {y1}] (m)"),
+                ));
+            }
+        }
+        crate::twophase::TwoPhaseModel::new(grid, solid_bc, fluid_bc, gravity, phys)
+            .map(Some)
+            .map_err(|e| value_err(f, "two_phase.fluid_boundary", "(table)", &e.to_string()))
     }
 
     /// The physics and numerics of the scene.
@@ -905,18 +1059,22 @@ impl Scene {
                 reg: s.fluid.regularisation,
             }),
         };
-        let grains = s.grains.as_ref().map(|g| Grains {
-            rho_s: g.rho_s,
-            d: g.d,
-            phi_max: g.phi_max,
-            law: match g.rheology {
-                RheologySpec::MuI { mu_s, mu_2, i_0 } => {
-                    FrictionLaw::MuI(JopMuI { mu_s, mu_2, i_0 })
-                }
-            },
-            reg: g.regularisation,
-            mixing: g.mixing,
-        });
+        let grains = s
+            .grains
+            .as_ref()
+            .and_then(|g| g.rheology.as_ref().map(|r| (g, r)))
+            .map(|(g, r)| Grains {
+                rho_s: g.rho_s,
+                d: g.d,
+                phi_max: g.phi_max,
+                law: match *r {
+                    RheologySpec::MuI { mu_s, mu_2, i_0 } => {
+                        FrictionLaw::MuI(JopMuI { mu_s, mu_2, i_0 })
+                    }
+                },
+                reg: g.regularisation,
+                mixing: g.mixing,
+            });
         Ok(Model {
             grid: self.grid()?,
             bc: self.boundaries()?,

@@ -176,7 +176,7 @@ const COLUMNS: &[&str] = &[
     "wall_s",
 ];
 
-fn cpu_and_rss() -> (f64, f64) {
+pub(crate) fn cpu_and_rss() -> (f64, f64) {
     // SAFETY: getrusage writes into the struct we pass.
     unsafe {
         let mut r: libc::rusage = std::mem::zeroed();
@@ -472,6 +472,9 @@ impl Runner<'_> {
 
 /// Run a scene into `opts.out_dir`.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
+    if scene.spec.two_phase.is_some() {
+        return crate::twophase::run::run(scene, opts);
+    }
     let out = opts.out_dir.clone();
     std::fs::create_dir_all(out.join("snapshots"))
         .map_err(|e| Error::output(&out, format!("cannot create the output directory: {e}")))?;

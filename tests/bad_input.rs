@@ -689,3 +689,107 @@ fn output_directory_that_cannot_be_written() {
     }
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a directory");
 }
+
+// ---- two-phase scenes -----------------------------------------------------------------------
+
+/// A small valid two-phase scene: the settling case on 2 x 20 cells, 0.05 s.
+fn two_phase_scene() -> String {
+    std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/validation/twophase/settling.toml"
+    ))
+    .unwrap()
+    .replace("cells = 100", "cells = 20")
+    .replace("t_end = 3.0", "t_end = 0.05")
+    .replace("every = 0.1", "every = 0.05")
+}
+
+#[track_caller]
+fn two_phase_case(from: &str, to: &str, needles: &[&str]) {
+    let base = two_phase_scene();
+    assert_eq!(base.matches(from).count(), 1, "{from:?} is not unique");
+    let c = Case::new(&base.replace(from, to), &base_mesh());
+    let r = c.run(&[]);
+    expect(&r, &c.scene(), needles);
+}
+
+#[test]
+fn the_two_phase_base_scene_is_valid() {
+    let c = Case::new(&two_phase_scene(), &base_mesh());
+    let out = c.dir.path().join("out");
+    let r = c.run_into(&out, &[]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    for f in [
+        "summary.json",
+        "diagnostics.csv",
+        "probes.csv",
+        "series.pvd",
+    ] {
+        assert!(out.join(f).exists(), "no {f}");
+    }
+}
+
+#[test]
+fn two_phase_drag_exponent_outside_its_range() {
+    two_phase_case(
+        "xi = 1.0 }",
+        "xi = 3.5 }",
+        &["two_phase.drag.xi", "3.5", "[1, 3]"],
+    );
+}
+
+#[test]
+fn two_phase_negative_k_p() {
+    two_phase_case(
+        "k_p = 1e-3 }",
+        "k_p = -1e-3 }",
+        &["two_phase.closure.k_p", "-0.001", "> 0"],
+    );
+}
+
+#[test]
+fn two_phase_phi_c_not_below_phi_max() {
+    two_phase_case(
+        "phi_c = 0.592",
+        "phi_c = 0.7",
+        &["phi_c", "0.7", "grains.phi_max"],
+    );
+}
+
+#[test]
+fn two_phase_probe_outside_the_domain() {
+    two_phase_case(
+        "[2e-4, 1e-2]]",
+        "[2e-4, 0.5]]",
+        &["two_phase.probes[1]", "must lie in the domain"],
+    );
+}
+
+#[test]
+fn two_phase_initial_phi_above_phi_max() {
+    two_phase_case(
+        "value = 0.1",
+        "value = 0.7",
+        &["initial.phi", "0.7", "grains.phi_max"],
+    );
+}
+
+#[test]
+fn two_phase_without_grains_or_fluid() {
+    two_phase_case(
+        "[grains]                   # glass beads\nrho_s = 2500.0\nd = 1e-4\nphi_max = 0.64\n",
+        "",
+        &["grains"],
+    );
+    // a drag law needs a fluid: a scene whose fluid has no density is refused
+    two_phase_case("rho = 1000.0", "rho = 0.0", &["fluid.rho", "> 0"]);
+}
+
+#[test]
+fn two_phase_walls_of_the_phases_must_share_the_normal_condition() {
+    two_phase_case(
+        "phi_contact = 0.5",
+        "phi_contact = 0.5\nfluid_boundary = { left = \"free_slip\", right = \"free_slip\", bottom = \"no_slip\", top = \"outlet\" }",
+        &["two_phase.fluid_boundary", "normal condition"],
+    );
+}

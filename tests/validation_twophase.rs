@@ -192,6 +192,9 @@ fn rondon_loose_column_explore() {
     let mut bc = Boundaries::closed_box();
     bc.top = Wall::Outlet { pressure: 0.0 };
     let mut phys = beads(1e-3, 1e-4);
+    if std::env::var("CLOSURE").is_ok_and(|c| c == "tan_psi") {
+        phys.closure = Closure::TanPsi;
+    }
     phys.d = 225e-6;
     phys.rho_f = 1010.0;
     phys.eta_f = 1010.0 * 1.2e-5;
@@ -214,7 +217,7 @@ fn rondon_loose_column_explore() {
         let dt = st.propose_dt(&s, 1e-2, 1e-5);
         let rep = st.advance(&mut s, dt).unwrap();
         if s.t >= next {
-            next += t_end / 10.0;
+            next += std::env::var("EVERY").map_or(t_end / 10.0, |v| v.parse().unwrap());
             // front: the farthest column holding more than one grain of material
             let mut xf = 0.0;
             for i in 0..nx {

@@ -20,12 +20,16 @@
 //!
 //! ```text
 //!   critical_pressure:  div v = K_p gammadot_e (p_c - p_s)            lambda = 1 / (K_p gammadot_e)
-//!   tan_psi:            div v = gammadot_e K_dil (phi - phi_eq(X(p_s))) linearised about the
-//!                       critical state p_s = p_c(phi):                lambda = p_c'(phi) / (K_dil gammadot_e)
+//!   tan_psi:            div v = gammadot_e K_dil (phi - phi_eq(X(p_s))), Newton-linearised about
+//!                       the iterate p_k (f = phi_eq(X(p_k)), f' = d phi_eq / d p at p_k):
+//!                       p_s = p_k + (phi - f)/f' - lambda div v,    lambda = 1 / (K_dil gammadot_e f')
 //! ```
 //!
-//! (`phi_eq(X(p_c(phi))) = phi` by definition of p_c, so `phi - phi_eq(X(p)) = (p_c - p) / p_c'`
-//! to first order: the volume form is the pressure form with `K_p = K_dil / p_c'(phi)`.)
+//! The tan-psi form bounds the dilatancy rate by `gammadot_e K_dil (phi - phi_eq)` also above
+//! jamming (`phi > phi_c`), where the critical pressure of the regularised law is very large and the
+//! pressure form dilates a sheared dense packing almost at once (validation/twophase, finding 7).
+//! Where `|tan psi|` is clipped (`tan_psi_max`) the target rate is the clipped one, about the same
+//! `lambda`. Picard passes iterate the linearisation.
 //!
 //! The closure describes grains in enduring contact. Below `phi_contact` (a named threshold,
 //! default 0.5) the grains are a suspension: `p_s = 0`, no bulk viscosity, no friction; a settling
@@ -45,6 +49,7 @@
 //! per-face 2x2 drag elimination, the solid pressure from the closure, Picard iterations.
 
 pub mod projection;
+pub mod run;
 pub mod stepper;
 
 use crate::boundary::Boundaries;
@@ -115,17 +120,23 @@ impl TwoPhase {
         if !(self.phi_max > 0.0 && self.phi_max < 1.0) {
             return Err(format!("phi_max = {}: must be in (0, 1)", self.phi_max));
         }
-        self.drag.validate()?;
-        self.fluid_stress.validate()?;
-        self.rheology.validate()?;
+        self.drag.validate().map_err(|e| format!("drag: {e}"))?;
+        self.fluid_stress
+            .validate()
+            .map_err(|e| format!("fluid_stress: {e}"))?;
+        self.rheology
+            .validate()
+            .map_err(|e| format!("rheology: {e}"))?;
         let phi_j = self.rheology.phi_jam();
         if phi_j >= self.phi_max {
             return Err(format!(
-                "phi_c = {phi_j}: must be < phi_max = {} (the packing jams below its largest fraction)",
+                "rheology: packing: phi_c = {phi_j}: must be < grains.phi_max = {} (the packing jams below its largest fraction)",
                 self.phi_max
             ));
         }
-        self.jamming.validate(phi_j)?;
+        self.jamming
+            .validate(phi_j)
+            .map_err(|e| format!("jamming: {e}"))?;
         match self.closure {
             Closure::CriticalPressure { k_p } => {
                 if !(k_p > 0.0 && k_p.is_finite()) {

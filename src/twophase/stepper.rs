@@ -379,6 +379,9 @@ impl TwoPhaseStepper {
         let div = self.div_cells(xv);
         let c = &mut self.coef;
         let k_dil = ph.rheology.dilatancy.map_or(0.0, |d| d.k_dil);
+        // the smallest pressure about which the tan-psi closure is linearised: 1e-3 of the buoyant
+        // weight of one layer of grains
+        let p_floor = 1e-3 * (ph.rho_s - ph.rho_f).abs() * ph.d * 9.81;
         for k in 0..phi.len() {
             let gde = (gd[k] * gd[k] + ph.gammadot_reg * ph.gammadot_reg).sqrt();
             c.gammadot[k] = gd[k];
@@ -406,9 +409,32 @@ impl TwoPhaseStepper {
             } else {
                 (0.0, 0.0)
             };
-            let lambda = match ph.closure {
-                Closure::CriticalPressure { k_p } => 1.0 / (k_p * gde),
-                Closure::TanPsi => dpc.max(0.0) / (k_dil * gde),
+            let (p_c, dpc, lambda) = match ph.closure {
+                Closure::CriticalPressure { k_p } => (p_c, dpc, 1.0 / (k_p * gde)),
+                Closure::TanPsi if phi[k] >= ph.phi_contact => {
+                    // div v = gammadot_e tan psi(phi, phi_eq(X(p_s))), Newton-linearised about
+                    // the iterate p_k: phi_eq(p) ~ f + f' (p - p_k), so that
+                    // p_s = p_k + (phi - f)/f' - div v / (gammadot_e K_dil f')
+                    let pk = p_s[k].max(p_floor);
+                    let f = |p: f64| {
+                        ph.rheology
+                            .local(phi[k], gde, p, ph.d, ph.rho_s, ph.eta_f)
+                            .phi_eq
+                    };
+                    let f0 = f(pk);
+                    let df =
+                        ((f(pk * (1.0 + 1e-6)) - f(pk * (1.0 - 1e-6))) / (2e-6 * pk)).max(1e-300);
+                    let tan = k_dil * (phi[k] - f0);
+                    match ph.rheology.dilatancy.and_then(|dl| dl.tan_psi_max) {
+                        // clipped: the dilatancy rate is fixed, the pressure free
+                        Some(m) if tan.abs() >= m => {
+                            let lam = 1.0 / (gde * k_dil * df);
+                            (pk + lam * gde * m * tan.signum(), 0.0, lam)
+                        }
+                        _ => (pk + (phi[k] - f0) / df, 1.0 / df, 1.0 / (gde * k_dil * df)),
+                    }
+                }
+                Closure::TanPsi => (0.0, 0.0, 0.0),
             };
             // a packing at phi_max cannot compact further: its bulk viscosity is the cap (the
             // transport's packing limiter holds phi there; the momentum has to agree with it)

@@ -308,7 +308,8 @@ def recompute(g: Grid, cd: dict, rho_s: float, gmag: float, collapse) -> dict:
     area = g.dy[:, None] * g.dx[None, :]
     dm = rho_s * phi2 * area
     mass = float(dm.sum())
-    vel = cd["velocity"].astype(np.float64)
+    # the one-velocity runs write "velocity", the two-phase runs "solid_velocity" (the grains')
+    vel = cd["velocity" if "velocity" in cd else "solid_velocity"].astype(np.float64)
     speed2 = g.to2d(vel[:, 0] ** 2 + vel[:, 1] ** 2)
     yc2 = np.broadcast_to(g.yc[:, None], phi2.shape)
     xc2 = np.broadcast_to(g.xc[None, :], phi2.shape)
@@ -451,6 +452,8 @@ def check(run: Path, verbose: bool) -> int:
             rep.fail(f"{where}: the grid differs from the first snapshot's")
         for snap, who in [(a, "pyvista"), (b, "meshio")]:
             for k in ["phi", "velocity"]:
+                if k == "velocity" and "solid_velocity" in snap.cell_data:
+                    continue  # a two-phase run
                 if k not in snap.cell_data:
                     raise RunError(f"{where}: no cell array {k!r} ({who})")
             st = rep.stat(f"no NaN/Inf ({who})", "all finite")

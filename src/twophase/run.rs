@@ -1,0 +1,322 @@
+//! The run loop of a two-phase scene: adaptive dt, output times, diagnostics and probes rows
+//! every step, VTK snapshots, summary.
+//!
+//! Output directory:
+//!
+//! * `snapshots/snap_NNNNN.vtu` + `series.pvd`: phi, both velocities, the pore pressure and its
+//!   excess over the hydrostatic pressure of the fluid, the solid and critical pressures, the shear
+//!   rate, mu, the number X of the rheology, tan psi, phi_eq, the solid shear and bulk viscosities
+//!   and the contact flag (each file written atomically: a kill leaves every finished one readable);
+//! * `diagnostics.csv`: one row per step ([`COLUMNS`]): grain volume and its error, phi bounds, both
+//!   kinetic energies, the potential energy, the time integrals of each dissipation term and of the
+//!   critical-pressure work, the energy budget, solver iterations and true residuals, Picard passes,
+//!   and the grains' columns of the one-velocity runs (grain mass and outflow, one-grain front,
+//!   trace, wall and largest heights, centre of mass, kinetic and potential energy of the grains
+//!   with the cell-centred solid velocity), which validation/tools/check_run.py recomputes;
+//! * `probes.csv`: p_f, its excess, p_s and phi at the probe points of the scene, every step;
+//! * `summary.json` and `scene.resolved.toml` (every closure and constant that produced the run).
+//!
+//! Restarting a two-phase run from a checkpoint is not implemented in this version.
+
+use super::stepper::{TwoPhaseReport, TwoPhaseState, TwoPhaseStepper};
+use crate::diagnostics::{front_one_grain, grain_moments, layer_thickness, trace_extent};
+use crate::error::{Error, Result};
+use crate::field::CellField;
+use crate::operators::velocity_c;
+use crate::scene::Scene;
+use crate::simulation::{RunOptions, Summary, cpu_and_rss};
+use crate::writers::csv::CsvSeries;
+use crate::writers::vtk::{CellArray, write_vtu};
+use crate::writers::{PvdSeries, atomic_write};
+use std::time::Instant;
+
+/// The columns of diagnostics.csv.
+pub const COLUMNS: &[&str] = &[
+    "t",
+    "dt",
+    "step",
+    "grain_volume",
+    "mass_error",
+    "phi_min",
+    "phi_max",
+    "v_max",
+    "u_max",
+    "courant",
+    "grain_mass",
+    "grain_outflow",
+    "x_f",
+    "x_trace",
+    "h_wall",
+    "h_max",
+    "X_g",
+    "Y_g",
+    "E_kin",
+    "E_pot",
+    "E_kin_solid",
+    "E_kin_fluid",
+    "E_pot_mixture",
+    "D_solid_shear",
+    "D_solid_bulk",
+    "D_drag",
+    "D_fluid_viscous",
+    "W_critical",
+    "W_outlet",
+    "E_budget",
+    "contact_cells",
+    "packing_limited",
+    "momentum_iters",
+    "momentum_residual",
+    "pressure_iters",
+    "pressure_residual",
+    "picard_iters",
+    "picard_change",
+    "retries",
+    "wall_s",
+];
+
+/// Run a scene with `[two_phase]`.
+pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
+    if opts.restart {
+        return Err(Error::Other(
+            "--restart: restarting a two-phase run is not implemented in this version".into(),
+        ));
+    }
+    let out = opts.out_dir.clone();
+    let snap_dir = out.join("snapshots");
+    std::fs::create_dir_all(&snap_dir)
+        .map_err(|e| Error::output(&out, format!("cannot create the output directory: {e}")))?;
+    let model = scene
+        .two_phase_model()?
+        .ok_or_else(|| Error::Other("the scene has no [two_phase] table".into()))?;
+    let grid = model.grid.clone();
+    let p_top = match model.fluid_bc.top {
+        crate::boundary::Wall::Outlet { pressure } => pressure,
+        _ => 0.0,
+    };
+    let mut st = TwoPhaseStepper::new(model, scene.spec.numerics)?;
+    let phi = scene.initial_phi(&grid);
+    let (p_f, p_s) = st.rest_pressures(&phi, p_top);
+    let p_hyd = st.rest_pressures(&CellField::zeros(&grid), p_top).0;
+    let phi_deposit = phi.max().max(1e-12);
+    let mut s = TwoPhaseState::at_rest(&grid, phi, p_f, p_s);
+    atomic_write(
+        &out.join("scene.resolved.toml"),
+        scene.resolved_toml().as_bytes(),
+    )?;
+    let mut csv = CsvSeries::create(&out.join("diagnostics.csv"), COLUMNS)?;
+    let probes = scene
+        .spec
+        .two_phase
+        .as_ref()
+        .map_or(Vec::new(), |t| t.probes.clone());
+    let probe_cells: Vec<usize> = probes
+        .iter()
+        .map(|p| grid.cell(grid.x.locate(p[0]), grid.y.locate(p[1])))
+        .collect();
+    let mut probe_header = vec!["t".to_string()];
+    for k in 0..probes.len() {
+        for q in ["p_f", "p_f_excess", "p_s", "phi"] {
+            probe_header.push(format!("{q}_{k}"));
+        }
+    }
+    let ph: Vec<&str> = probe_header.iter().map(|s| s.as_str()).collect();
+    let mut probe_csv = CsvSeries::create(&out.join("probes.csv"), &ph)?;
+    let mut series = PvdSeries::default();
+    let mut snap = 0usize;
+    let t0 = Instant::now();
+    let cpu0 = cpu_and_rss().0;
+    let v0 = s.phi.integral(&grid);
+    let mut outflow_vol = 0.0;
+    let rho_s = st.model.phys.rho_s;
+    let gmag = (st.model.gravity[0].powi(2) + st.model.gravity[1].powi(2)).sqrt();
+    let mut summary = Summary {
+        scene: scene.file.display().to_string(),
+        name: scene.spec.scene.name.clone(),
+        cells: grid.ncells(),
+        nx: grid.nx(),
+        ny: grid.ny(),
+        phi_min: f64::INFINITY,
+        phi_max: f64::NEG_INFINITY,
+        ..Default::default()
+    };
+    let mut write_snapshot = |st: &mut TwoPhaseStepper, s: &TwoPhaseState| -> Result<()> {
+        if !scene.spec.output.vtk {
+            return Ok(());
+        }
+        let xv = st.dofs.gather(&grid, &s.v);
+        st.coefficients(&s.phi, &xv, &s.p_s, 0.0);
+        let (vx, vy) = velocity_c(&grid, &s.v);
+        let (ux, uy) = velocity_c(&grid, &s.u);
+        let c = &st.coef;
+        let excess: Vec<f64> = (0..grid.ncells()).map(|k| s.p_f[k] - p_hyd[k]).collect();
+        let contact: Vec<f64> = c.contact.iter().map(|&b| b as u8 as f64).collect();
+        let arrays = [
+            CellArray::scalar("phi", s.phi.as_slice()),
+            CellArray::vector2("solid_velocity", vx.as_slice(), vy.as_slice()),
+            CellArray::vector2("fluid_velocity", ux.as_slice(), uy.as_slice()),
+            CellArray::scalar("pore_pressure", s.p_f.as_slice()),
+            CellArray::scalar("excess_pore_pressure", &excess),
+            CellArray::scalar("solid_pressure", s.p_s.as_slice()),
+            CellArray::scalar("critical_pressure", c.p_c.as_slice()),
+            CellArray::scalar("shear_rate", c.gammadot.as_slice()),
+            CellArray::scalar("friction", c.mu.as_slice()),
+            CellArray::scalar("number", c.number.as_slice()),
+            CellArray::scalar("tan_psi", c.tan_psi.as_slice()),
+            CellArray::scalar("phi_eq", c.phi_eq.as_slice()),
+            CellArray::scalar("solid_viscosity", c.eta_s.as_slice()),
+            CellArray::scalar("bulk_viscosity", c.lambda.as_slice()),
+            CellArray::scalar("contact", &contact),
+        ];
+        let name = format!("snap_{snap:05}.vtu");
+        write_vtu(
+            &snap_dir.join(&name),
+            &grid,
+            &arrays,
+            &format!("t = {:.9e}", s.t),
+            scene.spec.output.vtk_options,
+        )?;
+        series.entries.push((s.t, format!("snapshots/{name}")));
+        series.write(&out.join("series.pvd"))?;
+        snap += 1;
+        Ok(())
+    };
+    write_snapshot(&mut st, &s)?;
+    let time = &scene.spec.time;
+    let every = scene.spec.output.every.unwrap_or(time.t_end / 40.0);
+    let mut next_out = every;
+    let dt_init = time
+        .dt_init
+        .unwrap_or(1e-3 * st.model.phys.relaxation_time().max(1e-6));
+    let mut reports = (0usize, 0usize, 0usize, 0u64);
+    let stop_reason;
+    loop {
+        if s.t >= time.t_end * (1.0 - 1e-12) {
+            stop_reason = "t_end reached".to_string();
+            break;
+        }
+        if time.max_steps.is_some_and(|m| s.step >= m) {
+            stop_reason = "max_steps reached".to_string();
+            break;
+        }
+        let mut dt = st.propose_dt(&s, time.dt_max, dt_init);
+        dt = dt.min(next_out - s.t).min(time.t_end - s.t);
+        let rep: TwoPhaseReport = match st.advance(&mut s, dt) {
+            Ok(r) => r,
+            Err(e) => {
+                summary.completed = false;
+                summary.stop_reason = e.to_string();
+                write_snapshot(&mut st, &s)?;
+                finish(&mut summary, &s, t0, cpu0, reports, &out)?;
+                return Err(e);
+            }
+        };
+        reports.0 += rep.momentum_iters;
+        reports.1 += rep.pressure_iters;
+        reports.2 += rep.picard_iters;
+        reports.3 += rep.retries as u64;
+        let vol = s.phi.integral(&grid);
+        outflow_vol += rep.grain_outflow;
+        let mass_error = (vol + outflow_vol - v0).abs() / v0.max(1e-300);
+        summary.grain_outflow = rho_s * outflow_vol;
+        summary.max_mass_error = summary.max_mass_error.max(mass_error);
+        summary.phi_min = summary.phi_min.min(s.phi.min());
+        summary.phi_max = summary.phi_max.max(s.phi.max());
+        summary.max_momentum_residual = summary.max_momentum_residual.max(rep.momentum_residual);
+        summary.max_pressure_residual = summary.max_pressure_residual.max(rep.pressure_residual);
+        let e = st.energy(&s);
+        let h = layer_thickness(&grid, &s.phi, phi_deposit);
+        let xf = front_one_grain(&grid, &h, st.model.phys.d);
+        // the grains' moments as the one-velocity runs write them (cell-centred solid velocity,
+        // potential energy rho_s phi |g| y): the Python checks recompute them from the snapshots
+        let mo = grain_moments(&grid, &s.phi, &s.v, rho_s, gmag);
+        let a = &s.energy;
+        csv.row(&[
+            s.t,
+            rep.dt,
+            s.step as f64,
+            vol,
+            mass_error,
+            s.phi.min(),
+            s.phi.max(),
+            s.v.x.max_abs().max(s.v.y.max_abs()),
+            s.u.x.max_abs().max(s.u.y.max_abs()),
+            rep.courant,
+            mo.mass,
+            rho_s * outflow_vol,
+            xf,
+            trace_extent(&grid, &s.phi, phi_deposit),
+            h[0],
+            h.iter().copied().fold(0.0, f64::max),
+            mo.x_g,
+            mo.y_g,
+            mo.e_kin,
+            mo.e_pot,
+            e.kinetic_solid,
+            e.kinetic_fluid,
+            e.potential,
+            a.solid_shear,
+            a.solid_bulk,
+            a.drag,
+            a.fluid_viscous,
+            a.critical_work,
+            a.outlet_work,
+            e.budget,
+            rep.contact_cells as f64,
+            rep.packing_limited as f64,
+            rep.momentum_iters as f64,
+            rep.momentum_residual,
+            rep.pressure_iters as f64,
+            rep.pressure_residual,
+            rep.picard_iters as f64,
+            rep.picard_change,
+            rep.retries as f64,
+            t0.elapsed().as_secs_f64(),
+        ])?;
+        let mut row = vec![s.t];
+        for &c in &probe_cells {
+            row.extend_from_slice(&[s.p_f[c], s.p_f[c] - p_hyd[c], s.p_s[c], s.phi[c]]);
+        }
+        probe_csv.row(&row)?;
+        if s.t >= next_out * (1.0 - 1e-12) {
+            write_snapshot(&mut st, &s)?;
+            while next_out <= s.t * (1.0 + 1e-12) {
+                next_out += every;
+            }
+        }
+    }
+    summary.completed = true;
+    summary.stop_reason = stop_reason;
+    summary.momentum_factorisations = st.mom_solver.stats.factorisations;
+    summary.pressure_factorisations = st.p_solver.stats.factorisations;
+    summary.momentum_solve_s = st.mom_solver.stats.solve_seconds;
+    summary.momentum_factor_s = st.mom_solver.stats.factor_seconds;
+    summary.pressure_solve_s = st.p_solver.stats.solve_seconds;
+    summary.pressure_factor_s = st.p_solver.stats.factor_seconds;
+    finish(&mut summary, &s, t0, cpu0, reports, &out)?;
+    Ok(summary)
+}
+
+fn finish(
+    summary: &mut Summary,
+    s: &TwoPhaseState,
+    t0: Instant,
+    cpu0: f64,
+    (mom, press, picard, retries): (usize, usize, usize, u64),
+    out: &std::path::Path,
+) -> Result<()> {
+    let (cpu, rss) = cpu_and_rss();
+    summary.steps = s.step;
+    summary.t_end = s.t;
+    summary.wall_time_s = t0.elapsed().as_secs_f64();
+    summary.cpu_time_s = cpu - cpu0;
+    summary.peak_rss_mb = rss;
+    let steps = s.step.max(1) as f64;
+    summary.us_per_cell_step = 1e6 * summary.cpu_time_s / (steps * summary.cells.max(1) as f64);
+    summary.picard_iters_per_step = picard as f64 / steps;
+    summary.momentum_iters_per_solve = mom as f64 / picard.max(1) as f64;
+    summary.pressure_iters_per_solve = press as f64 / picard.max(1) as f64;
+    summary.rejected_steps = retries;
+    let text = serde_json::to_string_pretty(summary)
+        .map_err(|e| Error::output(out.join("summary.json"), e))?;
+    atomic_write(&out.join("summary.json"), text.as_bytes())
+}
