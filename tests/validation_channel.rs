@@ -143,7 +143,9 @@ fn bagnold_profile_with_its_observed_order() {
         );
         let sp = &r.scene.spec;
         let gr = sp.grains.as_ref().unwrap();
-        let jackson2d::scene::RheologySpec::MuI { mu_s, mu_2, i_0 } = gr.rheology;
+        let Some(jackson2d::scene::RheologySpec::MuI { mu_s, mu_2, i_0 }) = gr.rheology else {
+            panic!("the Bagnold scene names a mu(I) rheology");
+        };
         let a = sp.gravity.slope_deg.to_radians();
         let h = r.grid.y.range().1;
         cells.push(r.grid.ny());
