@@ -191,7 +191,8 @@ fn rondon_loose_column_explore() {
     let grid = Grid::uniform(lx, ly, nx, ny, false).unwrap();
     let mut bc = Boundaries::closed_box();
     bc.top = Wall::Outlet { pressure: 0.0 };
-    let mut phys = beads(1e-3, 1e-4);
+    let k_p: f64 = std::env::var("K_P").map_or(1e-3, |v| v.parse().unwrap());
+    let mut phys = beads(k_p, 1e-4);
     if std::env::var("CLOSURE").is_ok_and(|c| c == "tan_psi") {
         phys.closure = Closure::TanPsi;
     }

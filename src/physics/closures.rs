@@ -1043,6 +1043,21 @@ pub struct Jamming {
     pub phi_max: f64,
     /// how the rate-dependent part continues from phi_j - margin upwards
     pub continuation: Continuation,
+    /// how the contact part starts at phi_j
+    pub onset: Onset,
+}
+
+/// The onset of the contact pressure at phi_j.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Onset {
+    /// `p_contact (phi - phi_j) / (phi_max - phi)`: its slope jumps at phi_j
+    Linear,
+    /// `p_contact (phi - phi_j)^2 / ((phi_max - phi)(phi_max - phi_j))`: slope continuous at
+    /// phi_j (the default: a jump there makes the Picard passes diverge where cells dilate
+    /// through phi_j, validation/twophase/README.md finding 7)
+    #[default]
+    Quadratic,
 }
 
 /// The continuation of the rate-dependent critical pressure past `phi_j - margin`.
@@ -1052,12 +1067,16 @@ pub enum Continuation {
     /// its tangent line (C1; grows without bound in phi at a rate proportional to the shear
     /// rate factor: a sheared jammed packing then carries a large rate-dependent pressure)
     Tangent,
-    /// held at its value at `phi_j - margin` (C0): past jamming, only the rate-independent contact
-    /// part grows with phi. The default: with the tangent, a settled bed whose own compaction
-    /// shears it at 0.5 1/s carries a critical pressure 500 times its weight and never comes to
-    /// rest (the settling case, validation/twophase)
-    #[default]
+    /// held at its value at `phi_j - margin`: past jamming only the rate-independent contact part
+    /// grows with phi (with the tangent, a settled bed whose own compaction shears it at 0.5 1/s
+    /// carries a critical pressure 500 times its weight and never comes to rest: the settling
+    /// case, validation/twophase); but its slope jumps to 0 at the join
     Constant,
+    /// `p0 + s0 margin (1 - exp(-(phi - phi_s)/margin))`: C1 at the join (slope s0 there) and
+    /// bounded by `p0 + s0 margin` (three times the value at the join for the sqrt laws). The
+    /// default.
+    #[default]
+    Saturating,
 }
 
 impl Default for Jamming {
@@ -1066,7 +1085,8 @@ impl Default for Jamming {
             margin: 1e-3,
             p_contact: 0.0,
             phi_max: 0.64,
-            continuation: Continuation::Constant,
+            continuation: Continuation::Saturating,
+            onset: Onset::Quadratic,
         }
     }
 }
@@ -1097,17 +1117,20 @@ impl Jamming {
         if phi.is_nan() || phi <= phi_j || self.p_contact == 0.0 {
             return (0.0, 0.0);
         }
-        let gap = self.phi_max - phi;
-        if gap > MIN_CONTACT_GAP {
-            (
-                self.p_contact * (phi - phi_j) / gap,
-                self.p_contact * (self.phi_max - phi_j) / (gap * gap),
-            )
-        } else {
-            (
-                self.p_contact * (phi - phi_j) / MIN_CONTACT_GAP,
-                self.p_contact / MIN_CONTACT_GAP,
-            )
+        let gap = (self.phi_max - phi).max(MIN_CONTACT_GAP);
+        let span = self.phi_max - phi_j;
+        let e = phi - phi_j;
+        match self.onset {
+            // p = P e / gap: the slope jumps from 0 to P / span at phi_j
+            Onset::Linear => (
+                self.p_contact * e / gap,
+                self.p_contact * span / (gap * gap),
+            ),
+            // p = P e^2 / (gap span): C1 at phi_j (slope 0 there), the same divergence at phi_max
+            Onset::Quadratic => (
+                self.p_contact * e * e / (gap * span),
+                self.p_contact * e * (2.0 * gap + e) / (gap * gap * span),
+            ),
         }
     }
 }
@@ -1133,6 +1156,12 @@ fn total_and_slope(
         match jam.continuation {
             Continuation::Tangent => eval(phi_s).map(|(p0, s0)| (p0 + s0 * (phi - phi_s), s0)),
             Continuation::Constant => eval(phi_s).map(|(p0, _)| (p0, 0.0)),
+            Continuation::Saturating => eval(phi_s).map(|(p0, s0)| {
+                // p0 + s0 m (1 - exp(-(phi - phi_s)/m)): slope s0 at the join, bounded by p0 + s0 m
+                let m = jam.margin;
+                let x = (phi - phi_s) / m;
+                (p0 + s0 * m * (1.0 - (-x).exp()), s0 * (-x).exp())
+            }),
         }
     };
     // None only with an invalid margin (<= 0), which validate() rejects
@@ -1569,6 +1598,7 @@ mod tests {
                 p_contact: 1e3,
                 phi_max: 0.64,
                 continuation: Continuation::Tangent,
+                onset: Onset::Linear,
             },
         )
     }
@@ -1581,6 +1611,7 @@ mod tests {
                 p_contact: 50.0,
                 phi_max: 0.625,
                 continuation: Continuation::Tangent,
+                onset: Onset::Linear,
             },
         )
     }
@@ -1656,6 +1687,63 @@ mod tests {
             let l = critical_pressure_derivative(&rheo, &jam, phi_s - 1e-12, gd, d, rho_s, eta_f);
             let r = critical_pressure_derivative(&rheo, &jam, phi_s + 1e-12, gd, d, rho_s, eta_f);
             assert!(rel(l, r) < 1e-6);
+        }
+    }
+
+    #[test]
+    fn default_critical_pressure_is_c1_bounded_in_its_rate_part_and_diverges_at_phi_max() {
+        let (d, rho_s, eta_f, gd) = (1e-3, 2500.0, 1e-3, 2.0);
+        for (rheo, jam0) in [bougouin_contact(), rondon_contact()] {
+            let jam = Jamming {
+                margin: jam0.margin,
+                p_contact: jam0.p_contact,
+                phi_max: jam0.phi_max,
+                ..Jamming::default()
+            };
+            let phi_j = rheo.phi_jam();
+            let phi_s = phi_j - jam.margin;
+            let f = |phi| critical_pressure_total(&rheo, &jam, phi, gd, d, rho_s, eta_f);
+            let df = |phi| critical_pressure_derivative(&rheo, &jam, phi, gd, d, rho_s, eta_f);
+            // the slope is continuous through the join and through phi_j
+            for x in [phi_s, phi_j] {
+                let (a, b) = (df(x - 1e-9), df(x + 1e-9));
+                assert!(
+                    (a - b).abs() <= 1e-5 * a.abs().max(b.abs()).max(1.0),
+                    "slope jump at {x}: {a} vs {b}"
+                );
+            }
+            // the analytic slope against central differences on every branch
+            for phi in [
+                phi_s - 0.01,
+                phi_s + 3e-4,
+                0.5 * (phi_s + phi_j),
+                phi_j + 1e-3,
+                0.5 * (phi_j + jam.phi_max),
+            ] {
+                let h = 1e-7;
+                let fd = (f(phi + h) - f(phi - h)) / (2.0 * h);
+                assert!(rel(df(phi), fd) < 1e-5, "phi {phi}: {} vs {fd}", df(phi));
+            }
+            // the rate part is bounded past the join by p0 + s0 margin (about 3 p0)
+            let p_join = rheo.critical_pressure(phi_s, gd, d, rho_s, eta_f).unwrap();
+            let jam_rate = Jamming {
+                p_contact: 0.0,
+                ..jam
+            };
+            let g = |phi| critical_pressure_total(&rheo, &jam_rate, phi, gd, d, rho_s, eta_f);
+            let s0 =
+                critical_pressure_derivative(&rheo, &jam_rate, phi_s - 1e-12, gd, d, rho_s, eta_f);
+            let bound = p_join + s0 * jam.margin;
+            assert!(
+                g(jam.phi_max - 1e-6) <= bound * (1.0 + 1e-6),
+                "g {} bound {bound} p0 {p_join} s0 {s0} g(phi_s+m) {}",
+                g(jam.phi_max - 1e-6),
+                g(phi_s + jam.margin)
+            );
+            assert!(bound < 3.5 * p_join, "bound {bound} against p0 {p_join}");
+            // the contact part diverges at phi_max
+            let contact = |phi| f(phi) - g(phi);
+            assert!(contact(jam.phi_max - 1e-5) > 1e3 * contact(0.5 * (phi_j + jam.phi_max)));
         }
     }
 
