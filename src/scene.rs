@@ -940,7 +940,9 @@ impl Scene {
                     f,
                     &format!("{tname}.right"),
                     format!("\"{}\"", bc.right.name()),
-                    "must be \"periodic\" because {tname}.left is \"periodic\" (periodic pairs left with right)",
+                    &format!(
+                        "must be \"periodic\" because {tname}.left is \"periodic\" (periodic pairs left with right)"
+                    ),
                 ));
             }
             (false, true) => {
@@ -948,7 +950,9 @@ impl Scene {
                     f,
                     &format!("{tname}.left"),
                     format!("\"{}\"", bc.left.name()),
-                    "must be \"periodic\" because {tname}.right is \"periodic\" (periodic pairs left with right)",
+                    &format!(
+                        "must be \"periodic\" because {tname}.right is \"periodic\" (periodic pairs left with right)"
+                    ),
                 ));
             }
             _ => {}
