@@ -36,11 +36,16 @@ fn every_validation_scene_runs_and_keeps_the_invariants() {
             .unwrap()
             .to_string_lossy()
             .to_string();
-        let r = common::run_scene(&rel, &["mesh.refine=1", "time.max_steps=25"]);
+        let two_phase = std::fs::read_to_string(p).unwrap().contains("[two_phase");
+        let summary = if two_phase {
+            common::run_two_phase_scene(&rel, &["mesh.refine=1", "time.max_steps=25"])
+        } else {
+            common::run_scene(&rel, &["mesh.refine=1", "time.max_steps=25"]).summary
+        };
         println!(
             "{rel}: {} steps, {} cells, cpu {:.2} s",
-            r.summary.steps, r.summary.cells, r.summary.cpu_time_s
+            summary.steps, summary.cells, summary.cpu_time_s
         );
-        assert!(r.summary.steps >= 1, "{rel}: no step taken");
+        assert!(summary.steps >= 1, "{rel}: no step taken");
     }
 }

@@ -51,6 +51,51 @@ pub fn run_scene(scene: &str, overrides: &[&str]) -> Run {
     r
 }
 
+/// Run a two-phase scene (no checkpoint: the invariants from its summary, which the run loop
+/// accumulates over every step).
+pub fn run_two_phase_scene(scene: &str, overrides: &[&str]) -> Summary {
+    let mut ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    ov.push("output.vtk=false".into());
+    let scene = Scene::load(&repo(scene), &ov).unwrap_or_else(|e| panic!("{e}"));
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(
+        &scene,
+        &RunOptions {
+            out_dir: dir.path().to_path_buf(),
+            restart: false,
+            progress: Progress::Quiet,
+        },
+    )
+    .unwrap_or_else(|e| panic!("{}: {e}", scene.file.display()));
+    let name = scene.file.display();
+    assert!(s.completed, "{name}: {}", s.stop_reason);
+    assert!(
+        s.max_mass_error < 1e-12,
+        "{name}: grain mass error {:.3e}",
+        s.max_mass_error
+    );
+    let phi_max = scene.spec.grains.as_ref().map_or(1.0, |g| g.phi_max);
+    assert!(
+        s.phi_min >= -1e-12 && s.phi_max <= phi_max + 1e-12,
+        "{name}: phi in [{}, {}]",
+        s.phi_min,
+        s.phi_max
+    );
+    let tol_m = scene.spec.numerics.momentum_solver.rel_tol;
+    let tol_p = scene.spec.numerics.pressure_solver.rel_tol;
+    assert!(
+        s.max_momentum_residual <= tol_m,
+        "{name}: momentum residual {:.2e}",
+        s.max_momentum_residual
+    );
+    assert!(
+        s.max_pressure_residual <= tol_p,
+        "{name}: pressure residual {:.2e}",
+        s.max_pressure_residual
+    );
+    s
+}
+
 /// Grain mass to round-off, 0 <= phi <= phi_max, no NaN, every solve below its tolerance.
 pub fn assert_invariants(r: &Run) {
     let s = &r.summary;
