@@ -86,34 +86,52 @@ pub(crate) fn bdf2_coefficients(has_prev: bool, dt: f64, dt_prev: f64) -> (f64, 
     }
 }
 
-/// Try `attempt(dt)` until it is accepted, halving dt (or cutting it to the Courant limit of the
-/// rejected end velocity), calling `on_reject` after each rejection; fails below `dt_min` or after
-/// 30 retries. Returns the accepted result and the number of retries.
-pub(crate) fn with_retries<T>(
-    num: &Numerics,
+/// A stepper that can attempt a step and recover from a rejected one.
+pub(crate) trait Attempt {
+    type State;
+    type Report;
+    fn attempt(
+        &mut self,
+        state: &Self::State,
+        dt: f64,
+    ) -> std::result::Result<(Self::State, Self::Report), Reject>;
+    /// after a rejection: the factorisations are no longer to be trusted
+    fn on_reject(&mut self);
+    fn numerics(&self) -> &Numerics;
+}
+
+/// Try `a.attempt(dt)` until it is accepted, halving dt (or cutting it to the Courant limit of
+/// the rejected end velocity); fails below `dt_min` or after 30 retries. Replaces the state and
+/// returns the report and the number of retries.
+pub(crate) fn advance_with_retries<A: Attempt>(
+    a: &mut A,
+    state: &mut A::State,
     step: u64,
     t: f64,
     mut dt: f64,
-    mut attempt: impl FnMut(f64) -> std::result::Result<T, Reject>,
-    mut on_reject: impl FnMut(),
-) -> Result<(T, usize)> {
+) -> Result<(A::Report, usize)> {
     let mut retries = 0;
     loop {
-        match attempt(dt) {
-            Ok(r) => return Ok((r, retries)),
+        match a.attempt(state, dt) {
+            Ok((next, rep)) => {
+                *state = next;
+                return Ok((rep, retries));
+            }
             Err(why) => {
                 let message = match &why {
                     Reject::Solve(e) => e.to_string(),
                     Reject::Courant(c) => format!("Courant number {c:.3} above cfl_reject"),
                     Reject::Invalid(m) => m.clone(),
                 };
+                let num = a.numerics();
                 let new_dt = match why {
                     Reject::Courant(c) => dt * num.cfl / c,
                     _ => 0.5 * dt,
                 };
+                let dt_min = num.dt_min;
                 retries += 1;
-                on_reject();
-                if new_dt < num.dt_min || retries > 30 {
+                a.on_reject();
+                if new_dt < dt_min || retries > 30 {
                     return Err(Error::Step {
                         step: step + 1,
                         t,
@@ -124,6 +142,22 @@ pub(crate) fn with_retries<T>(
             }
         }
     }
+}
+
+/// The next dt: `cfl / rate`, at most `dt_growth` times the last step (`dt_init` for the first)
+/// and `dt_max`.
+pub(crate) fn next_dt(num: &Numerics, rate: f64, dt_prev: f64, dt_max: f64, dt_init: f64) -> f64 {
+    let mut dt = if rate > 0.0 {
+        num.cfl / rate
+    } else {
+        f64::INFINITY
+    };
+    dt = if dt_prev > 0.0 {
+        dt.min(num.dt_growth * dt_prev)
+    } else {
+        dt.min(dt_init)
+    };
+    dt.min(dt_max)
 }
 
 /// The solver of a model: operators, their factorisations and workspace.
@@ -240,18 +274,13 @@ impl Stepper {
 
     /// The dt for the next step, before the limits of output times and the end time.
     pub fn propose_dt(&self, state: &State, dt_max: f64, dt_init: f64) -> f64 {
-        let rate = self.courant_rate(&state.u);
-        let mut dt = if rate > 0.0 {
-            self.num.cfl / rate
-        } else {
-            f64::INFINITY
-        };
-        dt = if state.dt > 0.0 {
-            dt.min(self.num.dt_growth * state.dt)
-        } else {
-            dt.min(dt_init)
-        };
-        dt.min(dt_max)
+        next_dt(
+            &self.num,
+            self.courant_rate(&state.u),
+            state.dt,
+            dt_max,
+            dt_init,
+        )
     }
 
     /// One attempt at a step of size `dt`; the state is untouched unless it is accepted.
@@ -429,22 +458,27 @@ impl Stepper {
     /// Courant limit of the rejected end velocity) until the step is accepted.
     pub fn advance(&mut self, state: &mut State, dt: f64) -> Result<StepReport> {
         let (step, t) = (state.step, state.t);
-        let num = self.num;
-        let this = std::cell::RefCell::new(self);
-        let ((next, mut rep), retries) = with_retries(
-            &num,
-            step,
-            t,
-            dt,
-            |dt| this.borrow_mut().attempt(state, dt),
-            || {
-                let mut s = this.borrow_mut();
-                s.mom_solver.invalidate();
-                s.p_solver.invalidate();
-            },
-        )?;
+        let (mut rep, retries) = advance_with_retries(self, state, step, t, dt)?;
         rep.retries = retries;
-        *state = next;
         Ok(rep)
+    }
+}
+
+impl Attempt for Stepper {
+    type State = State;
+    type Report = StepReport;
+    fn attempt(
+        &mut self,
+        state: &State,
+        dt: f64,
+    ) -> std::result::Result<(State, StepReport), Reject> {
+        Stepper::attempt(self, state, dt)
+    }
+    fn on_reject(&mut self) {
+        self.mom_solver.invalidate();
+        self.p_solver.invalidate();
+    }
+    fn numerics(&self) -> &Numerics {
+        &self.num
     }
 }

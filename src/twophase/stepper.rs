@@ -73,7 +73,7 @@ use crate::operators::{DofFace, FaceDofs, FaceGeometry, interp_c2n, velocity_c};
 use crate::physics::closures;
 use crate::pressure;
 use crate::strain::StrainOperator;
-use crate::timestepper::{Reject, bdf2_coefficients, with_retries};
+use crate::timestepper::{Attempt, Reject, advance_with_retries, bdf2_coefficients, next_dt};
 
 /// The coefficient fields of the coupled operator, in the slice passed to its assembly.
 const F_S_CELL: u8 = 0;
@@ -347,18 +347,7 @@ impl TwoPhaseStepper {
 
     /// The dt for the next step: `cfl / C`, the growth limit and `dt_max`.
     pub fn propose_dt(&self, s: &TwoPhaseState, dt_max: f64, dt_init: f64) -> f64 {
-        let rate = self.courant_rate(s);
-        let mut dt = if rate > 0.0 {
-            self.num.cfl / rate
-        } else {
-            f64::INFINITY
-        };
-        dt = if s.dt > 0.0 {
-            dt.min(self.num.dt_growth * s.dt)
-        } else {
-            dt.min(dt_init)
-        };
-        dt.min(dt_max)
+        next_dt(&self.num, self.courant_rate(s), s.dt, dt_max, dt_init)
     }
 
     /// Divergence of the solid velocity per cell (1/s).
@@ -819,22 +808,8 @@ impl TwoPhaseStepper {
     /// Advance by one accepted step, halving dt (or cutting it to the Courant limit) until accepted.
     pub fn advance(&mut self, state: &mut TwoPhaseState, dt: f64) -> Result<TwoPhaseReport> {
         let (step, t) = (state.step, state.t);
-        let num = self.num;
-        let this = std::cell::RefCell::new(self);
-        let ((next, mut rep), retries) = with_retries(
-            &num,
-            step,
-            t,
-            dt,
-            |dt| this.borrow_mut().attempt(state, dt),
-            || {
-                let mut s = this.borrow_mut();
-                s.mom_solver.invalidate();
-                s.p_solver.invalidate();
-            },
-        )?;
+        let (mut rep, retries) = advance_with_retries(self, state, step, t, dt)?;
         rep.retries = retries;
-        *state = next;
         Ok(rep)
     }
 
@@ -866,5 +841,24 @@ impl TwoPhaseStepper {
             }
         }
         (p_f, p_s)
+    }
+}
+
+impl Attempt for TwoPhaseStepper {
+    type State = TwoPhaseState;
+    type Report = TwoPhaseReport;
+    fn attempt(
+        &mut self,
+        state: &TwoPhaseState,
+        dt: f64,
+    ) -> std::result::Result<(TwoPhaseState, TwoPhaseReport), Reject> {
+        TwoPhaseStepper::attempt(self, state, dt)
+    }
+    fn on_reject(&mut self) {
+        self.mom_solver.invalidate();
+        self.p_solver.invalidate();
+    }
+    fn numerics(&self) -> &Numerics {
+        &self.num
     }
 }

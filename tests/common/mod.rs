@@ -21,12 +21,9 @@ pub fn repo(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
 }
 
-/// Run `scene` (a path relative to the repository) with overrides, without VTK output.
-pub fn run_scene(scene: &str, overrides: &[&str]) -> Run {
-    let mut ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    if !ov.iter().any(|o| o.starts_with("output.vtk=")) {
-        ov.push("output.vtk=false".into());
-    }
+/// Load `scene` (a path relative to the repository) with overrides and run it into a temporary
+/// directory.
+fn load_and_run(scene: &str, ov: Vec<String>) -> (Scene, Summary, tempfile::TempDir) {
     let scene = Scene::load(&repo(scene), &ov).unwrap_or_else(|e| panic!("{e}"));
     let dir = tempfile::tempdir().unwrap();
     let summary = run(
@@ -38,6 +35,16 @@ pub fn run_scene(scene: &str, overrides: &[&str]) -> Run {
         },
     )
     .unwrap_or_else(|e| panic!("{}: {e}", scene.file.display()));
+    (scene, summary, dir)
+}
+
+/// Run `scene` (a path relative to the repository) with overrides, without VTK output.
+pub fn run_scene(scene: &str, overrides: &[&str]) -> Run {
+    let mut ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    if !ov.iter().any(|o| o.starts_with("output.vtk=")) {
+        ov.push("output.vtk=false".into());
+    }
+    let (scene, summary, dir) = load_and_run(scene, ov);
     let grid = scene.grid().unwrap();
     let state = State::read_checkpoint(&grid, &dir.path().join("checkpoint.bin")).unwrap();
     let r = Run {
@@ -56,17 +63,7 @@ pub fn run_scene(scene: &str, overrides: &[&str]) -> Run {
 pub fn run_two_phase_scene(scene: &str, overrides: &[&str]) -> Summary {
     let mut ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     ov.push("output.vtk=false".into());
-    let scene = Scene::load(&repo(scene), &ov).unwrap_or_else(|e| panic!("{e}"));
-    let dir = tempfile::tempdir().unwrap();
-    let s = run(
-        &scene,
-        &RunOptions {
-            out_dir: dir.path().to_path_buf(),
-            restart: false,
-            progress: Progress::Quiet,
-        },
-    )
-    .unwrap_or_else(|e| panic!("{}: {e}", scene.file.display()));
+    let (scene, s, _dir) = load_and_run(scene, ov);
     let name = scene.file.display();
     assert!(s.completed, "{name}: {}", s.stop_reason);
     assert!(
