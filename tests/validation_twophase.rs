@@ -196,6 +196,9 @@ fn rondon_loose_column_explore() {
     if std::env::var("CLOSURE").is_ok_and(|c| c == "tan_psi") {
         phys.closure = Closure::TanPsi;
     }
+    if let Ok(m) = std::env::var("MARGIN") {
+        phys.jamming.margin = m.parse().unwrap();
+    }
     phys.d = 225e-6;
     phys.rho_f = 1010.0;
     phys.eta_f = 1010.0 * 1.2e-5;
