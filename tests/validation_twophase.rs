@@ -187,7 +187,8 @@ fn a_packed_bed_under_clear_fluid_stays_at_rest() {
 #[ignore]
 fn rondon_loose_column_explore() {
     let t_end: f64 = std::env::var("T_END").map_or(0.2, |v| v.parse().unwrap());
-    let (lx, ly, nx, ny) = (0.25, 0.08, 75, 24);
+    let nx: usize = std::env::var("NX").map_or(75, |v| v.parse().unwrap());
+    let (lx, ly, ny) = (0.25, 0.08, nx * 24 / 75);
     let grid = Grid::uniform(lx, ly, nx, ny, false).unwrap();
     let mut bc = Boundaries::closed_box();
     bc.top = Wall::Outlet { pressure: 0.0 };
