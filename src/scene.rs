@@ -1029,7 +1029,6 @@ impl Scene {
             eta_max: tp.eta_max,
             phi_contact: tp.phi_contact,
             phi_empty: tp.phi_empty,
-            reject_packing_limited: false,
         };
         phys.validate().map_err(|m| keyed_err(f, "two_phase", &m))?;
         let (x0, x1) = grid.x.range();

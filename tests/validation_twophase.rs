@@ -37,7 +37,6 @@ fn beads(k_p: f64, gammadot_reg: f64) -> TwoPhase {
         eta_max: 1e12,
         phi_contact: 0.5,
         phi_empty: 1e-6,
-        reject_packing_limited: false,
     }
 }
 

@@ -99,8 +99,6 @@ pub struct TwoPhase {
     pub phi_contact: f64,
     /// below this volume fraction a cell holds no grains (test-grain solid velocity)
     pub phi_empty: f64,
-    /// reject (and retry with a smaller dt) a step whose transport needed the packing limiter
-    pub reject_packing_limited: bool,
 }
 
 impl TwoPhase {
@@ -173,11 +171,6 @@ impl TwoPhase {
             ));
         }
         Ok(())
-    }
-
-    /// Stokes settling speed of one grain, `(rho_s - rho_f) g d^2 / (18 eta_f)`.
-    pub fn stokes_velocity(&self, g: f64) -> f64 {
-        (self.rho_s - self.rho_f) * g * self.d * self.d / (18.0 * self.eta_f)
     }
 
     /// Particle relaxation time `rho_s d^2 / (18 eta_f)` (s).

@@ -309,8 +309,6 @@ impl TwoPhaseStepper {
             .map(|c| g.area(c % g.nx(), c / g.nx()))
             .collect();
         let cell_y = (0..g.ncells()).map(|c| g.y.c(c / g.nx())).collect();
-        let cell_x: Vec<f64> = (0..g.ncells()).map(|c| g.x.c(c % g.nx())).collect();
-        let _ = cell_x;
         Ok(Self {
             mom_solver: SpdSolver::new("two-phase momentum", num.momentum_solver),
             p_solver: SpdSolver::new("pore pressure", num.pressure_solver),
@@ -370,36 +368,24 @@ impl TwoPhaseStepper {
         let k_dil = ph.rheology.dilatancy.map_or(0.0, |d| d.k_dil);
         // the smallest pressure about which the tan-psi closure is linearised: 1e-3 of the buoyant
         // weight of one layer of grains
-        let p_floor = 1e-3 * (ph.rho_s - ph.rho_f).abs() * ph.d * 9.81;
+        let gmag = self.model.gravity[0].hypot(self.model.gravity[1]);
+        let p_floor = 1e-3 * (ph.rho_s - ph.rho_f).abs() * ph.d * gmag;
         for k in 0..phi.len() {
             let gde = (gd[k] * gd[k] + ph.gammadot_reg * ph.gammadot_reg).sqrt();
             c.gammadot[k] = gd[k];
-            let (p_c, dpc) = if phi[k] >= ph.phi_contact {
-                (
-                    closures::critical_pressure_total(
-                        &ph.rheology,
-                        &ph.jamming,
-                        phi[k],
-                        gde,
-                        ph.d,
-                        ph.rho_s,
-                        ph.eta_f,
-                    ),
-                    closures::critical_pressure_derivative(
-                        &ph.rheology,
-                        &ph.jamming,
-                        phi[k],
-                        gde,
-                        ph.d,
-                        ph.rho_s,
-                        ph.eta_f,
-                    ),
-                )
-            } else {
-                (0.0, 0.0)
-            };
             let (p_c, dpc, lambda) = match ph.closure {
-                Closure::CriticalPressure { k_p } => (p_c, dpc, 1.0 / (k_p * gde)),
+                Closure::CriticalPressure { k_p } if phi[k] >= ph.phi_contact => {
+                    let (p_c, dpc) = closures::critical_pressure_with_slope(
+                        &ph.rheology,
+                        &ph.jamming,
+                        phi[k],
+                        gde,
+                        ph.d,
+                        ph.rho_s,
+                        ph.eta_f,
+                    );
+                    (p_c, dpc, 1.0 / (k_p * gde))
+                }
                 Closure::TanPsi if phi[k] >= ph.phi_contact => {
                     // div v = gammadot_e tan psi(phi, phi_eq(X(p_s))), Newton-linearised about
                     // the iterate p_k: phi_eq(p) ~ f + f' (p - p_k), so that
@@ -423,7 +409,7 @@ impl TwoPhaseStepper {
                         _ => (pk + (phi[k] - f0) / df, 1.0 / df, 1.0 / (gde * k_dil * df)),
                     }
                 }
-                Closure::TanPsi => (0.0, 0.0, 0.0),
+                _ => (0.0, 0.0, 0.0),
             };
             // a packing at phi_max cannot compact further: its bulk viscosity is the cap (the
             // transport's packing limiter holds phi there; the momentum has to agree with it)
@@ -724,11 +710,6 @@ impl TwoPhaseStepper {
         );
         report.grain_outflow = outflow;
         report.packing_limited = limited;
-        if limited > 0 && self.model.phys.reject_packing_limited {
-            return Err(Reject::Invalid(format!(
-                "the transport packed {limited} cells beyond phi_max"
-            )));
-        }
         if !phi_new.all_finite() {
             return Err(Reject::Invalid("phi is not finite".into()));
         }
