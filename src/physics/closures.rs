@@ -991,6 +991,19 @@ impl GranularRheology {
         critical_pressure(&self.number, &self.packing, phi, gammadot, d, rho_s, eta_f)
     }
 
+    /// `(p_c, d p_c / d phi)` of [`critical_pressure`] (no continuation); None at or above
+    /// jamming.
+    pub fn critical_pressure_and_slope(
+        &self,
+        phi: f64,
+        gammadot: f64,
+        d: f64,
+        rho_s: f64,
+        eta_f: f64,
+    ) -> Option<(f64, f64)> {
+        critical_pressure_and_slope(&self.number, &self.packing, phi, gammadot, d, rho_s, eta_f)
+    }
+
     /// Check every part; the message names the part and the key, e.g.
     /// `"packing: phi_c = 1.2: must be in (0, 1)"`.
     pub fn validate(&self) -> Result<(), String> {

@@ -62,8 +62,11 @@ pub const COLUMNS: &[&str] = &[
     "W_critical",
     "W_outlet",
     "E_budget",
+    "W_gravity",
+    "E_budget_work",
     "contact_cells",
     "packing_limited",
+    "released",
     "momentum_iters",
     "momentum_residual",
     "pressure_iters",
@@ -150,6 +153,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         let c = &st.coef;
         let excess: Vec<f64> = (0..grid.ncells()).map(|k| s.p_f[k] - p_hyd[k]).collect();
         let contact: Vec<f64> = c.contact.iter().map(|&b| b as u8 as f64).collect();
+        let div = st.div_cells(&xv);
         let arrays = [
             CellArray::scalar("phi", s.phi.as_slice()),
             CellArray::vector2("solid_velocity", vx.as_slice(), vy.as_slice()),
@@ -158,6 +162,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             CellArray::scalar("excess_pore_pressure", &excess),
             CellArray::scalar("solid_pressure", s.p_s.as_slice()),
             CellArray::scalar("critical_pressure", c.p_c.as_slice()),
+            CellArray::scalar("solid_divergence", &div),
+            CellArray::scalar("closure_target", c.target.as_slice()),
             CellArray::scalar("shear_rate", c.gammadot.as_slice()),
             CellArray::scalar("friction", c.mu.as_slice()),
             CellArray::scalar("number", c.number.as_slice()),
@@ -261,8 +267,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             a.critical_work,
             a.outlet_work,
             e.budget,
+            a.gravity_work,
+            e.budget - e.potential - a.gravity_work,
             rep.contact_cells as f64,
             rep.packing_limited as f64,
+            rep.released as f64,
             rep.momentum_iters as f64,
             rep.momentum_residual,
             rep.pressure_iters as f64,

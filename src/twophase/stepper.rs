@@ -15,32 +15,53 @@
 //!
 //! 1. the coefficients of the step are those of `phi^n` (phi is transported last, step 6);
 //! 2. coefficients from the iterate `(x_k, p_s,k)` (first the extrapolation to `t^{n+1}`): per cell
-//!    `gammadot_e`, `X`, `mu = mu_eq + tan psi`, `eta_s = min(mu p_s / gammadot_e, eta_max)`,
-//!    `p_c(phi^n, gammadot_e)` and its slope `p_c'`, the closure's `lambda`, and the implicit
-//!    part of the critical pressure, `lambda_c = dt phi p_c'` (the change of `p_c` through the
-//!    change of `phi` that the new `div v` makes in step 6, `dphi = -dt phi div v`); a cell is in
-//!    contact when `phi >= phi_contact` and `p_c - lambda div v_k > 0`, else its `p_s`, `lambda`,
-//!    `lambda_c` and `p_c` are zero; a cell at `phi_max` gets `lambda = eta_max` (it cannot compact);
-//! 3. the coupled predictor, one SPD system in `x* = [v*; u*]`, implicit in the viscous, bulk and
-//!    drag terms (the drag pair `b (v - u)^2 / 2` is positive semi-definite):
+//!    `gammadot_e`, `X`, `mu = mu_eq + tan psi`, `eta_s = min(mu p_s / gammadot_e, eta_max)`, and
+//!    the closure in one form for both laws, linearised about the iterate,
 //!
 //!    ```text
-//!      (a0 m_s/dt) v* + K_s(eta_s, lambda + lambda_c) v* + b (v* - u*) =
-//!          -m_s (a1 v^n + a2 v^{n-1})/dt + m_s (g - A_s) - phi_e G p_f,k - G p_c
+//!      p_s = P - lambda (div v - T)
+//!    ```
+//!
+//!    * critical pressure: `P = p_c(phi^n, gammadot_e)`, `T = 0`, `lambda = 1 / (K_p gammadot_e) +
+//!      lambda_c`, with the implicit part of the critical pressure `lambda_c = dt phi p_c'` (the
+//!      change of `p_c` through the change of `phi` that the new `div v` makes in step 6,
+//!      `dphi = -dt phi div v`);
+//!    * tan psi: `div v = T(p_s) = gammadot_e K_dil clip(phi - phi_eq(X(p_s)))`, Newton about
+//!      `p_k`: `P = p_k`, `lambda = (1 + c) / |T'(p_k)|`, `T = T(p_k) / (1 + c)`, `c = gammadot_e
+//!      K_dil dt phi` (the change of phi in the step); where the clip is active `T' = 0`: the rate
+//!      is fixed, `T = +-gammadot_e tan_psi_max`, and `p_s` is the multiplier of `div v = T`
+//!      (`lambda = eta_max`, the cap of every lambda);
+//!
+//!    a cell is in contact when `phi >= phi_contact` and either its iterate carries a pressure or
+//!    the closure gives one at the iterate's rate (`div v_k < T + P / lambda`), else its `p_s` and
+//!    closure are zero; a cell at `phi_max` gets `lambda = eta_max`, `T >= 0` (it cannot compact);
+//! 3. the coupled predictor, one SPD system in `x* = [v*; u*]`, implicit in the viscous, bulk and
+//!    drag terms (the drag pair `b (v - u)^2 / 2` is positive semi-definite), incremental in both
+//!    pressures: the pore pressure of the iterate, and the solid pressure
+//!    `p_s* = p_s,k - lambda_p (div v* - div v_k)` with `lambda_p = min(lambda, max(eta_s, eta_f))`:
+//!
+//!    ```text
+//!      (a0 m_s/dt) v* + K_s(eta_s, lambda_p) v* + b (v* - u*) =
+//!          -m_s (a1 v^n + a2 v^{n-1})/dt + m_s (g - A_s) - phi_e G p_f,k - G (p_s,k + lambda_p div v_k)
 //!      (a0 m_f/dt) u* + K_f(eta_f (1 - phi)) u* + b (u* - v*) =
 //!          -m_f (a1 u^n + a2 u^{n-1})/dt + m_f (g - A_f) - (1 - phi_d) G p_f,k
 //!    ```
 //!
-//!    `A_s`, `A_f` the explicit advection of each phase (extrapolated in time with BDF2);
+//!    `A_s`, `A_f` the explicit advection of each phase (extrapolated in time with BDF2). The
+//!    predictor's bulk term is capped at the shear viscosity's scale because the whole `lambda`
+//!    (up to 1e9 Pa s for a clipped tan psi or a cell at phi_max) in `p_s = P - lambda div v`
+//!    loses the pressure to cancellation: with it the dense Rondon column (tan psi clipped
+//!    everywhere) carried p_s of 1e5 Pa after one step and blew up;
 //! 4. projection on the mixture constraint *and* the closure together
 //!    ([`super::projection`]): the increments of the pore pressure and of the solid pressure move
 //!    each face through the 2x2 elimination of the drag, so that after the correction
-//!    `D(phi_d v + (1 - phi_d) u) = 0` and `D v = -A_c (p_s - p_c) / (lambda + lambda_c)` hold
-//!    exactly. (The sketch of MODEL.md corrects the pore pressure alone; that correction splits
-//!    between the phases by their masses and drag only and compacts a packing against its bulk
-//!    stiffness: a settled bed then carried 10^3-10^4 times its weight in p_s. Departure
-//!    recorded in validation/twophase/README.md.) `p_f = p_f,k + dp_f`;
-//! 5. solid pressure: `p_s = max(0, p_c - (lambda + lambda_c) div v)` in the contact cells;
+//!    `D(phi_d v + (1 - phi_d) u) = 0` and `D v = A_c (T - (p_s - P) / lambda)` hold exactly, with
+//!    `p_s = p_s* + dp_s`. (The sketch of MODEL.md corrects the pore pressure alone; that
+//!    correction splits between the phases by their masses and drag only and compacts a packing
+//!    against its bulk stiffness: a settled bed then carried 10^3-10^4 times its weight in p_s.
+//!    Departure recorded in validation/twophase/README.md.) `p_f = p_f,k + dp_f`;
+//! 5. solid pressure: `p_s = max(0, p_s* + dp_s)` in the contact cells (the multiplier itself, not
+//!    `P - lambda div v`);
 //! 6. Picard: repeat 2-5 with the new iterate (and its pore pressure in the predictor) until the
 //!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached; then
 //!    transport `phi^{n+1}` by FCT with the new solid velocity (bounded, conservative;
@@ -52,14 +73,17 @@
 //! The step is rejected and retried with a smaller dt when a solve fails, a value is not finite,
 //! phi leaves `[0, phi_max]`, or the end velocities give a Courant number above `cfl_reject`.
 //!
-//! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A`, and the
-//! dissipation rates of the solid shear stress, the bulk term `lambda (div v)^2`, the drag
-//! `b (u - v)^2` and the fluid stress, with the work of the critical pressure `-p_c div v` (the
-//! reversible storage of paper 000's `e_c`) reported beside them, in the budget
-//! `E = E_kin + E_pot + int (dissipation - p_c div v) dt`. Paper 000's inequality (E can only fall)
-//! assumes `p_c(phi)`; with the rate-dependent `p_c(phi, gammadot)` of MODEL.md the critical work is
-//! not a stored energy, and the budget is a check only where `p_c` is small against `p_s`
-//! (measured: validation/twophase/README.md).
+//! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A`, the
+//! dissipation rates of the solid shear stress, the drag `b (u - v)^2` and the fluid stress, and
+//! the work of the solid pressure `-p_s div v`, split for the critical-pressure closure into the
+//! work of the critical pressure `-(P - lambda_c div v) div v` (the reversible storage of paper
+//! 000's `e_c`) and the bulk dissipation (the rest, `(lambda - lambda_c) (div v)^2` where the
+//! closure holds), in the budget `E = E_kin + E_pot + int (dissipation + critical work) dt`. With
+//! the tan-psi closure all of `-p_s div v` is "bulk": negative where the packing dilates (the work
+//! of dilatancy against p_s), paid by the tan psi part of the friction in the shear dissipation.
+//! Paper 000's inequality (E can only fall) assumes `p_c(phi)`; with the rate-dependent
+//! `p_c(phi, gammadot)` of MODEL.md the critical work is not a stored energy, and the budget is a
+//! check only where `p_c` is small against `p_s` (measured: validation/twophase/README.md).
 
 use super::projection::TwoFieldProjection;
 use super::{Closure, TwoPhaseModel};
@@ -86,6 +110,100 @@ const F_DRAG: u8 = 6;
 
 /// Width of the band below phi_max where a packing counts as full.
 const PHI_MAX_BAND: f64 = 1e-6;
+
+/// One cell's data for [`tan_psi_closure`].
+struct TanPsiCell<'a> {
+    rheo: &'a closures::GranularRheology,
+    k_dil: f64,
+    tan_max: Option<f64>,
+    phi: f64,
+    /// regularised shear rate (1/s)
+    gde: f64,
+    /// the iterate's divergence of the solid velocity (1/s) and solid pressure (Pa)
+    div: f64,
+    p_k: f64,
+    /// dt phi (s): the change of phi that `div v` makes in the step, `-dt phi div v`
+    dt_phi: f64,
+    d: f64,
+    rho_s: f64,
+    eta_f: f64,
+    eta_max: f64,
+}
+
+/// The tan-psi closure `div v = gammadot K_dil clip(phi' - phi_eq(X(p_s)))` (`phi' = phi - dt phi
+/// div v` the packing at the end of the step) as `(P, T, lambda, lambda_c)` of
+/// `p_s = P - lambda (div v - T)`, linearised about the iterate.
+///
+/// The law is a monotone graph between `div v` and `p_s`. Inverting phi_eq (X -> 0 as p -> inf
+/// gives phi_eq -> phi_j from below) gives, for a rate between the two ends
+///
+/// ```text
+///   div_lo = clip(gammadot K_dil (phi - phi_j) / (1 + c))   (the rate at p_s -> inf, or the clip)
+///   div_hi = gammadot tan_max                                (the dilation clip; inf without one)
+/// ```
+///
+/// the pressure `p_s = p_c(phi - div v / kappa)`, `kappa = gammadot K_dil / (1 + c)`, `c = gammadot
+/// K_dil dt phi` (the critical pressure of the "effective" packing: a packing dilating at rate
+/// `div v` is at the critical state of a looser one); at the ends the graph is vertical: at
+/// `div_lo` any `p_s >=` its end value (at infinite pressure a packing still changes its volume
+/// at that rate), at `div_hi` any `p_s` in `[0, p_c(phi - tan_max/K_dil)]`, and faster dilation
+/// means the grains separate (no contact). So:
+///
+/// * between the ends: Newton in `div v` about the iterate, `P = p_c(phi_eff)`, `T = div_k`,
+///   `lambda = p_c'(phi_eff) / kappa` (and its part `lambda_c = dt phi p_c'` from the change of phi);
+/// * at or past an end: the rate is fixed (`T` = the end), `p_s` is the multiplier
+///   (`lambda = eta_max`, `P` the iterate's `p_s` held inside the end's range);
+/// * a packing denser than `phi_j + tan_max / K_dil` has no smooth part (`div_lo >= div_hi`): its
+///   rate is the clip `gammadot tan_max` at every pressure (the published Rondon calibration's dense
+///   column).
+///
+/// Linearising in `p_s` instead (Newton on `T(p_s)`) has `T' = 0` wherever the clip is active: a
+/// cell entering contact at `p_s = 0` (where `phi_eq -> 0`, tan psi clipped at `+tan_max`) was
+/// then held to dilate at `+tan_max gammadot` while it was being compacted, its multiplier pushed
+/// the grains apart with 10^3-10^5 Pa and the energy budget of the loose Rondon column rose
+/// hundredfold (validation/twophase/README.md).
+fn tan_psi_closure(q: TanPsiCell) -> (f64, f64, f64, f64) {
+    let gd = q.gde;
+    let m = q.tan_max.unwrap_or(f64::INFINITY);
+    let c = gd * q.k_dil * q.dt_phi;
+    let kappa = gd * q.k_dil / (1.0 + c);
+    let phi_j = q.rheo.phi_jam();
+    let div_hi = gd * m;
+    let div_lo = (gd * q.k_dil * (q.phi - phi_j) / (1.0 + c)).clamp(-div_hi, div_hi);
+    let pc = |phi_eff: f64| -> (f64, f64) {
+        if phi_eff <= 0.0 {
+            return (0.0, 0.0);
+        }
+        q.rheo
+            .critical_pressure_and_slope(phi_eff, gd, q.d, q.rho_s, q.eta_f)
+            .unwrap_or((f64::INFINITY, f64::INFINITY))
+    };
+    if div_lo >= div_hi || q.div >= div_hi {
+        // the dilation end: the multiplier in [0, p_c(phi - tan_max / K_dil)]; none in contact
+        // when the grains separate faster than that (or carry no pressure yet while dilating)
+        if q.p_k <= 0.0 && q.div >= div_hi {
+            return (0.0, 0.0, 0.0, 0.0);
+        }
+        let p_end = if div_lo >= div_hi {
+            f64::INFINITY
+        } else {
+            pc(q.phi - div_hi / kappa).0
+        };
+        return (q.p_k.min(p_end), div_hi, q.eta_max, 0.0);
+    }
+    if q.div <= div_lo {
+        // the compaction end: the multiplier at or above the end's pressure
+        let p_end = pc(q.phi - div_lo / kappa).0.min(q.eta_max);
+        return (q.p_k.max(p_end), div_lo, q.eta_max, 0.0);
+    }
+    let (p0, dp0) = pc(q.phi - q.div / kappa);
+    if !(p0.is_finite() && dp0.is_finite()) {
+        return (q.p_k, div_lo, q.eta_max, 0.0);
+    }
+    let lambda = (dp0 / kappa).min(q.eta_max);
+    let lambda_c = (q.dt_phi * dp0).min(lambda);
+    (p0, q.div, lambda, lambda_c)
+}
 
 /// The state of a two-phase run.
 #[derive(Clone, Debug, PartialEq)]
@@ -121,6 +239,10 @@ pub struct EnergyAccount {
     pub critical_work: f64,
     /// work of the outlet pressure on the mixture flux leaving the domain
     pub outlet_work: f64,
+    /// work done by gravity on both phases, `int sum m g.v dt` (with the potential energy from the
+    /// transported phi, the difference measures the mismatch of momentum and transport)
+    #[serde(default)]
+    pub gravity_work: f64,
 }
 
 impl EnergyAccount {
@@ -190,6 +312,8 @@ pub struct TwoPhaseReport {
     pub contact_cells: usize,
     /// cells whose incoming grain fluxes the packing limiter cut
     pub packing_limited: usize,
+    /// cells released from contact during the step (their multiplier came out as a tension)
+    pub released: usize,
 }
 
 /// Per-cell closure coefficients of one iterate.
@@ -205,8 +329,10 @@ pub struct CellCoefficients {
     pub eta_s: CellField,
     pub lambda: CellField,
     pub lambda_c: CellField,
-    /// critical pressure (0 outside contact)
+    /// the closure's reference pressure P (the critical pressure, or the tan-psi iterate's p_s;
+    /// 0 outside contact) and target divergence T: `p_s = P - lambda (div v - T)`
     pub p_c: CellField,
+    pub target: CellField,
     /// contact flag (1 or 0)
     pub contact: Vec<bool>,
 }
@@ -223,6 +349,7 @@ impl CellCoefficients {
             eta_s: z.clone(),
             lambda: z.clone(),
             lambda_c: z.clone(),
+            target: z.clone(),
             p_c: z,
             contact: vec![false; g.ncells()],
         }
@@ -247,6 +374,9 @@ pub struct TwoPhaseStepper {
     cell_area: Vec<f64>,
     /// cell-centre heights (for the potential energy)
     cell_y: Vec<f64>,
+    /// the reference point of the potential energy: on the outlet (fluid that enters or leaves
+    /// there carries no potential energy with it, so the budget needs no flux term for it)
+    pot_ref: [f64; 2],
 }
 
 impl TwoPhaseStepper {
@@ -309,6 +439,27 @@ impl TwoPhaseStepper {
             .map(|c| g.area(c % g.nx(), c / g.nx()))
             .collect();
         let cell_y = (0..g.ncells()).map(|c| g.y.c(c / g.nx())).collect();
+        let bc = &model.solid_bc;
+        let pick = |lo: bool, hi: bool, a: f64, b: f64| match (lo, hi) {
+            (true, false) => a,
+            (false, true) => b,
+            (true, true) => 0.5 * (a + b),
+            _ => 0.0,
+        };
+        let pot_ref = [
+            pick(
+                bc.left.is_outlet(),
+                bc.right.is_outlet(),
+                g.x.node(0),
+                g.x.node(g.nx()),
+            ),
+            pick(
+                bc.bottom.is_outlet(),
+                bc.top.is_outlet(),
+                g.y.node(0),
+                g.y.node(g.ny()),
+            ),
+        ];
         Ok(Self {
             mom_solver: SpdSolver::new("two-phase momentum", num.momentum_solver),
             p_solver: SpdSolver::new("pore pressure", num.pressure_solver),
@@ -322,6 +473,7 @@ impl TwoPhaseStepper {
             g_dof,
             cell_area,
             cell_y,
+            pot_ref,
             model,
             num,
         })
@@ -349,7 +501,7 @@ impl TwoPhaseStepper {
     }
 
     /// Divergence of the solid velocity per cell (1/s).
-    fn div_cells(&self, xv: &[f64]) -> Vec<f64> {
+    pub fn div_cells(&self, xv: &[f64]) -> Vec<f64> {
         let mut d = self.geo.div(xv, self.model.grid.ncells());
         for (v, a) in d.iter_mut().zip(&self.cell_area) {
             *v /= a;
@@ -360,20 +512,29 @@ impl TwoPhaseStepper {
     /// Closure coefficients of every cell for `phi`, the solid velocity `xv`, the solid pressure
     /// `p_s` and the implicit-weight `dt_a0 = dt / a0` (0: no implicit critical-pressure part).
     pub fn coefficients(&mut self, phi: &CellField, xv: &[f64], p_s: &CellField, dt_a0: f64) {
+        self.coefficients_excluding(phi, xv, p_s, dt_a0, &[]);
+    }
+
+    /// [`Self::coefficients`] with the cells flagged in `released` (if not empty) out of contact.
+    fn coefficients_excluding(
+        &mut self,
+        phi: &CellField,
+        xv: &[f64],
+        p_s: &CellField,
+        dt_a0: f64,
+        released: &[bool],
+    ) {
         let g = &self.model.grid;
         let ph = &self.model.phys;
         let gd = self.strain_s.shear_rate(g, xv);
         let div = self.div_cells(xv);
         let c = &mut self.coef;
         let k_dil = ph.rheology.dilatancy.map_or(0.0, |d| d.k_dil);
-        // the smallest pressure about which the tan-psi closure is linearised: 1e-3 of the buoyant
-        // weight of one layer of grains
-        let gmag = self.model.gravity[0].hypot(self.model.gravity[1]);
-        let p_floor = 1e-3 * (ph.rho_s - ph.rho_f).abs() * ph.d * gmag;
         for k in 0..phi.len() {
             let gde = (gd[k] * gd[k] + ph.gammadot_reg * ph.gammadot_reg).sqrt();
             c.gammadot[k] = gd[k];
-            let (p_c, dpc, lambda) = match ph.closure {
+            // every closure in the form p_s = P - lambda (div v - T) about the iterate
+            let (p_ref, target, lambda, lambda_c) = match ph.closure {
                 Closure::CriticalPressure { k_p } if phi[k] >= ph.phi_contact => {
                     let (p_c, dpc) = closures::critical_pressure_with_slope(
                         &ph.rheology,
@@ -384,42 +545,39 @@ impl TwoPhaseStepper {
                         ph.rho_s,
                         ph.eta_f,
                     );
-                    (p_c, dpc, 1.0 / (k_p * gde))
+                    let lambda_c = dt_a0 * phi[k] * dpc.max(0.0);
+                    (p_c, 0.0, 1.0 / (k_p * gde) + lambda_c, lambda_c)
                 }
                 Closure::TanPsi if phi[k] >= ph.phi_contact => {
-                    // div v = gammadot_e tan psi(phi, phi_eq(X(p_s))), Newton-linearised about
-                    // the iterate p_k: phi_eq(p) ~ f + f' (p - p_k), so that
-                    // p_s = p_k + (phi - f)/f' - div v / (gammadot_e K_dil f')
-                    let pk = p_s[k].max(p_floor);
-                    let f = |p: f64| {
-                        ph.rheology
-                            .local(phi[k], gde, p, ph.d, ph.rho_s, ph.eta_f)
-                            .phi_eq
-                    };
-                    let f0 = f(pk);
-                    let df =
-                        ((f(pk * (1.0 + 1e-6)) - f(pk * (1.0 - 1e-6))) / (2e-6 * pk)).max(1e-300);
-                    let tan = k_dil * (phi[k] - f0);
-                    match ph.rheology.dilatancy.and_then(|dl| dl.tan_psi_max) {
-                        // clipped: the dilatancy rate is fixed, the pressure free
-                        Some(m) if tan.abs() >= m => {
-                            let lam = 1.0 / (gde * k_dil * df);
-                            (pk + lam * gde * m * tan.signum(), 0.0, lam)
-                        }
-                        _ => (pk + (phi[k] - f0) / df, 1.0 / df, 1.0 / (gde * k_dil * df)),
-                    }
+                    tan_psi_closure(TanPsiCell {
+                        rheo: &ph.rheology,
+                        k_dil,
+                        tan_max: ph.rheology.dilatancy.and_then(|dl| dl.tan_psi_max),
+                        phi: phi[k],
+                        gde,
+                        div: div[k],
+                        p_k: p_s[k],
+                        dt_phi: dt_a0 * phi[k],
+                        d: ph.d,
+                        rho_s: ph.rho_s,
+                        eta_f: ph.eta_f,
+                        eta_max: ph.eta_max,
+                    })
                 }
-                _ => (0.0, 0.0, 0.0),
+                _ => (0.0, 0.0, 0.0, 0.0),
             };
             // a packing at phi_max cannot compact further: its bulk viscosity is the cap (the
             // transport's packing limiter holds phi there; the momentum has to agree with it)
-            let lambda = if phi[k] >= ph.phi_max - PHI_MAX_BAND {
-                ph.eta_max
+            let (lambda, target) = if phi[k] >= ph.phi_max - PHI_MAX_BAND {
+                (ph.eta_max, target.max(0.0))
             } else {
-                lambda
+                (lambda.min(ph.eta_max), target)
             };
-            let lambda_c = dt_a0 * phi[k] * dpc.max(0.0);
-            let contact = phi[k] >= ph.phi_contact && p_c - lambda * div[k] > 0.0;
+            // enduring contact: the iterate carries a pressure, or the closure gives one at the
+            // iterate's rate
+            let contact = phi[k] >= ph.phi_contact
+                && !released.get(k).copied().unwrap_or(false)
+                && (p_s[k] > 0.0 || (lambda > 0.0 && div[k] < target + p_ref / lambda));
             c.contact[k] = contact;
             let loc = ph
                 .rheology
@@ -427,14 +585,16 @@ impl TwoPhaseStepper {
             c.number[k] = loc.x.min(1e6);
             c.phi_eq[k] = loc.phi_eq;
             if contact {
-                c.p_c[k] = p_c;
-                c.lambda[k] = lambda.min(ph.eta_max);
-                c.lambda_c[k] = lambda_c;
+                c.p_c[k] = p_ref;
+                c.target[k] = target;
+                c.lambda[k] = lambda;
+                c.lambda_c[k] = lambda_c.min(lambda);
                 c.mu[k] = loc.mu.max(0.0);
                 c.tan_psi[k] = loc.tan_psi;
                 c.eta_s[k] = (c.mu[k] * p_s[k].max(0.0) / gde).min(ph.eta_max);
             } else {
                 c.p_c[k] = 0.0;
+                c.target[k] = 0.0;
                 c.lambda[k] = 0.0;
                 c.lambda_c[k] = 0.0;
                 c.mu[k] = 0.0;
@@ -476,10 +636,10 @@ impl TwoPhaseStepper {
         }
         for c in 0..s.phi.len() {
             let rho = ph.rho_s * s.phi[c] + ph.rho_f * (1.0 - s.phi[c]);
-            let x = g.x.c(c % g.nx());
-            e.potential -= rho
-                * (self.model.gravity[0] * x + self.model.gravity[1] * self.cell_y[c])
-                * self.cell_area[c];
+            let x = g.x.c(c % g.nx()) - self.pot_ref[0];
+            let y = self.cell_y[c] - self.pot_ref[1];
+            e.potential -=
+                rho * (self.model.gravity[0] * x + self.model.gravity[1] * y) * self.cell_area[c];
         }
         e.budget = e.kinetic_solid
             + e.kinetic_fluid
@@ -576,23 +736,43 @@ impl TwoPhaseStepper {
         let mut beta = vec![0.0; n];
         let mut p_eff = CellField::zeros(g);
         let mut lam_tot = CellField::zeros(g);
+        let mut lam_pred = CellField::zeros(g);
+        let mut div_star = vec![0.0; nc];
         let mut vel_v = state.v.clone();
         let mut vel_u = state.u.clone();
-        for it in 0..self.num.picard_max_iters.max(1) {
+        // the active set: a contact cell whose multiplier comes out as a tension is released (no
+        // cohesion) for the rest of the step, and the pass is repeated without it, so that the
+        // accepted velocity never felt a tension; at most two passes beyond picard_max_iters
+        let mut released = vec![false; nc];
+        let max_passes = self.num.picard_max_iters.max(1);
+        let mut it = 0;
+        loop {
             self.dofs.scatter(g, &xv_k, &mut vel_v);
             self.dofs.scatter(g, &xu_k, &mut vel_u);
-            self.coefficients(&phi, &xv_k, &ps_k, dt);
+            self.coefficients_excluding(&phi, &xv_k, &ps_k, dt, &released);
+            let div_k = self.div_cells(&xv_k);
             beta = self.face_drag(&phi_e, &vel_v, &vel_u);
             let c = &self.coef;
             for k in 0..nc {
-                lam_tot[k] = c.lambda[k] + c.lambda_c[k];
-                p_eff[k] = c.p_c[k];
+                // incremental in the solid pressure, as in the pore pressure: the predictor
+                // carries the iterate's p_s,k and a bulk term on the change of div v,
+                // p_s* = p_s,k - lambda_pred (div v* - div v_k), with lambda_pred up to the scale
+                // of the shear viscosity (a stiffer one only adds round-off to p_s*); the
+                // projection then imposes the closure with its whole lambda
+                lam_tot[k] = c.lambda[k];
+                if c.contact[k] {
+                    lam_pred[k] = c.lambda[k].min(c.eta_s[k].max(ph.eta_f));
+                    p_eff[k] = ps_k[k] + lam_pred[k] * div_k[k];
+                } else {
+                    lam_pred[k] = 0.0;
+                    p_eff[k] = 0.0;
+                }
             }
             let eta_sn = interp_c2n(g, &c.eta_s);
             let fields: [&[f64]; 7] = [
                 c.eta_s.as_slice(),
                 eta_sn.as_slice(),
-                lam_tot.as_slice(),
+                lam_pred.as_slice(),
                 eta_fc.as_slice(),
                 eta_fn.as_slice(),
                 &[],
@@ -637,11 +817,21 @@ impl TwoPhaseStepper {
             }
             self.press.assemble(&self.geo, &mob, &closure_w);
             let bw = pressure::rhs(&self.geo, &w_star, nc);
+            // the closure row: D v = A_c (T - (p_s - P) / lambda) after the correction, with the
+            // predictor's p_s* = P - lambda_pred (div v* - T)
+            let bv = pressure::rhs(&self.geo, &x_star[..n], nc);
             let mut rhs_p = vec![0.0; 2 * nc];
             let mut z = vec![0.0; 2 * nc];
             for k in 0..nc {
                 rhs_p[2 * k] = bw[k];
                 z[2 * k] = last_dp[k];
+                div_star[k] = -bv[k] / self.cell_area[k];
+                if closure_w[k].is_some() {
+                    let ps_star = ps_k[k] - lam_pred[k] * (div_star[k] - div_k[k]);
+                    rhs_p[2 * k + 1] = bv[k]
+                        + self.cell_area[k]
+                            * (self.coef.target[k] - (ps_star - self.coef.p_c[k]) / lam_tot[k]);
+                }
             }
             let pi = self
                 .p_solver
@@ -663,14 +853,22 @@ impl TwoPhaseStepper {
             for k in 0..nc {
                 pf_new[k] += dp[k];
             }
-            // solid pressure from the closure
-            let div = self.div_cells(&xv_new);
+            // solid pressure: the predictor's plus the correction (not P - lambda div v, whose
+            // cancellation loses the pressure where lambda is large)
             let mut ps_new = CellField::zeros(g);
+            let mut newly_released = 0;
             for k in 0..nc {
                 if self.coef.contact[k] {
-                    ps_new[k] = (p_eff[k] - lam_tot[k] * div[k]).max(0.0);
+                    let ps_star = ps_k[k] - lam_pred[k] * (div_star[k] - div_k[k]);
+                    let p = ps_star + dps[k];
+                    if p < 0.0 {
+                        released[k] = true;
+                        newly_released += 1;
+                    }
+                    ps_new[k] = p.max(0.0);
                 }
             }
+            report.released += newly_released;
             let (mut num, mut den) = (0.0, 0.0);
             for d in 0..n {
                 num += (xv_new[d] - xv_k[d]).powi(2) + (xu_new[d] - xu_k[d]).powi(2);
@@ -689,7 +887,11 @@ impl TwoPhaseStepper {
             ps_k = ps_new;
             pf_k = pf_new;
             last_dp = dp;
-            if report.picard_change < self.num.picard_tol {
+            it += 1;
+            let set_settled = newly_released == 0;
+            if (set_settled && (report.picard_change < self.num.picard_tol || it >= max_passes))
+                || it >= max_passes + 2
+            {
                 break;
             }
         }
@@ -726,11 +928,11 @@ impl TwoPhaseStepper {
         {
             let c = &self.coef;
             let eta_sn = interp_c2n(g, &c.eta_s);
-            let lam: Vec<f64> = c.lambda.as_slice().to_vec();
+            // the solid pressure's work is taken from p_s itself below, not from the bulk term
             let fields: [&[f64]; 7] = [
                 c.eta_s.as_slice(),
                 eta_sn.as_slice(),
-                &lam,
+                &[],
                 eta_fc.as_slice(),
                 eta_fn.as_slice(),
                 &[],
@@ -739,15 +941,23 @@ impl TwoPhaseStepper {
             let x: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
             let r = self.op.dissipation_by_field(&x, &fields);
             energy.solid_shear += dt * (r[F_S_CELL as usize] + r[F_S_NODE as usize]);
-            energy.solid_bulk += dt * r[F_S_BULK as usize];
             energy.fluid_viscous += dt * (r[F_F_CELL as usize] + r[F_F_NODE as usize]);
             energy.drag += dt * r[F_DRAG as usize];
+            // -p_s div v splits into the critical work -(P - lambda_c div v) div v (the critical
+            // pressure closure; the elastic part lambda_c acts with p_c) and the bulk
+            // dissipation (lambda - lambda_c) (div v)^2; with the tan-psi closure it is all bulk
+            // (negative where the packing dilates: the work of dilatancy against p_s, taken from
+            // the tan psi part of the friction)
             let div = self.div_cells(&xv_k);
-            let mut wc = 0.0;
+            let critical = matches!(ph.closure, Closure::CriticalPressure { .. });
+            let (mut wc, mut wp) = (0.0, 0.0);
             for k in 0..nc {
-                // the elastic part lambda_c acts with p_c: both are the critical-state pressure
-                wc -= (p_eff[k] - c.lambda_c[k] * div[k]) * div[k] * self.cell_area[k];
+                wp -= ps_k[k] * div[k] * self.cell_area[k];
+                if critical && c.contact[k] {
+                    wc -= (c.p_c[k] - c.lambda_c[k] * div[k]) * div[k] * self.cell_area[k];
+                }
             }
+            energy.solid_bulk += dt * (wp - wc);
             energy.critical_work += dt * wc;
             // outlet: power of the outlet pressure on the outgoing mixture flux
             let mut pw = 0.0;
@@ -760,6 +970,13 @@ impl TwoPhaseStepper {
                 }
             }
             energy.outlet_work += dt * pw;
+            let mut gw = 0.0;
+            for d in 0..n {
+                gw += self.g_dof[d]
+                    * (ph.rho_s * phi_d[d] * xv_k[d] + ph.rho_f * (1.0 - phi_d[d]) * xu_k[d])
+                    * self.geo.volume[d];
+            }
+            energy.gravity_work += dt * gw;
         }
         let keep_prev = self.num.time_scheme == TimeScheme::Bdf2;
         let next = TwoPhaseState {
