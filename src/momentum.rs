@@ -438,6 +438,17 @@ impl ViscousOperator {
         }
         out
     }
+
+    /// The work rate `x^T K_field y` per field: the power of the viscous force of `y` on the
+    /// velocity `x` (a projection scheme applies the force of its predictor `y = x*` to the
+    /// corrected velocity `x`; `x = y` gives [`Self::dissipation_by_field`]).
+    pub fn work_by_field(&self, x: &[f64], y: &[f64], fields: &[&[f64]]) -> Vec<f64> {
+        let mut out = vec![0.0; fields.len()];
+        for t in &self.terms {
+            out[t.source.field as usize] += Self::weight(t, fields) * t.row.eval(x) * t.row.eval(y);
+        }
+        out
+    }
 }
 
 #[cfg(test)]

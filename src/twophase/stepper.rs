@@ -26,42 +26,58 @@
 //!      lambda_c`, with the implicit part of the critical pressure `lambda_c = dt phi p_c'` (the
 //!      change of `p_c` through the change of `phi` that the new `div v` makes in step 6,
 //!      `dphi = -dt phi div v`);
-//!    * tan psi: `div v = T(p_s) = gammadot_e K_dil clip(phi - phi_eq(X(p_s)))`, Newton about
-//!      `p_k`: `P = p_k`, `lambda = (1 + c) / |T'(p_k)|`, `T = T(p_k) / (1 + c)`, `c = gammadot_e
-//!      K_dil dt phi` (the change of phi in the step); where the clip is active `T' = 0`: the rate
-//!      is fixed, `T = +-gammadot_e tan_psi_max`, and `p_s` is the multiplier of `div v = T`
+//!    * tan psi: `div v = gammadot_e K_dil clip(phi - phi_eq(X(p_s)))` as a monotone graph
+//!      between `div v` and `p_s` ([`tan_psi_closure`]): between its two ends `p_s =
+//!      p_c(phi - div v / kappa)`, Newton in `div v` about the iterate (`P = p_c(phi_eff)`,
+//!      `T = div v_k`, `lambda = p_c' / kappa`); at an end (the clip, or the rate a packing
+//!      keeps at infinite pressure) the rate is fixed and `p_s` is its multiplier
 //!      (`lambda = eta_max`, the cap of every lambda);
 //!
 //!    a cell is in contact when `phi >= phi_contact` and either its iterate carries a pressure or
 //!    the closure gives one at the iterate's rate (`div v_k < T + P / lambda`), else its `p_s` and
 //!    closure are zero; a cell at `phi_max` gets `lambda = eta_max`, `T >= 0` (it cannot compact);
-//! 3. the coupled predictor, one SPD system in `x* = [v*; u*]`, implicit in the viscous, bulk and
-//!    drag terms (the drag pair `b (v - u)^2 / 2` is positive semi-definite), incremental in both
-//!    pressures: the pore pressure of the iterate, and the solid pressure
-//!    `p_s* = p_s,k - lambda_p (div v* - div v_k)` with `lambda_p = min(lambda, max(eta_s, eta_f))`:
+//! 3. the closure as an augmented Lagrangian of its target rate: with `r = min(lambda, max(eta_s,
+//!    eta_f))` and `T' = T + (P - p_s,k) / lambda` (the rate the closure gives at the iterate's
+//!    pressure; `T' = T` where `lambda` is the cap), both the predictor and the projection impose
 //!
 //!    ```text
-//!      (a0 m_s/dt) v* + K_s(eta_s, lambda_p) v* + b (v* - u*) =
-//!          -m_s (a1 v^n + a2 v^{n-1})/dt + m_s (g - A_s) - phi_e G p_f,k - G (p_s,k + lambda_p div v_k)
+//!      p_s = p_s,k - r (div v - T')
+//!    ```
+//!
+//!    and the Picard passes update `p_s,k`: a converged pass has `div v = T'`, the closure itself
+//!    (exactly in one pass where `lambda <= r`). The coupled predictor, one SPD system in
+//!    `x* = [v*; u*]`, implicit in the viscous, bulk (`r`) and drag terms (the drag pair
+//!    `b (v - u)^2 / 2` is positive semi-definite), with the iterate's pore pressure:
+//!
+//!    ```text
+//!      (a0 m_s/dt) v* + K_s(eta_s, r) v* + b (v* - u*) =
+//!          -m_s (a1 v^n + a2 v^{n-1})/dt + m_s (g - A_s) - phi_e G p_f,k - G (p_s,k + r T')
 //!      (a0 m_f/dt) u* + K_f(eta_f (1 - phi)) u* + b (u* - v*) =
 //!          -m_f (a1 u^n + a2 u^{n-1})/dt + m_f (g - A_f) - (1 - phi_d) G p_f,k
 //!    ```
 //!
-//!    `A_s`, `A_f` the explicit advection of each phase (extrapolated in time with BDF2). The
-//!    predictor's bulk term is capped at the shear viscosity's scale because the whole `lambda`
-//!    (up to 1e9 Pa s for a clipped tan psi or a cell at phi_max) in `p_s = P - lambda div v`
-//!    loses the pressure to cancellation: with it the dense Rondon column (tan psi clipped
-//!    everywhere) carried p_s of 1e5 Pa after one step and blew up;
+//!    `A_s`, `A_f` the explicit advection of each phase (extrapolated in time with BDF2). Why not
+//!    the whole `lambda` (up to `eta_max` = 1e9 Pa s for a clipped tan psi or a packing at
+//!    phi_max): in `p_s = P - lambda div v` it loses the pressure to cancellation (the dense
+//!    Rondon column, tan psi clipped everywhere, carried 1e5 Pa after one step and blew up); and
+//!    imposing it in the projection alone (whose velocity correction sees the masses and the drag
+//!    but not the solid viscosity, 1e6 times stiffer in a static core) leaves a splitting error
+//!    that the passes do not remove: the same column dilated at a growing rate after 2 s, with
+//!    -7000 Pa of pore pressure and a budget out by 1 J/m. A larger `r` (10 or 1e3 times eta_s)
+//!    failed sooner (validation/twophase/README.md);
 //! 4. projection on the mixture constraint *and* the closure together
 //!    ([`super::projection`]): the increments of the pore pressure and of the solid pressure move
 //!    each face through the 2x2 elimination of the drag, so that after the correction
-//!    `D(phi_d v + (1 - phi_d) u) = 0` and `D v = A_c (T - (p_s - P) / lambda)` hold exactly, with
-//!    `p_s = p_s* + dp_s`. (The sketch of MODEL.md corrects the pore pressure alone; that
-//!    correction splits between the phases by their masses and drag only and compacts a packing
-//!    against its bulk stiffness: a settled bed then carried 10^3-10^4 times its weight in p_s.
-//!    Departure recorded in validation/twophase/README.md.) `p_f = p_f,k + dp_f`;
-//! 5. solid pressure: `p_s = max(0, p_s* + dp_s)` in the contact cells (the multiplier itself, not
-//!    `P - lambda div v`);
+//!    `D(phi_d v + (1 - phi_d) u) = 0` and the relation of step 3 hold exactly, with
+//!    `p_s = p_s* + dp_s`, `p_s* = p_s,k - r (div v* - T')`. (The sketch of MODEL.md corrects the
+//!    pore pressure alone; that correction splits between the phases by their masses and drag
+//!    only and compacts a packing against its bulk stiffness: a settled bed then carried
+//!    10^3-10^4 times its weight in p_s. Departure recorded in validation/twophase/README.md.)
+//!    `p_f = p_f,k + dp_f`;
+//! 5. solid pressure: `p_s = p_s* + dp_s` in the contact cells (the multiplier itself, not
+//!    `P - lambda div v`); a cell where it comes out negative (a tension: no cohesion) is released
+//!    from contact for the rest of the step and the pass is repeated without it (at most two
+//!    passes beyond `picard_max_iters`), so the accepted velocity never felt a tension;
 //! 6. Picard: repeat 2-5 with the new iterate (and its pore pressure in the predictor) until the
 //!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached; then
 //!    transport `phi^{n+1}` by FCT with the new solid velocity (bounded, conservative;
@@ -737,6 +753,7 @@ impl TwoPhaseStepper {
         let mut p_eff = CellField::zeros(g);
         let mut lam_tot = CellField::zeros(g);
         let mut lam_pred = CellField::zeros(g);
+        let mut pred_t = vec![0.0; nc];
         let mut div_star = vec![0.0; nc];
         let mut vel_v = state.v.clone();
         let mut vel_u = state.u.clone();
@@ -744,13 +761,13 @@ impl TwoPhaseStepper {
         // cohesion) for the rest of the step, and the pass is repeated without it, so that the
         // accepted velocity never felt a tension; at most two passes beyond picard_max_iters
         let mut released = vec![false; nc];
+        let mut x_star: Vec<f64>;
         let max_passes = self.num.picard_max_iters.max(1);
         let mut it = 0;
         loop {
             self.dofs.scatter(g, &xv_k, &mut vel_v);
             self.dofs.scatter(g, &xu_k, &mut vel_u);
             self.coefficients_excluding(&phi, &xv_k, &ps_k, dt, &released);
-            let div_k = self.div_cells(&xv_k);
             beta = self.face_drag(&phi_e, &vel_v, &vel_u);
             let c = &self.coef;
             for k in 0..nc {
@@ -759,14 +776,24 @@ impl TwoPhaseStepper {
                 // p_s* = p_s,k - lambda_pred (div v* - div v_k), with lambda_pred up to the scale
                 // of the shear viscosity (a stiffer one only adds round-off to p_s*); the
                 // projection then imposes the closure with its whole lambda
-                lam_tot[k] = c.lambda[k];
-                if c.contact[k] {
-                    lam_pred[k] = c.lambda[k].min(c.eta_s[k].max(ph.eta_f));
-                    p_eff[k] = ps_k[k] + lam_pred[k] * div_k[k];
-                } else {
+                if !c.contact[k] {
+                    lam_tot[k] = 0.0;
                     lam_pred[k] = 0.0;
                     p_eff[k] = 0.0;
+                    continue;
                 }
+                // the closure p_s = P - lambda (div v - T) as the augmented Lagrangian of its
+                // target rate: with r = min(lambda, max(eta_s, eta_f)) and the rate the closure
+                // gives at the iterate's pressure, T' = T + (P - p_s,k) / lambda, both the
+                // predictor and the projection impose p_s = p_s,k - r (div v - T'); the passes
+                // update p_s,k, and a converged one has div v = T' (the closure itself). Where
+                // lambda <= r this is the closure in one pass.
+                let r = c.lambda[k].min(c.eta_s[k].max(ph.eta_f));
+                let t_al = c.target[k] + (c.p_c[k] - ps_k[k]) / c.lambda[k];
+                lam_pred[k] = r;
+                lam_tot[k] = r;
+                pred_t[k] = t_al;
+                p_eff[k] = ps_k[k] + r * t_al;
             }
             let eta_sn = interp_c2n(g, &c.eta_s);
             let fields: [&[f64]; 7] = [
@@ -791,7 +818,7 @@ impl TwoPhaseStepper {
             }
             let x_k: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
             self.op.add_rhs_fields(&x_k, &x_k, &fields, 1.0, &mut rhs);
-            let mut x_star = x_k.clone();
+            x_star = x_k.clone();
             let mi = self
                 .mom_solver
                 .solve(&self.op.matrix, &rhs, &mut x_star)
@@ -817,8 +844,8 @@ impl TwoPhaseStepper {
             }
             self.press.assemble(&self.geo, &mob, &closure_w);
             let bw = pressure::rhs(&self.geo, &w_star, nc);
-            // the closure row: D v = A_c (T - (p_s - P) / lambda) after the correction, with the
-            // predictor's p_s* = P - lambda_pred (div v* - T)
+            // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
+            // predictor satisfies the same relation with v*, so its right-hand side is zero
             let bv = pressure::rhs(&self.geo, &x_star[..n], nc);
             let mut rhs_p = vec![0.0; 2 * nc];
             let mut z = vec![0.0; 2 * nc];
@@ -826,12 +853,6 @@ impl TwoPhaseStepper {
                 rhs_p[2 * k] = bw[k];
                 z[2 * k] = last_dp[k];
                 div_star[k] = -bv[k] / self.cell_area[k];
-                if closure_w[k].is_some() {
-                    let ps_star = ps_k[k] - lam_pred[k] * (div_star[k] - div_k[k]);
-                    rhs_p[2 * k + 1] = bv[k]
-                        + self.cell_area[k]
-                            * (self.coef.target[k] - (ps_star - self.coef.p_c[k]) / lam_tot[k]);
-                }
             }
             let pi = self
                 .p_solver
@@ -859,7 +880,7 @@ impl TwoPhaseStepper {
             let mut newly_released = 0;
             for k in 0..nc {
                 if self.coef.contact[k] {
-                    let ps_star = ps_k[k] - lam_pred[k] * (div_star[k] - div_k[k]);
+                    let ps_star = ps_k[k] - lam_pred[k] * (div_star[k] - pred_t[k]);
                     let p = ps_star + dps[k];
                     if p < 0.0 {
                         released[k] = true;
@@ -938,8 +959,10 @@ impl TwoPhaseStepper {
                 &[],
                 &beta,
             ];
+            // the power of the viscous and drag forces the step applied (those of the
+            // predictor's velocity) on the accepted velocity
             let x: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
-            let r = self.op.dissipation_by_field(&x, &fields);
+            let r = self.op.work_by_field(&x, &x_star, &fields);
             energy.solid_shear += dt * (r[F_S_CELL as usize] + r[F_S_NODE as usize]);
             energy.fluid_viscous += dt * (r[F_F_CELL as usize] + r[F_F_NODE as usize]);
             energy.drag += dt * r[F_DRAG as usize];
