@@ -17,6 +17,7 @@ pub mod scene;
 pub mod simulation;
 pub mod state;
 pub mod strain;
+pub mod sweep;
 pub mod timestepper;
 pub mod twophase;
 pub mod writers;
