@@ -3,6 +3,8 @@
 //! ```text
 //! jackson2d run SCENE.toml --out DIR [--set key=value ...] [--restart] [--threads N] [--progress auto|lines|quiet]
 //! jackson2d check SCENE.toml [--set key=value ...]
+//! jackson2d sweep SWEEP.toml [--out DIR] [--jobs N] [--threads T] [--retry-failed] [--only I,J]
+//!                 [--emit slurm|parallel] [--gather-only] [--dry-run]
 //! ```
 //!
 //! Exit status: 0 success, 2 bad input (the message names the file, the key and what is allowed),
@@ -59,6 +61,44 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Run a grid of overrides of one scene, resume it, gather its summaries or write it as
+    /// cluster jobs (the sweep file: SCENES.md, "Sweeps").
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    sweep: PathBuf,
+    /// the sweep directory (replaces `out` of the sweep file)
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// runs at the same time (default: available cores / threads, at least 1)
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    jobs: Option<usize>,
+    /// worker threads of each run (0: all cores)
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// run the failed runs again, from scratch
+    #[arg(long)]
+    retry_failed: bool,
+    /// only these run indices (a cluster task)
+    #[arg(long, value_delimiter = ',', value_name = "INDEX[,INDEX..]")]
+    only: Option<Vec<usize>>,
+    /// write a Slurm job array (sweep.slurm) or a GNU parallel list (jobs.txt); run nothing
+    #[arg(long, value_enum, conflicts_with_all = ["gather_only", "dry_run"])]
+    emit: Option<EmitArg>,
+    /// only write summaries.csv and summaries.json
+    #[arg(long, conflicts_with = "dry_run")]
+    gather_only: bool,
+    /// print what would run; write nothing
+    #[arg(long)]
+    dry_run: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum EmitArg {
+    Slurm,
+    Parallel,
 }
 
 fn input_error(e: &Error) -> bool {
@@ -101,6 +141,28 @@ fn main() -> ExitCode {
                 eprintln!("output: {}", out.display());
                 Ok(())
             })
+        }
+        Command::Sweep(a) => {
+            use jackson2d::sweep::{Emit, Mode, Options};
+            let mode = match (a.emit, a.gather_only, a.dry_run) {
+                (Some(EmitArg::Slurm), ..) => Mode::Emit(Emit::Slurm),
+                (Some(EmitArg::Parallel), ..) => Mode::Emit(Emit::Parallel),
+                (None, true, _) => Mode::GatherOnly,
+                (None, false, true) => Mode::DryRun,
+                (None, false, false) => Mode::Run,
+            };
+            let opts = Options {
+                out: a.out,
+                jobs: a.jobs,
+                threads: a.threads,
+                retry_failed: a.retry_failed,
+                only: a.only,
+                mode,
+            };
+            match jackson2d::sweep::sweep(&a.sweep, &opts) {
+                Ok(report) => return report.exit_code(),
+                Err(e) => Err(e),
+            }
         }
         Command::Check { scene, set } => Scene::load(&scene, &set).and_then(|s| {
             let g = s.grid()?;
