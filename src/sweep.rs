@@ -534,16 +534,11 @@ impl Sweep {
             .runs
             .iter()
             .map(|r| {
-                let values: serde_json::Map<String, serde_json::Value> = r
-                    .values
-                    .iter()
-                    .map(|(k, v)| (k.clone(), toml_to_json(v)))
-                    .collect();
                 serde_json::json!({
                     "index": r.index,
                     "dir": r.dir,
                     "overrides": r.overrides,
-                    "values": values,
+                    "values": values_json(&r.values),
                     "restartable": r.restartable,
                     "scene_fingerprint": r.fingerprint,
                 })
@@ -640,6 +635,15 @@ impl Sweep {
 
 fn toml_to_json(v: &toml::Value) -> serde_json::Value {
     serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
+}
+
+/// A run's axis values as a JSON object, key to value.
+fn values_json(values: &[(String, toml::Value)]) -> serde_json::Value {
+    values
+        .iter()
+        .map(|(k, v)| (k.clone(), toml_to_json(v)))
+        .collect::<serde_json::Map<_, _>>()
+        .into()
 }
 
 /// The state of a run directory (the resume rule, module documentation).
@@ -853,7 +857,10 @@ pub fn sweep(file: &Path, opts: &Options) -> Result<Report> {
             sw.write_manifest()?;
             let exe = current_exe()?;
             let path = match kind {
-                Emit::Slurm => emit_slurm(&sw, &exe, threads, opts.retry_failed)?,
+                Emit::Slurm => {
+                    let only = opts.only.as_ref().map(|_| selected.as_slice());
+                    emit_slurm(&sw, &exe, only, threads, opts.retry_failed)?
+                }
                 Emit::Parallel => emit_parallel(&sw, &exe, &selected, threads, opts.retry_failed)?,
             };
             println!("sweep: wrote {}", path.display());
@@ -976,9 +983,23 @@ fn task_command(sw: &Sweep, exe: &Path, only: &str, threads: usize, retry: bool)
     c
 }
 
-/// Write `SWEEP_DIR/sweep.slurm`: a job array with one task per run of the manifest.
-fn emit_slurm(sw: &Sweep, exe: &Path, threads: usize, retry: bool) -> Result<PathBuf> {
-    let n = sw.runs.len();
+/// Write `SWEEP_DIR/sweep.slurm`: a job array with one task per run of the manifest (or per run
+/// of `only`).
+fn emit_slurm(
+    sw: &Sweep,
+    exe: &Path,
+    only: Option<&[usize]>,
+    threads: usize,
+    retry: bool,
+) -> Result<PathBuf> {
+    let array = match only {
+        Some(i) => i
+            .iter()
+            .map(|i| i.to_string())
+            .collect::<Vec<_>>()
+            .join(","),
+        None => format!("0-{}", sw.runs.len() - 1),
+    };
     let out = abs(&sw.out);
     let name: String = out
         .file_name()
@@ -1005,7 +1026,7 @@ fn emit_slurm(sw: &Sweep, exe: &Path, threads: usize, retry: bool) -> Result<Pat
         shell_quote(&out.display().to_string()),
     );
     let _ = writeln!(s, "#SBATCH --job-name={name}");
-    let _ = writeln!(s, "#SBATCH --array=0-{}", n - 1);
+    let _ = writeln!(s, "#SBATCH --array={array}");
     let _ = writeln!(s, "#SBATCH --ntasks=1");
     let _ = writeln!(s, "#SBATCH --cpus-per-task={}", threads.max(1));
     let log = out.join("slurm-%A_%a.out").display().to_string();
@@ -1166,16 +1187,11 @@ pub fn write_summaries(sw: &Sweep, rows: &[Row]) -> Result<()> {
     let json: Vec<serde_json::Value> = rows
         .iter()
         .map(|r| {
-            let values: serde_json::Map<String, serde_json::Value> = r
-                .values
-                .iter()
-                .map(|(k, v)| (k.clone(), toml_to_json(v)))
-                .collect();
             serde_json::json!({
                 "index": r.index,
                 "dir": r.dir,
                 "status": r.status,
-                "values": values,
+                "values": values_json(&r.values),
                 "summary": r.summary,
             })
         })

@@ -463,6 +463,17 @@ fn wait_half_way(child: &mut std::process::Child, out_dir: &Path) {
     }
 }
 
+/// A slow sweep of `n` runs in a new directory, started and caught half-way: the directory, the
+/// sweep file, the sweep directory and the sweep's process.
+fn sweep_caught_half_way(n: usize) -> (tempfile::TempDir, PathBuf, PathBuf, std::process::Child) {
+    let dir = tempfile::tempdir().unwrap();
+    let file = slow_sweep(dir.path(), n);
+    let out_dir = dir.path().join("out");
+    let mut child = spawn_sweep(&file);
+    wait_half_way(&mut child, &out_dir);
+    (dir, file, out_dir, child)
+}
+
 fn finished(out_dir: &Path, n: usize) -> Vec<usize> {
     (0..n)
         .filter(|k| out_dir.join(format!("run_{k:04}/summary.json")).exists())
@@ -471,12 +482,8 @@ fn finished(out_dir: &Path, n: usize) -> Vec<usize> {
 
 #[test]
 fn a_killed_sweep_resumes_without_starting_a_finished_run_twice() {
-    let dir = tempfile::tempdir().unwrap();
     let n = 3;
-    let file = slow_sweep(dir.path(), n);
-    let out_dir = dir.path().join("out");
-    let mut child = spawn_sweep(&file);
-    wait_half_way(&mut child, &out_dir);
+    let (_dir, file, out_dir, mut child) = sweep_caught_half_way(n);
     // SIGKILL to the whole group: the sweep and its run, no clean-up of any kind
     // SAFETY: kill(2) on the process group we created.
     assert_eq!(
@@ -527,12 +534,8 @@ fn a_killed_sweep_resumes_without_starting_a_finished_run_twice() {
 
 #[test]
 fn sigterm_stops_the_runs_and_leaves_them_to_resume() {
-    let dir = tempfile::tempdir().unwrap();
     let n = 3;
-    let file = slow_sweep(dir.path(), n);
-    let out_dir = dir.path().join("out");
-    let mut child = spawn_sweep(&file);
-    wait_half_way(&mut child, &out_dir);
+    let (_dir, file, out_dir, mut child) = sweep_caught_half_way(n);
     // SAFETY: kill(2) on the sweep we started, not its group
     assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
     let t0 = Instant::now();
@@ -604,6 +607,10 @@ fn emitted_job_lists_cover_the_pending_runs_and_run_nothing() {
     ] {
         assert!(slurm.contains(needle), "`{needle}` missing:\n{slurm}");
     }
+    sweep_ok(&file, &["--emit", "slurm", "--only", "3,1"]);
+    let part = std::fs::read_to_string(out_dir.join("sweep.slurm")).unwrap();
+    assert!(part.contains("#SBATCH --array=1,3\n"), "{part}");
+    sweep_ok(&file, &["--emit", "slurm", "--threads", "2"]);
     // emitting ran nothing
     assert_eq!(starts(&out_dir).len(), 2);
     assert!(!out_dir.join("run_0001").exists());
