@@ -69,18 +69,22 @@ impl CsvSeries {
             if k > 0 {
                 line.push(',');
             }
-            // whole numbers (steps, iterations, flags) as integers, the rest in the shortest
-            // representation that reads back to the same f64
-            if v.fract() == 0.0 && v.abs() < 9.0e15 {
-                line.push_str(&format!("{}", *v as i64));
-            } else {
-                line.push_str(&format!("{v:e}"));
-            }
+            push_value(&mut line, *v);
         }
         line.push('\n');
         self.file
             .write_all(line.as_bytes())
             .map_err(|e| Error::output(&self.path, e))
+    }
+}
+
+/// Append one CSV value: whole numbers (steps, iterations, flags) as integers, the rest in the
+/// shortest representation that reads back to the same f64 (`NaN`, `inf` as Rust writes them).
+pub fn push_value(line: &mut String, v: f64) {
+    if v.fract() == 0.0 && v.abs() < 9.0e15 {
+        line.push_str(&format!("{}", v as i64));
+    } else {
+        line.push_str(&format!("{v:e}"));
     }
 }
 
