@@ -3,6 +3,7 @@
 //! ```text
 //! jackson2d run SCENE.toml --out DIR [--set key=value ...] [--restart] [--threads N] [--progress auto|lines|quiet]
 //! jackson2d check SCENE.toml [--set key=value ...]
+//! jackson2d analyse RUN_DIR [--out DIR] [--dem CSV] [--dem-number I|J|K] [--moving-fraction F]
 //! ```
 //!
 //! Exit status: 0 success, 2 bad input (the message names the file, the key and what is allowed),
@@ -59,6 +60,23 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Analyse a run directory as 003 does (deposit, front, centre of mass, moving region,
+    /// stages, coarse-grained rheology, DEM comparison) into RUN_DIR/analysis.
+    Analyse {
+        run_dir: PathBuf,
+        /// output directory (default RUN_DIR/analysis)
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// a DEM coarse-grained curve (CSV: number,phi,mu[,weight,phi_err,mu_err]) to compare with
+        #[arg(long)]
+        dem: Option<PathBuf>,
+        /// the number of the DEM curve's `number` column when the file has no `#number=` line
+        #[arg(long, value_name = "I|J|K")]
+        dem_number: Option<String>,
+        /// static threshold as a fraction of the rms grain speed at the kinetic-energy peak
+        #[arg(long, default_value_t = jackson2d::analysis::MOVING_FRACTION)]
+        moving_fraction: f64,
+    },
 }
 
 fn input_error(e: &Error) -> bool {
@@ -70,6 +88,52 @@ fn input_error(e: &Error) -> bool {
             | Error::Boundary(_)
             | Error::Output { .. }
     )
+}
+
+fn analyse(
+    run_dir: PathBuf,
+    out: Option<PathBuf>,
+    dem: Option<PathBuf>,
+    dem_number: Option<String>,
+    moving_fraction: f64,
+) -> Result<(), Error> {
+    use jackson2d::analysis::{Options, analyse, rheology::NumberKind};
+    let dem_number = match dem_number {
+        None => None,
+        Some(s) => Some(NumberKind::parse(&s).ok_or_else(|| Error::Input {
+            file: dem.clone().unwrap_or_else(|| run_dir.clone()),
+            message: format!("--dem-number {s}: must be I, J or K"),
+        })?),
+    };
+    let opts = Options {
+        out,
+        dem,
+        dem_number,
+        moving_fraction,
+    };
+    let a = analyse(&run_dir, &opts)?;
+    let d = &a.deposit.1;
+    eprintln!(
+        "collapse: r = {:.4}, T_95 = {:.4}, t_stop = {:.4}, T_i = {:.4}, T_v = {:.4e}; deposit ({:?}) tan alpha = {:.4}, tan alpha_t = {:.4}, H_f/L_i = {:.4}",
+        a.arrest.runout, a.arrest.t95, a.arrest.t_stop, a.time_scales.t_i, a.time_scales.t_v,
+        d.shape, d.tan_alpha, d.tan_alpha_t, d.h_f / a.column.l_i
+    );
+    eprintln!(
+        "stages: t_0 = {:.4} ({}), t_ii = {:.4}; {} coarse-grained samples at {} times",
+        a.stages.t_0,
+        if a.stages.stage_0 { "a stage" } else { "no stage (.0)" },
+        a.stages.t_ii,
+        a.samples.len(),
+        a.sample_times.len()
+    );
+    if let Some(d) = &a.dem {
+        eprintln!(
+            "DEM ({}): {} bins compared, rms phi {:.4e}, rms mu {:.4e}",
+            d.number.name(), d.bins_compared, d.rms_phi, d.rms_mu
+        );
+    }
+    eprintln!("output: {}", a.out_dir.display());
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -118,6 +182,13 @@ fn main() -> ExitCode {
             );
             Ok(())
         }),
+        Command::Analyse {
+            run_dir,
+            out,
+            dem,
+            dem_number,
+            moving_fraction,
+        } => analyse(run_dir, out, dem, dem_number, moving_fraction),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
