@@ -6,8 +6,8 @@
 
 mod common;
 
-use jackson2d::analysis::deposit::{Shape, com_trapezoid, com_triangle, deposit, top_slope};
 use jackson2d::analysis::dem::{DemCurve, distance, fit_003_csv, parse_dem};
+use jackson2d::analysis::deposit::{Shape, com_trapezoid, com_triangle, deposit, top_slope};
 use jackson2d::analysis::regions::{slope_break, stages};
 use jackson2d::analysis::rheology::{Bin, LocalRheology, NumberKind, log_bins};
 use jackson2d::analysis::{Options, analyse, centre_of_mass};
@@ -91,7 +91,10 @@ fn centre_of_mass_of_known_columns_and_the_models() {
     // the initial column: xi = eta = 0
     let (g, phi) = pile(2.0, 1.0, 200, 100, |x| if x < 1.0 { 0.5 } else { 0.0 });
     let (xg, yg) = centre_of_mass(&g, phi.as_slice());
-    assert!((xg - 0.5).abs() < 1e-12 && (yg - 0.25).abs() < 1e-12, "{xg} {yg}");
+    assert!(
+        (xg - 0.5).abs() < 1e-12 && (yg - 0.25).abs() < 1e-12,
+        "{xg} {yg}"
+    );
     // a trapezoid of height H_i = 0.5 and the column's area (L_b + L = 2 L_i) lies on eq. 3.1a
     for s in [0.2, 0.6, 1.0, 1.6] {
         let lb = 1.0 - s / 2.0;
@@ -105,7 +108,11 @@ fn centre_of_mass_of_known_columns_and_the_models() {
         let (xg, yg) = centre_of_mass(&g, phi.as_slice());
         let (xi, eta) = (2.0 * xg - 1.0, (2.0 * yg - 0.5) / 0.5);
         assert!((xi - s * s / 12.0).abs() < 1e-4, "s {s}: xi {xi}");
-        assert!((eta - com_trapezoid(xi)).abs() < 1e-3, "s {s}: {eta} vs {}", com_trapezoid(xi));
+        assert!(
+            (eta - com_trapezoid(xi)).abs() < 1e-3,
+            "s {s}: {eta} vs {}",
+            com_trapezoid(xi)
+        );
     }
     // a triangle of the column's area (H L = 2 H_i L_i) lies on eq. 3.1b
     for hh in [0.5, 0.4, 0.25] {
@@ -113,7 +120,11 @@ fn centre_of_mass_of_known_columns_and_the_models() {
         let (g, phi) = pile(5.0, 1.0, 2000, 400, |x| (hh * (1.0 - x / l)).max(0.0));
         let (xg, yg) = centre_of_mass(&g, phi.as_slice());
         let (xi, eta) = (2.0 * xg - 1.0, (2.0 * yg - 0.5) / 0.5);
-        assert!((eta - com_triangle(xi)).abs() < 2e-3, "H {hh}: {eta} vs {}", com_triangle(xi));
+        assert!(
+            (eta - com_triangle(xi)).abs() < 2e-3,
+            "H {hh}: {eta} vs {}",
+            com_triangle(xi)
+        );
     }
     // the two models meet where the flat top vanishes
     assert!((com_trapezoid(1.0 / 3.0) - com_triangle(1.0 / 3.0)).abs() < 1e-15);
@@ -206,7 +217,10 @@ fn dem_distance_is_zero_against_itself_and_the_shift_for_a_shifted_curve() {
     assert_eq!(d.rms_phi, 0.0);
     assert_eq!(d.rms_mu, 0.0);
     let d = distance(&bins_of(&c, 0.01, -0.03, 7), &c);
-    assert!((d.rms_phi - 0.01).abs() < 1e-12 && (d.rms_mu - 0.03).abs() < 1e-12, "{d:?}");
+    assert!(
+        (d.rms_phi - 0.01).abs() < 1e-12 && (d.rms_mu - 0.03).abs() < 1e-12,
+        "{d:?}"
+    );
     // interpolation in log X: a bin half way (in log) between two DEM points
     let mut b = bins_of(&c, 0.0, 0.0, 1);
     b.truncate(1);
@@ -238,26 +252,49 @@ fn dem_csv_errors_name_the_line_and_the_column() {
     assert_eq!(c.number, NumberKind::K);
     assert_eq!(c.x, vec![1e-3, 1e-2]);
     let e = |text: &str, n: Option<NumberKind>| parse_dem(text, f, n).unwrap_err().to_string();
-    let m = e("#number=K\nnumber,phi,mu\n1e-3,0.58,0.3\n1e-2,abc,0.35\n", None);
-    assert!(m.contains("dem.csv") && m.contains("line 4, column 2 (`phi`)") && m.contains("abc"), "{m}");
+    let m = e(
+        "#number=K\nnumber,phi,mu\n1e-3,0.58,0.3\n1e-2,abc,0.35\n",
+        None,
+    );
+    assert!(
+        m.contains("dem.csv") && m.contains("line 4, column 2 (`phi`)") && m.contains("abc"),
+        "{m}"
+    );
     let m = e("#number=K\nnumber,phi,mu,colour\n", None);
-    assert!(m.contains("line 2, column 4: unknown column `colour`"), "{m}");
+    assert!(
+        m.contains("line 2, column 4: unknown column `colour`"),
+        "{m}"
+    );
     let m = e("#number=K\nnumber,mu\n1,0.3\n2,0.4\n", None);
     assert!(m.contains("no column `phi`"), "{m}");
     let m = e("number,phi,mu\n1e-3,0.58,0.3\n1e-2,0.57,0.35\n", None);
     assert!(m.contains("#number=K"), "{m}");
     let m = e(ok, Some(NumberKind::J));
     assert!(m.contains("disagrees"), "{m}");
-    let m = e("#number=K\nnumber,phi,mu\n-1,0.58,0.3\n1e-2,0.57,0.35\n", None);
-    assert!(m.contains("line 3, column 1 (`number`)") && m.contains("> 0"), "{m}");
-    let m = e("#number=K\nnumber,phi,mu\n1e-2,0.58,0.3\n1e-2,0.57,0.35\n", None);
+    let m = e(
+        "#number=K\nnumber,phi,mu\n-1,0.58,0.3\n1e-2,0.57,0.35\n",
+        None,
+    );
+    assert!(
+        m.contains("line 3, column 1 (`number`)") && m.contains("> 0"),
+        "{m}"
+    );
+    let m = e(
+        "#number=K\nnumber,phi,mu\n1e-2,0.58,0.3\n1e-2,0.57,0.35\n",
+        None,
+    );
     assert!(m.contains("lines 3 and 4"), "{m}");
     let m = e("#number=K\nnumber,phi,mu\n1e-2,0.58\n", None);
     assert!(m.contains("line 3: 2 values"), "{m}");
     let m = e("#number=X\n", None);
     assert!(m.contains("line 1"), "{m}");
     // unsorted rows are sorted; --dem-number names the number when the file does not
-    let c = parse_dem("number,phi,mu\n1e-2,0.57,0.35\n1e-3,0.58,0.3\n", f, Some(NumberKind::J)).unwrap();
+    let c = parse_dem(
+        "number,phi,mu\n1e-2,0.57,0.35\n1e-3,0.58,0.3\n",
+        f,
+        Some(NumberKind::J),
+    )
+    .unwrap();
     assert_eq!(c.number, NumberKind::J);
     assert_eq!(c.phi, vec![0.58, 0.57]);
 }
@@ -285,8 +322,20 @@ fn dem_fit_file_is_up_to_date() {
 fn stage_split_by_each_criterion() {
     let t: Vec<f64> = (1..=30).map(|k| k as f64).collect();
     // dense: a delay, a sudden rise of <K>, <phi> falls then rises: (.0), minimum of <phi>
-    let k: Vec<f64> = t.iter().map(|&t| if t < 10.0 { 1e-6 } else { (-(t - 12.0f64).powi(2) / 20.0).exp() }).collect();
-    let phi: Vec<f64> = t.iter().map(|&t| 0.6 + 1e-3 * (t - 18.0).powi(2) / 10.0).collect();
+    let k: Vec<f64> = t
+        .iter()
+        .map(|&t| {
+            if t < 10.0 {
+                1e-6
+            } else {
+                (-(t - 12.0f64).powi(2) / 20.0).exp()
+            }
+        })
+        .collect();
+    let phi: Vec<f64> = t
+        .iter()
+        .map(|&t| 0.6 + 1e-3 * (t - 18.0).powi(2) / 10.0)
+        .collect();
     let s = stages(&t, &k, &phi, true);
     assert!(s.stage_0 && s.t_0 > 9.0 && s.t_0 < 11.0, "{s:?}");
     assert_eq!(s.t_ii, 18.0, "{s:?}");
@@ -297,7 +346,13 @@ fn stage_split_by_each_criterion() {
     let k: Vec<f64> = t.iter().map(|&t| 1.0 / t).collect();
     let phi: Vec<f64> = t
         .iter()
-        .map(|&t| 0.57 + if t < 8.0 { 0.01 * t.ln() } else { 0.01 * 8f64.ln() + 0.001 * (t / 8.0).ln() })
+        .map(|&t| {
+            0.57 + if t < 8.0 {
+                0.01 * t.ln()
+            } else {
+                0.01 * 8f64.ln() + 0.001 * (t / 8.0).ln()
+            }
+        })
         .collect();
     let s = stages(&t, &k, &phi, true);
     assert!(!s.stage_0, "{s:?}");
@@ -309,12 +364,18 @@ fn stage_split_by_each_criterion() {
     assert!(s.criterion.contains("peak"));
     // the two-segment fit finds an exact break
     let x: Vec<f64> = (0..10).map(|k| k as f64).collect();
-    let y: Vec<f64> = x.iter().map(|&x| if x < 6.0 { x } else { 6.0 + 0.1 * (x - 6.0) }).collect();
+    let y: Vec<f64> = x
+        .iter()
+        .map(|&x| if x < 6.0 { x } else { 6.0 + 0.1 * (x - 6.0) })
+        .collect();
     assert_eq!(slope_break(&x, &y), Some(6.0));
 }
 
 /// Run `scene` (relative to the repository) with overrides into a temporary directory.
-fn run_into(scene: &str, overrides: &[&str]) -> (jackson2d::simulation::Summary, tempfile::TempDir) {
+fn run_into(
+    scene: &str,
+    overrides: &[&str],
+) -> (jackson2d::simulation::Summary, tempfile::TempDir) {
     let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let scene = jackson2d::scene::Scene::load(&common::repo(scene), &ov).unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -333,7 +394,12 @@ fn run_into(scene: &str, overrides: &[&str]) -> (jackson2d::simulation::Summary,
 fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
     let rows: Vec<Vec<String>> = lines
         .map(|l| l.split(',').map(str::to_string).collect())
         .collect();
@@ -362,7 +428,10 @@ const OUTPUTS: [&str; 10] = [
 
 #[test]
 fn dry_collapse_end_to_end() {
-    let (summary, dir) = run_into("validation/dry_collapse/collapse_a0.5.toml", &["mesh.refine=1"]);
+    let (summary, dir) = run_into(
+        "validation/dry_collapse/collapse_a0.5.toml",
+        &["mesh.refine=1"],
+    );
     let c = summary.collapse.clone().unwrap();
     let opts = Options {
         dem: Some(common::repo("validation/collapse003/dem_fit_003.csv")),
@@ -374,21 +443,39 @@ fn dry_collapse_end_to_end() {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     // r and T_95 are the run's own: the same definitions on the same rows of diagnostics.csv
-    assert!((a.arrest.runout - c.runout).abs() < 1e-12, "{} vs {}", a.arrest.runout, c.runout);
-    assert!((a.arrest.t95 - c.t95).abs() < 1e-12, "{} vs {}", a.arrest.t95, c.t95);
+    assert!(
+        (a.arrest.runout - c.runout).abs() < 1e-12,
+        "{} vs {}",
+        a.arrest.runout,
+        c.runout
+    );
+    assert!(
+        (a.arrest.t95 - c.t95).abs() < 1e-12,
+        "{} vs {}",
+        a.arrest.t95,
+        c.t95
+    );
     assert_eq!(a.arrest.t_stop, c.t_stop);
     let j = json(&out.join("analysis.json"));
     assert_eq!(j["arrest"]["runout"].as_f64().unwrap(), c.runout);
     assert!(j["summary_check"]["runout_diff"].as_f64().unwrap().abs() < 1e-12);
     // the front from the snapshots (read back through vtkio) is the run's, at every snapshot
-    assert!(j["front_check_max_abs_diff"].as_f64().unwrap() < 1e-12, "{}", j["front_check_max_abs_diff"]);
+    assert!(
+        j["front_check_max_abs_diff"].as_f64().unwrap() < 1e-12,
+        "{}",
+        j["front_check_max_abs_diff"]
+    );
     // the deposit of the snapshot at t_stop: the same front and height as summary.json
     let dep = &j["deposit"];
     assert!((dep["runout"].as_f64().unwrap() - c.runout).abs() < 1e-12);
     assert!((dep["H_f_over_L_i"].as_f64().unwrap() - c.final_height).abs() < 1e-12);
     // summary's slope takes L_b at the plateau end: within a few per cent of ours
     let ta = dep["tan_alpha"].as_f64().unwrap();
-    assert!((ta - c.deposit_slope).abs() < 0.05 * c.deposit_slope, "{ta} vs {}", c.deposit_slope);
+    assert!(
+        (ta - c.deposit_slope).abs() < 0.05 * c.deposit_slope,
+        "{ta} vs {}",
+        c.deposit_slope
+    );
     assert!(dep["tan_alpha_t"].as_f64().unwrap() >= ta);
     assert!(j["time_scales"]["T_v"].is_null(), "a dry run has no T_v");
     let t_i = (2.0f64 * 1.0 * 0.5 / (0.999 * 1.0)).sqrt();
@@ -426,7 +513,14 @@ fn dry_collapse_end_to_end() {
     assert!(md.contains("DEM comparison") && md.contains("dem_fit_003.csv"));
     // --out elsewhere; a second analysis gives the same numbers
     let other = dir.path().join("elsewhere");
-    let b = analyse(dir.path(), &Options { out: Some(other.clone()), ..Options::default() }).unwrap();
+    let b = analyse(
+        dir.path(),
+        &Options {
+            out: Some(other.clone()),
+            ..Options::default()
+        },
+    )
+    .unwrap();
     assert!(other.join("analysis.json").is_file());
     assert_eq!(b.arrest.t95, a.arrest.t95);
     assert_eq!(b.samples.len(), a.samples.len());
@@ -450,12 +544,25 @@ fn killed_run_and_bad_input() {
     assert!(a.arrest.t_stop.is_nan() && a.arrest.t95.is_nan());
     assert!(dir.path().join("analysis/report.md").is_file());
     // errors name the file
-    let e = analyse(&dir.path().join("nowhere"), &Options::default()).err().unwrap();
+    let e = analyse(&dir.path().join("nowhere"), &Options::default())
+        .err()
+        .unwrap();
     assert!(e.to_string().contains("nowhere"), "{e}");
     let bad = dir.path().join("bad.csv");
     std::fs::write(&bad, "#number=K\nnumber,phi,mu\n1,2,3\n").unwrap();
-    let e = analyse(dir.path(), &Options { dem: Some(bad), ..Options::default() }).err().unwrap();
-    assert!(e.to_string().contains("bad.csv") && e.to_string().contains("line 3"), "{e}");
+    let e = analyse(
+        dir.path(),
+        &Options {
+            dem: Some(bad),
+            ..Options::default()
+        },
+    )
+    .err()
+    .unwrap();
+    assert!(
+        e.to_string().contains("bad.csv") && e.to_string().contains("line 3"),
+        "{e}"
+    );
     std::fs::write(dir.path().join("snapshots/snap_00001.vtu"), "not xml").unwrap();
     let e = analyse(dir.path(), &Options::default()).err().unwrap();
     assert!(e.to_string().contains("snap_00001.vtu"), "{e}");
@@ -494,7 +601,10 @@ fn two_phase_runs_end_to_end() {
     assert!(j["front_check_max_abs_diff"].as_f64().unwrap() < 1e-12);
     assert!((a.column.phi_i - 0.55).abs() < 1e-12);
     assert!(!j["model_5_3"].is_null());
-    assert!(a.samples.iter().any(|s| s.local.tan_psi != 0.0), "tan psi read from the snapshots");
+    assert!(
+        a.samples.iter().any(|s| s.local.tan_psi != 0.0),
+        "tan psi read from the snapshots"
+    );
     assert!(a.stages.t_ii.is_finite(), "{:?}", a.stages);
     assert!(a.dem.as_ref().unwrap().bins_compared > 0);
 
@@ -502,7 +612,11 @@ fn two_phase_runs_end_to_end() {
     let (_s, dir) = run_into("validation/twophase/settling.toml", &["time.t_end=0.5"]);
     let a = analyse(dir.path(), &Options::default()).unwrap();
     assert_eq!(a.column.source, "first snapshot");
-    assert!((a.column.h_i - 0.02 * 0.1 / 0.1).abs() < 1e-9, "H_i {}", a.column.h_i);
+    assert!(
+        (a.column.h_i - 0.02 * 0.1 / 0.1).abs() < 1e-9,
+        "H_i {}",
+        a.column.h_i
+    );
     assert!((a.column.phi_i - 0.1).abs() < 1e-12);
     let (_, rows) = read_csv(&dir.path().join("analysis/front.csv"));
     assert_eq!(rows.len(), a.rows.len());

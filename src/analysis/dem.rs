@@ -89,13 +89,19 @@ pub fn parse_dem(text: &str, file: &Path, number: Option<NumberKind>) -> Result<
         }
         if let Some(c) = line.strip_prefix('#') {
             let c = c.trim();
-            if let Some(v) = c.strip_prefix("number") {
-                if let Some(v) = v.trim_start().strip_prefix('=') {
-                    let k = NumberKind::parse(v).ok_or_else(|| {
-                        err(file, format!("line {ln}: `#number={}`: the number must be I, J or K", v.trim()))
-                    })?;
-                    from_file = Some((k, ln));
-                }
+            if let Some(v) = c.strip_prefix("number")
+                && let Some(v) = v.trim_start().strip_prefix('=')
+            {
+                let k = NumberKind::parse(v).ok_or_else(|| {
+                    err(
+                        file,
+                        format!(
+                            "line {ln}: `#number={}`: the number must be I, J or K",
+                            v.trim()
+                        ),
+                    )
+                })?;
+                from_file = Some((k, ln));
             }
             comments.push(c.to_string());
             continue;
@@ -116,14 +122,19 @@ pub fn parse_dem(text: &str, file: &Path, number: Option<NumberKind>) -> Result<
                         ));
                     }
                     if names[..c].contains(name) {
-                        return Err(err(file, format!("line {ln}, column {}: column `{name}` given twice", c + 1)));
+                        return Err(err(
+                            file,
+                            format!("line {ln}, column {}: column `{name}` given twice", c + 1),
+                        ));
                     }
                 }
                 for req in ["number", "phi", "mu"] {
                     if !names.iter().any(|n| n == req) {
                         return Err(err(
                             file,
-                            format!("line {ln}: the header has no column `{req}` (required: `number`, `phi`, `mu`)"),
+                            format!(
+                                "line {ln}: the header has no column `{req}` (required: `number`, `phi`, `mu`)"
+                            ),
                         ));
                     }
                 }
@@ -134,12 +145,22 @@ pub fn parse_dem(text: &str, file: &Path, number: Option<NumberKind>) -> Result<
                 if fields.len() != names.len() {
                     return Err(err(
                         file,
-                        format!("line {ln}: {} values, the header names {} columns", fields.len(), names.len()),
+                        format!(
+                            "line {ln}: {} values, the header names {} columns",
+                            fields.len(),
+                            names.len()
+                        ),
                     ));
                 }
                 for (c, (v, name)) in fields.iter().zip(names).enumerate() {
                     let x: f64 = v.parse().map_err(|_| {
-                        err(file, format!("line {ln}, column {} (`{name}`): `{v}` is not a number", c + 1))
+                        err(
+                            file,
+                            format!(
+                                "line {ln}, column {} (`{name}`): `{v}` is not a number",
+                                c + 1
+                            ),
+                        )
                     })?;
                     let ok = x.is_finite()
                         && match name.as_str() {
@@ -155,7 +176,10 @@ pub fn parse_dem(text: &str, file: &Path, number: Option<NumberKind>) -> Result<
                         };
                         return Err(err(
                             file,
-                            format!("line {ln}, column {} (`{name}`): {v}: must be {allowed}", c + 1),
+                            format!(
+                                "line {ln}, column {} (`{name}`): {v}: must be {allowed}",
+                                c + 1
+                            ),
                         ));
                     }
                     cols[c].push(x);
@@ -165,16 +189,29 @@ pub fn parse_dem(text: &str, file: &Path, number: Option<NumberKind>) -> Result<
         }
     }
     let Some((names, _)) = header else {
-        return Err(err(file, "no header line (expected `number,phi,mu[,weight,phi_err,mu_err]`)".into()));
+        return Err(err(
+            file,
+            "no header line (expected `number,phi,mu[,weight,phi_err,mu_err]`)".into(),
+        ));
     };
     if lines_of_rows.len() < 2 {
-        return Err(err(file, format!("{} data rows: a curve needs at least 2", lines_of_rows.len())));
+        return Err(err(
+            file,
+            format!(
+                "{} data rows: a curve needs at least 2",
+                lines_of_rows.len()
+            ),
+        ));
     }
     let number = match (from_file, number) {
         (Some((a, ln)), Some(b)) if a != b => {
             return Err(err(
                 file,
-                format!("line {ln}: `#number={}` disagrees with --dem-number {}", a.name(), b.name()),
+                format!(
+                    "line {ln}: `#number={}` disagrees with --dem-number {}",
+                    a.name(),
+                    b.name()
+                ),
             ));
         }
         (Some((a, _)), _) => a,
@@ -186,7 +223,12 @@ pub fn parse_dem(text: &str, file: &Path, number: Option<NumberKind>) -> Result<
             ));
         }
     };
-    let col = |name: &str| names.iter().position(|n| n == name).map(|c| cols[c].clone());
+    let col = |name: &str| {
+        names
+            .iter()
+            .position(|n| n == name)
+            .map(|c| cols[c].clone())
+    };
     let mut order: Vec<usize> = (0..lines_of_rows.len()).collect();
     let x = col("number").unwrap_or_default();
     order.sort_by(|&a, &b| x[a].total_cmp(&x[b]));
@@ -218,7 +260,10 @@ pub fn parse_dem(text: &str, file: &Path, number: Option<NumberKind>) -> Result<
 impl DemCurve {
     /// Linear interpolation of `v` in log10 X at `x` (inside the curve's range).
     fn at(&self, v: &[f64], x: f64) -> f64 {
-        let k = self.x.partition_point(|&a| a <= x).clamp(1, self.x.len() - 1);
+        let k = self
+            .x
+            .partition_point(|&a| a <= x)
+            .clamp(1, self.x.len() - 1);
         let (a, b) = (self.x[k - 1].log10(), self.x[k].log10());
         let s = (x.log10() - a) / (b - a);
         v[k - 1] + s * (v[k] - v[k - 1])
@@ -338,7 +383,10 @@ pub fn fit_003_csv() -> String {
     for k in -60..=0 {
         let x = 10f64.powf(k as f64 / 10.0);
         let mut line = String::new();
-        for (c, v) in [x, r.packing.phi_eq(x), r.friction.mu_eq(x)].into_iter().enumerate() {
+        for (c, v) in [x, r.packing.phi_eq(x), r.friction.mu_eq(x)]
+            .into_iter()
+            .enumerate()
+        {
             if c > 0 {
                 line.push(',');
             }

@@ -245,6 +245,9 @@ pub fn centre_of_mass(grid: &crate::grid::Grid, phi: &[f64]) -> (f64, f64) {
     (m.x_g - grid.x.node(0), m.y_g - grid.y.node(0))
 }
 
+/// A sample before the static region is known: cell, height, local rheology, moving.
+type Candidate = (usize, f64, rheology::LocalRheology, bool);
+
 /// Analyse a run directory and write the results.
 pub fn analyse(run_dir: &Path, opts: &Options) -> Result<Analysis> {
     if !(opts.moving_fraction >= 0.0 && opts.moving_fraction.is_finite()) {
@@ -300,7 +303,13 @@ pub fn analyse(run_dir: &Path, opts: &Options) -> Result<Analysis> {
     );
     let d = &run.diagnostics;
     let col = |n: &str| d.column(n).unwrap_or_default();
-    let (dt, dxf, dhm, dek, dmass) = (col("t"), col("x_f"), col("h_max"), col("E_kin"), col("grain_mass"));
+    let (dt, dxf, dhm, dek, dmass) = (
+        col("t"),
+        col("x_f"),
+        col("h_max"),
+        col("E_kin"),
+        col("grain_mass"),
+    );
     let n_diag = [dxf.len(), dhm.len(), dek.len()]
         .into_iter()
         .min()
@@ -330,7 +339,11 @@ pub fn analyse(run_dir: &Path, opts: &Options) -> Result<Analysis> {
         .map(|k| {
             let target = k as f64 * t_window / 10.0;
             (0..times.len())
-                .min_by(|&a, &b| (times[a] - target).abs().total_cmp(&(times[b] - target).abs()))
+                .min_by(|&a, &b| {
+                    (times[a] - target)
+                        .abs()
+                        .total_cmp(&(times[b] - target).abs())
+                })
                 .unwrap_or(0)
         })
         .collect();
@@ -350,10 +363,13 @@ pub fn analyse(run_dir: &Path, opts: &Options) -> Result<Analysis> {
     let mut moving = Vec::with_capacity(times.len());
     let mut static_all: Vec<bool> = vec![true; g.ncells()];
     let mut deposit = None;
-    let mut candidates: Vec<(usize, Vec<(usize, f64, rheology::LocalRheology, bool)>)> =
-        Vec::new();
+    let mut candidates: Vec<(usize, Vec<Candidate>)> = Vec::new();
     for k in 0..times.len() {
-        let f = if k == 0 { first.clone() } else { run.fields(k)? };
+        let f = if k == 0 {
+            first.clone()
+        } else {
+            run.fields(k)?
+        };
         let phi = CellField::from_vec(g, f.phi.clone());
         let h = layer_thickness(g, &phi, c.phi_deposit);
         let stat = regions::static_cells(&f.phi, &f.speed, c.phi_deposit, v_thr);
@@ -425,7 +441,12 @@ pub fn analyse(run_dir: &Path, opts: &Options) -> Result<Analysis> {
     let sample_times = sample_idx.iter().map(|&k| times[k]).collect();
     let bins: Vec<(NumberKind, Vec<Bin>)> = NumberKind::ALL
         .iter()
-        .map(|&n| (n, rheology::bin_samples(&samples, n, rheology::BINS_PER_DECADE)))
+        .map(|&n| {
+            (
+                n,
+                rheology::bin_samples(&samples, n, rheology::BINS_PER_DECADE),
+            )
+        })
         .collect();
     let out_dir = opts.out.clone().unwrap_or_else(|| run_dir.join("analysis"));
     let mut a = Analysis {

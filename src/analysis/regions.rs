@@ -60,16 +60,20 @@ pub fn interior(grid: &Grid, i: usize, j: usize, h: &[f64], d: f64) -> bool {
 /// The cells of the moving region above `h_s`: interior grain cells whose centre lies above
 /// `y_0 + h_s(x_i)` (003's A_D with the static height of [0, T_95], A_Dt with that of the
 /// snapshot).
-pub fn region(grid: &Grid, phi: &[f64], h: &[f64], h_s: &[f64], d: f64, phi_dep: f64) -> Vec<usize> {
+pub fn region(
+    grid: &Grid,
+    phi: &[f64],
+    h: &[f64],
+    h_s: &[f64],
+    d: f64,
+    phi_dep: f64,
+) -> Vec<usize> {
     let y0 = grid.y.node(0);
     let mut out = Vec::new();
     for j in 0..grid.ny() {
-        for i in 0..grid.nx() {
+        for (i, &hs) in h_s.iter().enumerate() {
             let k = grid.cell(i, j);
-            if is_grain(phi[k], phi_dep)
-                && grid.y.c(j) - y0 > h_s[i]
-                && interior(grid, i, j, h, d)
-            {
+            if is_grain(phi[k], phi_dep) && grid.y.c(j) - y0 > hs && interior(grid, i, j, h, d) {
                 out.push(k);
             }
         }
@@ -171,7 +175,7 @@ pub fn stages(t: &[f64], k: &[f64], phi: &[f64], compressible: bool) -> Stages {
     else {
         return s;
     };
-    if !(k[m] > 0.0) {
+    if k[m].is_nan() || k[m] <= 0.0 {
         return s;
     }
     s.k_peak = k[m];
@@ -196,7 +200,7 @@ pub fn stages(t: &[f64], k: &[f64], phi: &[f64], compressible: bool) -> Stages {
         by_peak(&mut s, "incompressible grains (a dry run)");
         return s;
     }
-    if n < 3 || !(range >= PHI_TOL) {
+    if n < 3 || range.is_nan() || range < PHI_TOL {
         by_peak(&mut s, &format!("<phi> varies by less than {PHI_TOL}"));
         return s;
     }

@@ -112,7 +112,15 @@ pub fn write(a: &Analysis) -> Result<()> {
         "runout",
         "x_f_diagnostics",
     ]);
-    let mut c = Csv::new(&["t", "X_g", "Y_g", "xi", "eta", "eta_trapezoid", "eta_triangle"]);
+    let mut c = Csv::new(&[
+        "t",
+        "X_g",
+        "Y_g",
+        "xi",
+        "eta",
+        "eta_trapezoid",
+        "eta_triangle",
+    ]);
     for r in &a.rows {
         f.row(&[
             C::N(r.t),
@@ -252,7 +260,16 @@ pub fn write(a: &Analysis) -> Result<()> {
 
     if let Some(d) = &a.dem {
         let mut dc = Csv::new(&[
-            "x", "count", "phi", "phi_dem", "dphi", "mu", "mu_dem", "dmu", "weight", "phi_sigma",
+            "x",
+            "count",
+            "phi",
+            "phi_dem",
+            "dphi",
+            "mu",
+            "mu_dem",
+            "dmu",
+            "weight",
+            "phi_sigma",
             "mu_sigma",
         ]);
         for v in &d.bins {
@@ -307,7 +324,12 @@ fn to_json(a: &Analysis) -> Value {
             })
         });
     let front_check = max_diff(a.rows.iter().map(|r| (r.x_f, r.x_f_diagnostics)));
-    let n_stage = |lab: &str| a.samples.iter().filter(|s| a.stages.label(s.t) == lab).count();
+    let n_stage = |lab: &str| {
+        a.samples
+            .iter()
+            .filter(|s| a.stages.label(s.t) == lab)
+            .count()
+    };
     json!({
         "run_dir": a.run.dir.display().to_string(),
         "scene": a.run.scene.spec.scene.name,
@@ -383,7 +405,11 @@ fn fmt(v: &Value) -> String {
         Value::Null => "—".into(),
         Value::Number(n) => {
             let x = n.as_f64().unwrap_or(f64::NAN);
-            if n.is_f64() { format!("{x:.5}") } else { n.to_string() }
+            if n.is_f64() {
+                format!("{x:.5}")
+            } else {
+                n.to_string()
+            }
         }
         Value::String(s) => s.clone(),
         other => other.to_string(),
@@ -445,13 +471,18 @@ fn markdown(a: &Analysis, j: &Value) -> String {
             ("T_95/T_v", &j["time_scales"]["T_95_over_T_v"]),
             (
                 "r - summary.json r",
-                j["summary_check"].get("runout_diff").unwrap_or(&Value::Null),
+                j["summary_check"]
+                    .get("runout_diff")
+                    .unwrap_or(&Value::Null),
             ),
             (
                 "T_95 - summary.json T_95",
                 j["summary_check"].get("t95_diff").unwrap_or(&Value::Null),
             ),
-            ("max |x_f(snapshot) - x_f(diagnostics)|", &j["front_check_max_abs_diff"]),
+            (
+                "max |x_f(snapshot) - x_f(diagnostics)|",
+                &j["front_check_max_abs_diff"],
+            ),
         ],
     );
     table(
@@ -476,9 +507,18 @@ fn markdown(a: &Analysis, j: &Value) -> String {
             "003 eq. 5.3 for this St and phi_i",
             &[
                 ("mu (mu_c = 0.24)", &j["model_5_3"]["viscous_plateau"]["mu"]),
-                ("r (mu_c = 0.24)", &j["model_5_3"]["viscous_plateau"]["runout"]),
-                ("mu (mu_c = 0.29)", &j["model_5_3"]["free_fall_plateau"]["mu"]),
-                ("r (mu_c = 0.29)", &j["model_5_3"]["free_fall_plateau"]["runout"]),
+                (
+                    "r (mu_c = 0.24)",
+                    &j["model_5_3"]["viscous_plateau"]["runout"],
+                ),
+                (
+                    "mu (mu_c = 0.29)",
+                    &j["model_5_3"]["free_fall_plateau"]["mu"],
+                ),
+                (
+                    "r (mu_c = 0.29)",
+                    &j["model_5_3"]["free_fall_plateau"]["runout"],
+                ),
             ],
         );
     }
@@ -486,9 +526,15 @@ fn markdown(a: &Analysis, j: &Value) -> String {
         &mut s,
         "Moving region and stages",
         &[
-            ("v_ref (rms grain speed at the E_kin peak)", &j["moving_region"]["v_ref"]),
+            (
+                "v_ref (rms grain speed at the E_kin peak)",
+                &j["moving_region"]["v_ref"],
+            ),
             ("static threshold v_thr", &j["moving_region"]["v_threshold"]),
-            ("static area over [0, T_95]", &j["moving_region"]["static_area_0_T95"]),
+            (
+                "static area over [0, T_95]",
+                &j["moving_region"]["static_area_0_T95"],
+            ),
             ("peak <K> at t", &j["stages"]["t_K_peak"]),
             ("end of (.0), t_0", &j["stages"]["t_0"]),
             ("(.0) a stage of its own", &j["stages"]["stage_0"]),

@@ -4,9 +4,7 @@
 //! constants fitted in 003 (MODEL.md section 4). Definitions: [`crate::analysis`].
 
 use super::run_dir::{Constants, Fields};
-use crate::physics::closures::{
-    FrictionCurve, GranularRheology, OutOfEquilibrium, PackingCurve,
-};
+use crate::physics::closures::{FrictionCurve, GranularRheology, OutOfEquilibrium, PackingCurve};
 use crate::physics::dimensionless::{inertial_number, k_number, viscous_number};
 
 /// Bins per decade of the number in the binned averages.
@@ -238,10 +236,12 @@ pub fn model_curves(phi_i: f64) -> Vec<CurvePoint> {
             tan_psi: f64::NAN,
         });
     }
-    let dil = visc.dilatancy.unwrap_or(crate::physics::closures::Dilatancy {
-        k_dil: b,
-        tan_psi_max: None,
-    });
+    let dil = visc
+        .dilatancy
+        .unwrap_or(crate::physics::closures::Dilatancy {
+            k_dil: b,
+            tan_psi_max: None,
+        });
     for k in 0..=40 {
         let phi = 0.54 + 0.0025 * k as f64;
         out.push(CurvePoint {

@@ -141,7 +141,10 @@ impl RunDir {
     /// summary.json are read when present.
     pub fn open(dir: &Path) -> Result<Self> {
         if !dir.is_dir() {
-            return Err(input(dir, "not a directory (expected a jackson2d run directory)"));
+            return Err(input(
+                dir,
+                "not a directory (expected a jackson2d run directory)",
+            ));
         }
         let scene_path = dir.join("scene.resolved.toml");
         if !scene_path.is_file() {
@@ -217,7 +220,7 @@ fn constants(scene: &Scene, grid: &Grid, kind: RunKind, file: &Path) -> Result<C
             .unwrap_or(init_max),
         RunKind::TwoPhase => init_max.max(1e-12),
     };
-    if !(phi_deposit > 0.0) {
+    if phi_deposit.is_nan() || phi_deposit <= 0.0 {
         return Err(input(file, "the initial state holds no grains"));
     }
     let alpha = match s.two_phase.as_ref().map(|t| t.rheology.number) {
@@ -276,7 +279,12 @@ pub fn read_fields(
         return Err(input(path, "the points do not form the scene's grid"));
     }
     let tol = 1e-9 * (grid.x.length() + grid.y.length());
-    for (i, j) in [(0, 0), (grid.nx(), 0), (0, grid.ny()), (grid.nx(), grid.ny())] {
+    for (i, j) in [
+        (0, 0),
+        (grid.nx(), 0),
+        (0, grid.ny()),
+        (grid.nx(), grid.ny()),
+    ] {
         let p = 3 * (j * npx + i);
         if (points[p] - grid.x.node(i)).abs() > tol || (points[p + 1] - grid.y.node(j)).abs() > tol
         {
@@ -319,16 +327,17 @@ pub fn read_fields(
         if v.len() != ncomp * n {
             return Err(input(
                 path,
-                format!("cell array `{name}` has {} values, expected {}", v.len(), ncomp * n),
+                format!(
+                    "cell array `{name}` has {} values, expected {}",
+                    v.len(),
+                    ncomp * n
+                ),
             ));
         }
         Ok(v.clone())
     };
-    let speed_of = |v: Vec<f64>| -> Vec<f64> {
-        (0..n)
-            .map(|k| v[3 * k].hypot(v[3 * k + 1]))
-            .collect()
-    };
+    let speed_of =
+        |v: Vec<f64>| -> Vec<f64> { (0..n).map(|k| v[3 * k].hypot(v[3 * k + 1])).collect() };
     let phi = get("phi", 1)?;
     let gammadot = get("shear_rate", 1)?;
     let (speed, p_s, tau, tan_psi, contact) = match kind {
@@ -350,7 +359,13 @@ pub fn read_fields(
                 .collect();
             let p_s = get("granular_pressure", 1)?;
             let contact = p_s.iter().map(|&p| p > 0.0).collect();
-            (speed_of(get("velocity", 3)?), p_s, tau, vec![0.0; n], contact)
+            (
+                speed_of(get("velocity", 3)?),
+                p_s,
+                tau,
+                vec![0.0; n],
+                contact,
+            )
         }
         RunKind::TwoPhase => {
             let eta_s = get("solid_viscosity", 1)?;

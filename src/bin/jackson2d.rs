@@ -115,13 +115,24 @@ fn analyse(
     let d = &a.deposit.1;
     eprintln!(
         "collapse: r = {:.4}, T_95 = {:.4}, t_stop = {:.4}, T_i = {:.4}, T_v = {:.4e}; deposit ({:?}) tan alpha = {:.4}, tan alpha_t = {:.4}, H_f/L_i = {:.4}",
-        a.arrest.runout, a.arrest.t95, a.arrest.t_stop, a.time_scales.t_i, a.time_scales.t_v,
-        d.shape, d.tan_alpha, d.tan_alpha_t, d.h_f / a.column.l_i
+        a.arrest.runout,
+        a.arrest.t95,
+        a.arrest.t_stop,
+        a.time_scales.t_i,
+        a.time_scales.t_v,
+        d.shape,
+        d.tan_alpha,
+        d.tan_alpha_t,
+        d.h_f / a.column.l_i
     );
     eprintln!(
         "stages: t_0 = {:.4} ({}), t_ii = {:.4}; {} coarse-grained samples at {} times",
         a.stages.t_0,
-        if a.stages.stage_0 { "a stage" } else { "no stage (.0)" },
+        if a.stages.stage_0 {
+            "a stage"
+        } else {
+            "no stage (.0)"
+        },
         a.stages.t_ii,
         a.samples.len(),
         a.sample_times.len()
@@ -129,7 +140,10 @@ fn analyse(
     if let Some(d) = &a.dem {
         eprintln!(
             "DEM ({}): {} bins compared, rms phi {:.4e}, rms mu {:.4e}",
-            d.number.name(), d.bins_compared, d.rms_phi, d.rms_mu
+            d.number.name(),
+            d.bins_compared,
+            d.rms_phi,
+            d.rms_mu
         );
     }
     eprintln!("output: {}", a.out_dir.display());
