@@ -14,7 +14,6 @@ use jackson2d::analysis::{Options, analyse, centre_of_mass};
 use jackson2d::diagnostics::layer_thickness;
 use jackson2d::field::CellField;
 use jackson2d::grid::Grid;
-use jackson2d::simulation::{Progress, RunOptions, run};
 use std::path::{Path, PathBuf};
 
 /// phi = 1 under the profile `top(x)` with exact area fractions in the cut cells (sampled finely
@@ -371,23 +370,14 @@ fn stage_split_by_each_criterion() {
     assert_eq!(slope_break(&x, &y), Some(6.0));
 }
 
-/// Run `scene` (relative to the repository) with overrides into a temporary directory.
+/// Run `scene` (relative to the repository) with overrides into a temporary directory (with
+/// its snapshots).
 fn run_into(
     scene: &str,
     overrides: &[&str],
 ) -> (jackson2d::simulation::Summary, tempfile::TempDir) {
-    let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    let scene = jackson2d::scene::Scene::load(&common::repo(scene), &ov).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let s = run(
-        &scene,
-        &RunOptions {
-            out_dir: dir.path().to_path_buf(),
-            restart: false,
-            progress: Progress::Quiet,
-        },
-    )
-    .unwrap();
+    let (_, s, dir) =
+        common::load_and_run(scene, overrides.iter().map(|s| s.to_string()).collect());
     (s, dir)
 }
 

@@ -15,6 +15,7 @@ struct Csv {
     text: String,
 }
 
+#[derive(Clone, Copy)]
 enum C<'a> {
     N(f64),
     S(&'a str),
@@ -37,6 +38,17 @@ impl Csv {
             }
         }
         self.text.push('\n');
+    }
+    /// A row of `lead` cells, then the fields `cols` (comma-separated names) of `rec` as numbers
+    /// (a null, how NaN serialises, as NaN).
+    fn record<T: serde::Serialize>(&mut self, lead: &[C<'_>], cols: &str, rec: &T) {
+        let v = serde_json::to_value(rec).unwrap_or(Value::Null);
+        let mut cells: Vec<C<'_>> = lead.to_vec();
+        cells.extend(
+            cols.split(',')
+                .map(|c| C::N(v.get(c).and_then(Value::as_f64).unwrap_or(f64::NAN))),
+        );
+        self.row(&cells);
     }
 }
 
@@ -102,25 +114,8 @@ pub fn write(a: &Analysis) -> Result<()> {
     }
     put("static.csv", &s.text)?;
 
-    let mut f = Csv::new(&[
-        "t",
-        "t_over_T_i",
-        "x_f",
-        "x_trace",
-        "h_wall",
-        "h_max",
-        "runout",
-        "x_f_diagnostics",
-    ]);
-    let mut c = Csv::new(&[
-        "t",
-        "X_g",
-        "Y_g",
-        "xi",
-        "eta",
-        "eta_trapezoid",
-        "eta_triangle",
-    ]);
+    let mut f = Csv::new(&["t,t_over_T_i,x_f,x_trace,h_wall,h_max,runout,x_f_diagnostics"]);
+    let mut c = Csv::new(&["t,X_g,Y_g,xi,eta,eta_trapezoid,eta_triangle"]);
     for r in &a.rows {
         f.row(&[
             C::N(r.t),
@@ -146,19 +141,7 @@ pub fn write(a: &Analysis) -> Result<()> {
     put("front.csv", &f.text)?;
     put("com.csv", &c.text)?;
 
-    let mut m = Csv::new(&[
-        "t",
-        "t_over_T_i",
-        "t_over_T_v",
-        "area",
-        "cells",
-        "phi",
-        "mu",
-        "I",
-        "J",
-        "K",
-        "stage",
-    ]);
+    let mut m = Csv::new(&["t,t_over_T_i,t_over_T_v,area,cells,phi,mu,I,J,K,stage"]);
     for v in &a.moving {
         m.row(&[
             C::N(v.t),
@@ -176,20 +159,7 @@ pub fn write(a: &Analysis) -> Result<()> {
     }
     put("moving.csv", &m.text)?;
 
-    let mut sc = Csv::new(&[
-        "t",
-        "stage",
-        "x",
-        "y",
-        "moving",
-        "phi",
-        "mu",
-        "tan_psi",
-        "mu_minus_tan_psi",
-        "I",
-        "J",
-        "K",
-    ]);
+    let mut sc = Csv::new(&["t,stage,x,y,moving,phi,mu,tan_psi,mu_minus_tan_psi,I,J,K"]);
     for s in &a.samples {
         let l = &s.local;
         sc.row(&[
@@ -209,38 +179,11 @@ pub fn write(a: &Analysis) -> Result<()> {
     }
     put("rheology_scatter.csv", &sc.text)?;
 
-    let mut b = Csv::new(&[
-        "number",
-        "lo",
-        "hi",
-        "x",
-        "count",
-        "phi",
-        "phi_std",
-        "mu",
-        "mu_std",
-        "tan_psi",
-        "tan_psi_std",
-        "mu_minus_tan_psi",
-        "mu_minus_tan_psi_std",
-    ]);
+    let bin_cols = "lo,hi,x,count,phi,phi_std,mu,mu_std,tan_psi,tan_psi_std,mu_minus_tan_psi,mu_minus_tan_psi_std";
+    let mut b = Csv::new(&["number", bin_cols]);
     for (n, bins) in &a.bins {
         for x in bins {
-            b.row(&[
-                C::S(n.name()),
-                C::N(x.lo),
-                C::N(x.hi),
-                C::N(x.x),
-                C::N(x.count as f64),
-                C::N(x.phi),
-                C::N(x.phi_std),
-                C::N(x.mu),
-                C::N(x.mu_std),
-                C::N(x.tan_psi),
-                C::N(x.tan_psi_std),
-                C::N(x.mu_minus_tan_psi),
-                C::N(x.mu_minus_tan_psi_std),
-            ]);
+            b.record(&[C::S(n.name())], bin_cols, x);
         }
     }
     put("rheology_binned.csv", &b.text)?;
@@ -259,33 +202,10 @@ pub fn write(a: &Analysis) -> Result<()> {
     put("model_curves.csv", &mc.text)?;
 
     if let Some(d) = &a.dem {
-        let mut dc = Csv::new(&[
-            "x",
-            "count",
-            "phi",
-            "phi_dem",
-            "dphi",
-            "mu",
-            "mu_dem",
-            "dmu",
-            "weight",
-            "phi_sigma",
-            "mu_sigma",
-        ]);
+        let cols = "x,count,phi,phi_dem,dphi,mu,mu_dem,dmu,weight,phi_sigma,mu_sigma";
+        let mut dc = Csv::new(&[cols]);
         for v in &d.bins {
-            dc.row(&[
-                C::N(v.x),
-                C::N(v.count as f64),
-                C::N(v.phi),
-                C::N(v.phi_dem),
-                C::N(v.dphi),
-                C::N(v.mu),
-                C::N(v.mu_dem),
-                C::N(v.dmu),
-                C::N(v.weight),
-                C::N(v.phi_sigma),
-                C::N(v.mu_sigma),
-            ]);
+            dc.record(&[], cols, v);
         }
         put("dem_distance.csv", &dc.text)?;
     }
@@ -416,6 +336,93 @@ fn fmt(v: &Value) -> String {
     }
 }
 
+/// The tables of report.md: (title, [(label, JSON pointer into analysis.json)]); a table whose
+/// values are all null is left out.
+const TABLES: &[(&str, &[(&str, &str)])] = &[
+    (
+        "Column and time scales",
+        &[
+            ("L_i", "/column/l_i"),
+            ("H_i", "/column/h_i"),
+            ("L_i, H_i from", "/column/source"),
+            ("a = H_i/L_i", "/column/a"),
+            ("phi_i (003 eq. 2.10)", "/column/phi_i"),
+            ("T_i", "/time_scales/T_i"),
+            ("T_v", "/time_scales/T_v"),
+            ("St (003 eq. 2.9)", "/time_scales/St"),
+        ],
+    ),
+    (
+        "Arrest (diagnostics.csv)",
+        &[
+            ("t_stop", "/arrest/t_stop"),
+            ("run-out r", "/arrest/runout"),
+            ("H_f/L_i at t_stop", "/arrest/H_f_over_L_i"),
+            ("T_95", "/arrest/T_95"),
+            ("T_95/T_i", "/time_scales/T_95_over_T_i"),
+            ("T_95/T_v", "/time_scales/T_95_over_T_v"),
+            ("r - summary.json r", "/summary_check/runout_diff"),
+            ("T_95 - summary.json T_95", "/summary_check/t95_diff"),
+            (
+                "max |x_f(snapshot) - x_f(diagnostics)|",
+                "/front_check_max_abs_diff",
+            ),
+        ],
+    ),
+    (
+        "Deposit",
+        &[
+            ("snapshot time", "/deposit/t"),
+            ("shape", "/deposit/shape"),
+            ("L_f", "/deposit/L_f"),
+            ("H_f", "/deposit/H_f"),
+            ("L_b", "/deposit/L_b"),
+            ("run-out r", "/deposit/runout"),
+            ("H_f/L_i", "/deposit/H_f_over_L_i"),
+            ("tan alpha", "/deposit/tan_alpha"),
+            ("tan alpha_t", "/deposit/tan_alpha_t"),
+            ("wall height", "/deposit/h_wall"),
+        ],
+    ),
+    (
+        "003 eq. 5.3 for this St and phi_i",
+        &[
+            ("mu (mu_c = 0.24)", "/model_5_3/viscous_plateau/mu"),
+            ("r (mu_c = 0.24)", "/model_5_3/viscous_plateau/runout"),
+            ("mu (mu_c = 0.29)", "/model_5_3/free_fall_plateau/mu"),
+            ("r (mu_c = 0.29)", "/model_5_3/free_fall_plateau/runout"),
+        ],
+    ),
+    (
+        "Moving region and stages",
+        &[
+            (
+                "v_ref (rms grain speed at the E_kin peak)",
+                "/moving_region/v_ref",
+            ),
+            ("static threshold v_thr", "/moving_region/v_threshold"),
+            (
+                "static area over [0, T_95]",
+                "/moving_region/static_area_0_T95",
+            ),
+            ("peak <K> at t", "/stages/t_K_peak"),
+            ("end of (.0), t_0", "/stages/t_0"),
+            ("(.0) a stage of its own", "/stages/stage_0"),
+            ("start of (.ii), t_ii", "/stages/t_ii"),
+            ("criterion of t_ii", "/stages/criterion"),
+        ],
+    ),
+    (
+        "Coarse-grained rheology",
+        &[
+            ("sampling snapshots", "/rheology/sample_times"),
+            ("samples", "/rheology/samples"),
+            ("of which moving", "/rheology/samples_moving"),
+            ("mu", "/rheology/mu_definition"),
+        ],
+    ),
+];
+
 fn markdown(a: &Analysis, j: &Value) -> String {
     let mut s = format!(
         "# Analysis of {}\n\n{} run `{}`, {} x {} cells, {} snapshots from t = {} to {}{}.\n\
@@ -438,120 +445,20 @@ fn markdown(a: &Analysis, j: &Value) -> String {
             _ => "",
         }
     );
-    let table = |s: &mut String, title: &str, rows: &[(&str, &Value)]| {
+    for (title, rows) in TABLES {
+        let vals: Vec<&Value> = rows
+            .iter()
+            .map(|(_, p)| j.pointer(p).unwrap_or(&Value::Null))
+            .collect();
+        if vals.iter().all(|v| v.is_null()) {
+            continue;
+        }
         s.push_str(&format!("## {title}\n\n| quantity | value |\n|---|---|\n"));
-        for (k, v) in rows {
-            s.push_str(&format!("| {k} | {} |\n", fmt(v)));
+        for ((label, _), v) in rows.iter().zip(vals) {
+            s.push_str(&format!("| {label} | {} |\n", fmt(v)));
         }
         s.push('\n');
-    };
-    table(
-        &mut s,
-        "Column and time scales",
-        &[
-            ("L_i", &j["column"]["l_i"]),
-            ("H_i", &j["column"]["h_i"]),
-            ("L_i, H_i from", &j["column"]["source"]),
-            ("a = H_i/L_i", &j["column"]["a"]),
-            ("phi_i", &j["column"]["phi_i"]),
-            ("T_i", &j["time_scales"]["T_i"]),
-            ("T_v", &j["time_scales"]["T_v"]),
-            ("St (003 eq. 2.9)", &j["time_scales"]["St"]),
-        ],
-    );
-    table(
-        &mut s,
-        "Arrest (diagnostics.csv)",
-        &[
-            ("t_stop", &j["arrest"]["t_stop"]),
-            ("run-out r", &j["arrest"]["runout"]),
-            ("H_f/L_i at t_stop", &j["arrest"]["H_f_over_L_i"]),
-            ("T_95", &j["arrest"]["T_95"]),
-            ("T_95/T_i", &j["time_scales"]["T_95_over_T_i"]),
-            ("T_95/T_v", &j["time_scales"]["T_95_over_T_v"]),
-            (
-                "r - summary.json r",
-                j["summary_check"]
-                    .get("runout_diff")
-                    .unwrap_or(&Value::Null),
-            ),
-            (
-                "T_95 - summary.json T_95",
-                j["summary_check"].get("t95_diff").unwrap_or(&Value::Null),
-            ),
-            (
-                "max |x_f(snapshot) - x_f(diagnostics)|",
-                &j["front_check_max_abs_diff"],
-            ),
-        ],
-    );
-    table(
-        &mut s,
-        "Deposit",
-        &[
-            ("snapshot time", &j["deposit"]["t"]),
-            ("shape", &j["deposit"]["shape"]),
-            ("L_f", &j["deposit"]["L_f"]),
-            ("H_f", &j["deposit"]["H_f"]),
-            ("L_b", &j["deposit"]["L_b"]),
-            ("run-out r", &j["deposit"]["runout"]),
-            ("H_f/L_i", &j["deposit"]["H_f_over_L_i"]),
-            ("tan alpha", &j["deposit"]["tan_alpha"]),
-            ("tan alpha_t", &j["deposit"]["tan_alpha_t"]),
-            ("wall height", &j["deposit"]["h_wall"]),
-        ],
-    );
-    if !j["model_5_3"].is_null() {
-        table(
-            &mut s,
-            "003 eq. 5.3 for this St and phi_i",
-            &[
-                ("mu (mu_c = 0.24)", &j["model_5_3"]["viscous_plateau"]["mu"]),
-                (
-                    "r (mu_c = 0.24)",
-                    &j["model_5_3"]["viscous_plateau"]["runout"],
-                ),
-                (
-                    "mu (mu_c = 0.29)",
-                    &j["model_5_3"]["free_fall_plateau"]["mu"],
-                ),
-                (
-                    "r (mu_c = 0.29)",
-                    &j["model_5_3"]["free_fall_plateau"]["runout"],
-                ),
-            ],
-        );
     }
-    table(
-        &mut s,
-        "Moving region and stages",
-        &[
-            (
-                "v_ref (rms grain speed at the E_kin peak)",
-                &j["moving_region"]["v_ref"],
-            ),
-            ("static threshold v_thr", &j["moving_region"]["v_threshold"]),
-            (
-                "static area over [0, T_95]",
-                &j["moving_region"]["static_area_0_T95"],
-            ),
-            ("peak <K> at t", &j["stages"]["t_K_peak"]),
-            ("end of (.0), t_0", &j["stages"]["t_0"]),
-            ("(.0) a stage of its own", &j["stages"]["stage_0"]),
-            ("start of (.ii), t_ii", &j["stages"]["t_ii"]),
-            ("criterion of t_ii", &j["stages"]["criterion"]),
-        ],
-    );
-    table(
-        &mut s,
-        "Coarse-grained rheology",
-        &[
-            ("sampling snapshots", &j["rheology"]["sample_times"]),
-            ("samples", &j["rheology"]["samples"]),
-            ("of which moving", &j["rheology"]["samples_moving"]),
-            ("mu", &j["rheology"]["mu_definition"]),
-        ],
-    );
     s.push_str("Binned in K (rheology_binned.csv has I, J and K):\n\n| K | count | phi | sd | mu | sd |\n|---|---|---|---|---|---|\n");
     for b in a.bins_in(NumberKind::K) {
         s.push_str(&format!(

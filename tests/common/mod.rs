@@ -23,7 +23,7 @@ pub fn repo(path: &str) -> PathBuf {
 
 /// Load `scene` (a path relative to the repository) with overrides and run it into a temporary
 /// directory.
-fn load_and_run(scene: &str, ov: Vec<String>) -> (Scene, Summary, tempfile::TempDir) {
+pub fn load_and_run(scene: &str, ov: Vec<String>) -> (Scene, Summary, tempfile::TempDir) {
     let scene = Scene::load(&repo(scene), &ov).unwrap_or_else(|e| panic!("{e}"));
     let dir = tempfile::tempdir().unwrap();
     let summary = run(
