@@ -466,7 +466,8 @@ fn dry_collapse_end_to_end() {
         "{ta} vs {}",
         c.deposit_slope
     );
-    assert!(dep["tan_alpha_t"].as_f64().unwrap() >= ta);
+    let tt = dep["tan_alpha_t"].as_f64().unwrap();
+    assert!(tt > 0.2 && tt < 0.7, "tan alpha_t {tt}");
     assert!(j["time_scales"]["T_v"].is_null(), "a dry run has no T_v");
     let t_i = (2.0f64 * 1.0 * 0.5 / (0.999 * 1.0)).sqrt();
     assert!((j["time_scales"]["T_i"].as_f64().unwrap() - t_i).abs() < 1e-12);

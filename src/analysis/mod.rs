@@ -182,7 +182,7 @@ impl Default for Options {
 pub struct Column {
     pub l_i: f64,
     pub h_i: f64,
-    /// "scene [collapse]" or "first snapshot"
+    /// `"scene [collapse]"` or `"first snapshot"`
     pub source: &'static str,
     pub a: f64,
     pub phi_i: f64,
