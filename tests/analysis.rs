@@ -429,7 +429,7 @@ fn dry_collapse_end_to_end() {
     };
     let a = analyse(dir.path(), &opts).unwrap();
     let out = dir.path().join("analysis");
-    for f in OUTPUTS.iter().chain(&["dem_distance.csv"]) {
+    for f in OUTPUTS.iter().chain(&["dem_distance.csv", "report.json"]) {
         assert!(out.join(f).is_file(), "{f} missing");
     }
     // r and T_95 are the run's own: the same definitions on the same rows of diagnostics.csv
@@ -500,6 +500,9 @@ fn dry_collapse_end_to_end() {
     let d = a.dem.as_ref().unwrap();
     assert_eq!(d.number, NumberKind::K);
     assert!(d.bins_compared > 0 && d.rms_mu.is_finite() && d.rms_phi > 0.3);
+    let rj = json(&out.join("report.json"));
+    assert_eq!(rj["rms_mu"].as_f64().unwrap(), d.rms_mu);
+    assert_eq!(rj["bins"].as_array().unwrap().len(), d.bins_compared);
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("DEM comparison") && md.contains("dem_fit_003.csv"));
     // --out elsewhere; a second analysis gives the same numbers

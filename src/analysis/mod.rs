@@ -17,7 +17,8 @@
 //!   rheology_scatter.csv   the coarse-grained samples
 //!   rheology_binned.csv    log-binned averages in I, J and K (count, mean, standard deviation)
 //!   model_curves.csv       003 eq. 4.3, 4.5, 4.7 with 003's fitted constants
-//!   dem_distance.csv       per bin, with --dem
+//!   dem_distance.csv       with --dem: the distance to the DEM curve per bin
+//!   report.json            with --dem: the DEM comparison in full (totals and every bin)
 //! ```
 //!
 //! Lengths are measured from the left wall `x_0` and the bed `y_0` of the grid; times in seconds

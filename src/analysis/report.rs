@@ -208,6 +208,9 @@ pub fn write(a: &Analysis) -> Result<()> {
             dc.record(&[], cols, v);
         }
         put("dem_distance.csv", &dc.text)?;
+        let text = serde_json::to_string_pretty(d)
+            .map_err(|e| Error::output(out.join("report.json"), e))?;
+        put("report.json", &text)?;
     }
 
     let json = to_json(a);
