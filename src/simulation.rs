@@ -219,6 +219,56 @@ struct Carry {
     next_out: f64,
 }
 
+/// The collapse numbers of a run from its last phi, the arrest tracker and the front series
+/// (`front_x` the front's distance beyond the column, x_f - x_0 - L_i); `geom` = (L_i, H_i, d,
+/// phi_deposit). Shared by the one-velocity and the two-phase run loops.
+pub(crate) fn collapse_summary(
+    g: &crate::grid::Grid,
+    phi: &crate::field::CellField,
+    geom: (f64, f64, f64, f64),
+    arrest: &ArrestTracker,
+    front_t: &[f64],
+    front_x: &[f64],
+) -> CollapseSummary {
+    let (l_i, h_i, d, phi_dep) = geom;
+    let x0 = g.x.node(0);
+    let h_end = diagnostics::layer_thickness(g, phi, phi_dep);
+    let xf_end = diagnostics::front_one_grain(g, &h_end, d);
+    let hmax_end = h_end.iter().copied().fold(0.0, f64::max);
+    let slope = |xf: f64, hmax: f64, h: &[f64]| hmax / (xf - diagnostics::plateau_end(g, h));
+    let mut c = CollapseSummary {
+        l_i,
+        h_i,
+        d,
+        phi_deposit: phi_dep,
+        e_kin_peak: arrest.peak,
+        t_e_kin_peak: arrest.t_peak,
+        runout_end: (xf_end - x0 - l_i) / l_i,
+        final_height_end: hmax_end / l_i,
+        runout_trace_end: (diagnostics::trace_extent(g, phi, phi_dep) - x0 - l_i) / l_i,
+        h_wall_end: h_end[0] / l_i,
+        deposit_slope_end: slope(xf_end, hmax_end, &h_end),
+        t_stop: f64::NAN,
+        runout: f64::NAN,
+        final_height: f64::NAN,
+        runout_trace: f64::NAN,
+        h_wall: f64::NAN,
+        deposit_slope: f64::NAN,
+        t95: f64::NAN,
+    };
+    if let Some((t, xf, hmax, h)) = &arrest.arrest {
+        c.t_stop = *t;
+        c.runout = (xf - x0 - l_i) / l_i;
+        c.final_height = hmax / l_i;
+        c.h_wall = h[0] / l_i;
+        c.deposit_slope = slope(*xf, *hmax, h);
+        // the trace at t_stop is not kept; the end value is reported
+        c.runout_trace = f64::NAN;
+        c.t95 = diagnostics::first_crossing(front_t, front_x, 0.95 * (xf - x0 - l_i));
+    }
+    c
+}
+
 struct Snapshots {
     dir: PathBuf,
     series: PvdSeries,
@@ -419,49 +469,15 @@ impl Runner<'_> {
         } else {
             0.0
         };
-        if let Some((l_i, h_i, d, phi_dep)) = self.collapse {
-            let x0 = g.x.node(0);
-            let h_end = diagnostics::layer_thickness(g, &state.phi, phi_dep);
-            let xf_end = diagnostics::front_one_grain(g, &h_end, d);
-            let hmax_end = h_end.iter().copied().fold(0.0, f64::max);
-            let slope =
-                |xf: f64, hmax: f64, h: &[f64]| hmax / (xf - diagnostics::plateau_end(g, h));
-            let mut c = CollapseSummary {
-                l_i,
-                h_i,
-                d,
-                phi_deposit: phi_dep,
-                e_kin_peak: self.arrest.peak,
-                t_e_kin_peak: self.arrest.t_peak,
-                runout_end: (xf_end - x0 - l_i) / l_i,
-                final_height_end: hmax_end / l_i,
-                runout_trace_end: (diagnostics::trace_extent(g, &state.phi, phi_dep) - x0 - l_i)
-                    / l_i,
-                h_wall_end: h_end[0] / l_i,
-                deposit_slope_end: slope(xf_end, hmax_end, &h_end),
-                t_stop: f64::NAN,
-                runout: f64::NAN,
-                final_height: f64::NAN,
-                runout_trace: f64::NAN,
-                h_wall: f64::NAN,
-                deposit_slope: f64::NAN,
-                t95: f64::NAN,
-            };
-            if let Some((t, xf, hmax, h)) = &self.arrest.arrest {
-                c.t_stop = *t;
-                c.runout = (xf - x0 - l_i) / l_i;
-                c.final_height = hmax / l_i;
-                c.h_wall = h[0] / l_i;
-                c.deposit_slope = slope(*xf, *hmax, h);
-                // the trace at t_stop is not kept; the end value is reported
-                c.runout_trace = f64::NAN;
-                c.t95 = diagnostics::first_crossing(
-                    &self.front_t,
-                    &self.front_x,
-                    0.95 * (xf - x0 - l_i),
-                );
-            }
-            s.collapse = Some(c);
+        if let Some(geom) = self.collapse {
+            s.collapse = Some(collapse_summary(
+                g,
+                &state.phi,
+                geom,
+                &self.arrest,
+                &self.front_t,
+                &self.front_x,
+            ));
         }
         let json = serde_json::to_string_pretty(&*s)
             .map_err(|e| Error::output(self.out.join("summary.json"), e))?;

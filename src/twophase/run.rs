@@ -19,12 +19,14 @@
 //! Restarting a two-phase run from a checkpoint is not implemented in this version.
 
 use super::stepper::{TwoPhaseReport, TwoPhaseState, TwoPhaseStepper};
-use crate::diagnostics::{front_one_grain, grain_moments, layer_thickness, trace_extent};
+use crate::diagnostics::{
+    ArrestTracker, front_one_grain, grain_moments, layer_thickness, trace_extent,
+};
 use crate::error::{Error, Result};
 use crate::field::CellField;
 use crate::operators::velocity_c;
 use crate::scene::Scene;
-use crate::simulation::{RunOptions, Summary, cpu_and_rss};
+use crate::simulation::{RunOptions, Summary, collapse_summary, cpu_and_rss};
 use crate::writers::csv::CsvSeries;
 use crate::writers::vtk::{CellArray, write_vtu};
 use crate::writers::{PvdSeries, atomic_write};
@@ -100,7 +102,22 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let phi = scene.initial_phi(&grid);
     let (p_f, p_s) = st.rest_pressures(&phi, p_top);
     let p_hyd = st.rest_pressures(&CellField::zeros(&grid), p_top).0;
-    let phi_deposit = phi.max().max(1e-12);
+    let phi_deposit = scene
+        .spec
+        .collapse
+        .as_ref()
+        .and_then(|c| c.phi_deposit)
+        .unwrap_or_else(|| phi.max())
+        .max(1e-12);
+    // the collapse numbers of summary.json, as the one-velocity runs compute them (the grains'
+    // kinetic energy for the arrest)
+    let geom = scene
+        .spec
+        .collapse
+        .as_ref()
+        .map(|c| (c.l_i, c.h_i, st.model.phys.d, phi_deposit));
+    let mut arrest = ArrestTracker::new(0.01);
+    let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
     let mut s = TwoPhaseState::at_rest(&grid, phi, p_f, p_s);
     atomic_write(
         &out.join("scene.resolved.toml"),
@@ -212,6 +229,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                 summary.completed = false;
                 summary.stop_reason = e.to_string();
                 write_snapshot(&mut st, &s)?;
+                summary.collapse =
+                    geom.map(|gm| collapse_summary(&grid, &s.phi, gm, &arrest, &front_t, &front_x));
                 finish(&mut summary, &s, t0, cpu0, reports, &out)?;
                 return Err(e);
             }
@@ -235,6 +254,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         // the grains' moments as the one-velocity runs write them (cell-centred solid velocity,
         // potential energy rho_s phi |g| y): the Python checks recompute them from the snapshots
         let mo = grain_moments(&grid, &s.phi, &s.v, rho_s, gmag);
+        if let Some((l_i, ..)) = geom {
+            arrest.update(s.t, mo.e_kin, xf, &h);
+            front_t.push(s.t);
+            front_x.push(xf - grid.x.node(0) - l_i);
+        }
         let a = &s.energy;
         csv.row(&[
             s.t,
@@ -301,6 +325,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     summary.momentum_factor_s = st.mom_solver.stats.factor_seconds;
     summary.pressure_solve_s = st.p_solver.stats.solve_seconds;
     summary.pressure_factor_s = st.p_solver.stats.factor_seconds;
+    summary.collapse =
+        geom.map(|gm| collapse_summary(&grid, &s.phi, gm, &arrest, &front_t, &front_x));
     finish(&mut summary, &s, t0, cpu0, reports, &out)?;
     Ok(summary)
 }

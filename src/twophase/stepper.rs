@@ -564,22 +564,20 @@ impl TwoPhaseStepper {
                     let lambda_c = dt_a0 * phi[k] * dpc.max(0.0);
                     (p_c, 0.0, 1.0 / (k_p * gde) + lambda_c, lambda_c)
                 }
-                Closure::TanPsi if phi[k] >= ph.phi_contact => {
-                    tan_psi_closure(TanPsiCell {
-                        rheo: &ph.rheology,
-                        k_dil,
-                        tan_max: ph.rheology.dilatancy.and_then(|dl| dl.tan_psi_max),
-                        phi: phi[k],
-                        gde,
-                        div: div[k],
-                        p_k: p_s[k],
-                        dt_phi: dt_a0 * phi[k],
-                        d: ph.d,
-                        rho_s: ph.rho_s,
-                        eta_f: ph.eta_f,
-                        eta_max: ph.eta_max,
-                    })
-                }
+                Closure::TanPsi if phi[k] >= ph.phi_contact => tan_psi_closure(TanPsiCell {
+                    rheo: &ph.rheology,
+                    k_dil,
+                    tan_max: ph.rheology.dilatancy.and_then(|dl| dl.tan_psi_max),
+                    phi: phi[k],
+                    gde,
+                    div: div[k],
+                    p_k: p_s[k],
+                    dt_phi: dt_a0 * phi[k],
+                    d: ph.d,
+                    rho_s: ph.rho_s,
+                    eta_f: ph.eta_f,
+                    eta_max: ph.eta_max,
+                }),
                 _ => (0.0, 0.0, 0.0, 0.0),
             };
             // a packing at phi_max cannot compact further: its bulk viscosity is the cap (the
