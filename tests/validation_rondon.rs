@@ -1,0 +1,164 @@
+//! The immersed dam break of Rondon, Pouliquen & Aussillous (2011) with the published two-fluid
+//! calibration (validation/rondon/loose.toml, dense.toml), at 75 x 24 cells over its first
+//! tenths of a second: the qualitative facts of MODEL.md section 4 that every collapse scene must
+//! reproduce. A loose column (phi_i = 0.55) contracts, its base pore pressure rises above
+//! hydrostatic by a large part of the buoyant weight (it liquefies) and it collapses at once; a
+//! dense one (phi_i = 0.60) dilates, its pore pressure falls below hydrostatic, and it creeps:
+//! the column at the wall keeps its height. Both without NaN, phi in bounds, grain mass to
+//! round-off (checked by the common helper) and with an energy budget that does not rise.
+//! The long runs and their numbers: validation/rondon/README.md.
+
+mod common;
+
+use common::{load_and_run, repo};
+
+struct Series {
+    t: Vec<f64>,
+    cols: Vec<String>,
+    rows: Vec<Vec<f64>>,
+}
+
+impl Series {
+    fn read(path: &std::path::Path) -> Self {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text.lines();
+        let cols: Vec<String> = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .map(|s| s.to_string())
+            .collect();
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect();
+        let t = rows.iter().map(|r| r[0]).collect();
+        Self { t, cols, rows }
+    }
+    fn col(&self, name: &str) -> Vec<f64> {
+        let k = self.cols.iter().position(|c| c == name).unwrap();
+        self.rows.iter().map(|r| r[k]).collect()
+    }
+    /// mean of a column over t in [a, b]
+    fn mean(&self, name: &str, a: f64, b: f64) -> f64 {
+        let v = self.col(name);
+        let sel: Vec<f64> = self
+            .t
+            .iter()
+            .zip(&v)
+            .filter(|(t, _)| **t >= a && **t <= b)
+            .map(|(_, x)| *x)
+            .collect();
+        sel.iter().sum::<f64>() / sel.len() as f64
+    }
+    fn last(&self, name: &str) -> f64 {
+        *self.col(name).last().unwrap()
+    }
+}
+
+struct Outcome {
+    diag: Series,
+    probes: Series,
+}
+
+fn run(scene: &str, t_end: f64) -> Outcome {
+    let (_scene, s, dir) = load_and_run(
+        scene,
+        vec![format!("time.t_end={t_end}"), "output.vtk=false".into()],
+    );
+    assert!(s.completed, "{scene}: {}", s.stop_reason);
+    assert!(
+        s.max_mass_error < 1e-12,
+        "{scene}: mass {:.2e}",
+        s.max_mass_error
+    );
+    assert!(
+        s.phi_min >= -1e-12 && s.phi_max <= 0.625 + 1e-12,
+        "{scene}: phi in [{}, {}]",
+        s.phi_min,
+        s.phi_max
+    );
+    let diag = Series::read(&dir.path().join("diagnostics.csv"));
+    let probes = Series::read(&dir.path().join("probes.csv"));
+    // the budget of the momentum equations (kinetic energy, gravity's work, every dissipation and
+    // the work of the solid pressure): it must not rise beyond the time-discretisation error,
+    // here 1 % of the work gravity has done
+    let e = diag.col("E_budget_work");
+    let wg = diag.last("W_gravity").abs().max(1e-12);
+    let rise = e.iter().fold(f64::NEG_INFINITY, |m, x| m.max(x - e[0]));
+    assert!(
+        rise <= 1e-2 * wg,
+        "{scene}: the energy budget rose by {rise:.3e} J/m (gravity's work {wg:.3e})"
+    );
+    eprintln!(
+        "{scene}: {} steps, budget rise {rise:.2e} J/m of gravity work {wg:.2e}",
+        diag.t.len()
+    );
+    drop(dir);
+    Outcome { diag, probes }
+}
+
+#[test]
+fn loose_liquefies_and_dense_creeps_with_suction() {
+    let loose = run(
+        &repo("validation/rondon/loose.toml").display().to_string(),
+        0.3,
+    );
+    let dense = run(
+        &repo("validation/rondon/dense.toml").display().to_string(),
+        0.5,
+    );
+    // probe 0: x = 2.5 cm, 1.5 mm above the bed; the buoyant weight of the column above it
+    let w_loose = (2500.0 - 1010.0) * 0.55 * 9.81 * (0.048 - 0.0015);
+    let p_loose = loose.probes.mean("p_f_excess_0", 0.02, 0.1);
+    let p_dense = dense.probes.mean("p_f_excess_0", 0.02, 0.5);
+    eprintln!(
+        "base excess pore pressure: loose {p_loose:.1} Pa ({:.0} % of the buoyant weight), dense {p_dense:.1} Pa",
+        100.0 * p_loose / w_loose
+    );
+    assert!(
+        p_loose > 0.5 * w_loose,
+        "the loose column does not liquefy: {p_loose:.1} Pa"
+    );
+    assert!(
+        p_dense < -5.0,
+        "the dense column does not dilate with suction: {p_dense:.1} Pa"
+    );
+    let xf = |o: &Outcome, t: f64| {
+        let k = o.diag.t.iter().position(|x| *x >= t - 1e-9).unwrap();
+        o.diag.col("x_trace")[k] - 0.06
+    };
+    let hw = |o: &Outcome, t: f64| {
+        let k = o.diag.t.iter().position(|x| *x >= t - 1e-9).unwrap();
+        o.diag.col("h_wall")[k]
+    };
+    let (fl, fd) = (xf(&loose, 0.3), xf(&dense, 0.3));
+    eprintln!(
+        "at t = 0.3 s: advance of the trace loose {:.1} mm, dense {:.1} mm; wall height loose {:.1} mm, dense {:.1} mm",
+        1e3 * fl,
+        1e3 * fd,
+        1e3 * hw(&loose, 0.3),
+        1e3 * hw(&dense, 0.3)
+    );
+    assert!(
+        fl > 0.03,
+        "the loose column does not collapse at once: {fl:.4} m"
+    );
+    assert!(
+        fd < 0.5 * fl,
+        "the dense column is not slower: {fd:.4} against {fl:.4} m"
+    );
+    assert!(
+        hw(&dense, 0.5) > 0.99 * 0.042,
+        "the dense column sank at the wall: {:.4} m",
+        hw(&dense, 0.5)
+    );
+    assert!(
+        hw(&loose, 0.3) < 0.8 * 0.048,
+        "the loose column kept its height at the wall: {:.4} m",
+        hw(&loose, 0.3)
+    );
+}
