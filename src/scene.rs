@@ -360,6 +360,36 @@ pub struct Scene {
     pub mesh: MeshFile,
 }
 
+/// The full key path and the message of a serde error of a TOML file: serde names an unknown or
+/// missing field apart from the table holding it, and the path of that table is in the error's
+/// last "in `...`" line. `prefix`: the path of the deserialised value in the file ("" for the
+/// whole file). Shared by the scene and the sweep files.
+pub(crate) fn toml_error_key(e: &toml::de::Error, prefix: &str) -> (String, String) {
+    let text = e.to_string();
+    let inner = text
+        .lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("in `").and_then(|r| r.strip_suffix('`')))
+        .unwrap_or("");
+    let path = match (prefix, inner) {
+        (p, "") => p.to_string(),
+        ("", i) => i.to_string(),
+        (p, i) => format!("{p}.{i}"),
+    };
+    let msg = e.message().trim();
+    let field = ["unknown field `", "missing field `"].iter().find_map(|p| {
+        msg.strip_prefix(p)
+            .and_then(|r| r.split_once('`'))
+            .map(|(f, _)| f)
+    });
+    let key = match (path.as_str(), field) {
+        ("", Some(f)) => f.to_string(),
+        (p, Some(f)) => format!("{p}.{f}"),
+        (p, None) => p.to_string(),
+    };
+    (key, msg.to_string())
+}
+
 fn input_err(file: &Path, message: impl Into<String>) -> Error {
     Error::Input {
         file: file.to_path_buf(),
@@ -525,23 +555,8 @@ impl Scene {
             if text.contains("TOML parse error") {
                 return input_err(file, format!("malformed TOML: {}", text.trim()));
             }
-            let msg = e.message().trim();
-            let path = text
-                .lines()
-                .rev()
-                .find_map(|l| l.strip_prefix("in `").and_then(|r| r.strip_suffix('`')))
-                .unwrap_or("");
-            let field = ["unknown field `", "missing field `"].iter().find_map(|p| {
-                msg.strip_prefix(p)
-                    .and_then(|r| r.split_once('`'))
-                    .map(|(f, _)| f)
-            });
-            let key = match (path, field) {
-                ("", Some(f)) => f.to_string(),
-                (p, Some(f)) => format!("{p}.{f}"),
-                (p, None) => p.to_string(),
-            };
-            let mut msg = msg.to_string();
+            let (key, msg) = toml_error_key(e, "");
+            let mut msg = msg;
             for (t, meaning) in [
                 ("expected u64", "an integer >= 0"),
                 ("expected u32", "an integer >= 0"),

@@ -204,30 +204,7 @@ pub fn value_cell(v: &toml::Value) -> String {
 /// A serde error of the sweep file as "key `axis[0].logspace.n`: message" (`prefix`: the path of
 /// the deserialised value in the file).
 fn serde_err(file: &Path, prefix: &str, e: &toml::de::Error) -> Error {
-    let text = e.to_string();
-    let inner = text
-        .lines()
-        .rev()
-        .find_map(|l| l.strip_prefix("in `").and_then(|r| r.strip_suffix('`')))
-        .unwrap_or("");
-    let path = match (prefix, inner) {
-        (p, "") => p.to_string(),
-        ("", i) => i.to_string(),
-        (p, i) => format!("{p}.{i}"),
-    };
-    let path = path.as_str();
-    let msg = e.message().trim();
-    let field = ["unknown field `", "missing field `"].iter().find_map(|p| {
-        msg.strip_prefix(p)
-            .and_then(|r| r.split_once('`'))
-            .map(|(f, _)| f)
-    });
-    let key = match (path, field) {
-        ("", Some(f)) => f.to_string(),
-        (p, Some(f)) => format!("{p}.{f}"),
-        (p, None) => p.to_string(),
-    };
-    let mut msg = msg.to_string();
+    let (key, mut msg) = crate::scene::toml_error_key(e, prefix);
     if msg.starts_with("missing field") {
         msg.push_str(" (required)");
     }
