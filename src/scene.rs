@@ -360,6 +360,18 @@ pub struct Scene {
     pub mesh: MeshFile,
 }
 
+/// The input error "key `a.b`: message" of a serde error (a missing field marked as required).
+pub(crate) fn keyed_serde_error(file: &Path, key: &str, mut msg: String) -> Error {
+    if msg.starts_with("missing field") {
+        msg.push_str(" (required)");
+    }
+    if key.is_empty() {
+        input_err(file, msg)
+    } else {
+        input_err(file, format!("key `{key}`: {msg}"))
+    }
+}
+
 /// The full key path and the message of a serde error of a TOML file: serde names an unknown or
 /// missing field apart from the table holding it, and the path of that table is in the error's
 /// last "in `...`" line. `prefix`: the path of the deserialised value in the file ("" for the
@@ -572,14 +584,7 @@ impl Scene {
             } else if msg.ends_with("expected a sequence") {
                 msg.push_str(" (an array)");
             }
-            if msg.starts_with("missing field") {
-                msg.push_str(" (required)");
-            }
-            if key.is_empty() {
-                input_err(file, msg)
-            } else {
-                input_err(file, format!("key `{key}`: {msg}"))
-            }
+            keyed_serde_error(file, &key, msg)
         }
         apply_overrides(&mut doc, overrides, path).map_err(|e| match e {
             Error::Input { file, message } => Error::Input {

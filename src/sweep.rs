@@ -204,15 +204,8 @@ pub fn value_cell(v: &toml::Value) -> String {
 /// A serde error of the sweep file as "key `axis[0].logspace.n`: message" (`prefix`: the path of
 /// the deserialised value in the file).
 fn serde_err(file: &Path, prefix: &str, e: &toml::de::Error) -> Error {
-    let (key, mut msg) = crate::scene::toml_error_key(e, prefix);
-    if msg.starts_with("missing field") {
-        msg.push_str(" (required)");
-    }
-    if key.is_empty() {
-        input_err(file, msg)
-    } else {
-        input_err(file, format!("key `{key}`: {msg}"))
-    }
+    let (key, msg) = crate::scene::toml_error_key(e, prefix);
+    crate::scene::keyed_serde_error(file, &key, msg)
 }
 
 fn fnv1a(text: &str) -> String {
