@@ -1148,8 +1148,9 @@ impl Jamming {
     }
 }
 
-/// `(p_c, d p_c / d phi)` of the continued critical pressure.
-fn total_and_slope(
+/// `(p_c, d p_c / d phi)` of [`critical_pressure_total`] in one evaluation (the stepper needs both
+/// per cell and step).
+pub fn critical_pressure_with_slope(
     rheo: &GranularRheology,
     jam: &Jamming,
     phi: f64,
@@ -1195,21 +1196,7 @@ pub fn critical_pressure_total(
     rho_s: f64,
     eta_f: f64,
 ) -> f64 {
-    total_and_slope(rheo, jam, phi, gammadot, d, rho_s, eta_f).0
-}
-
-/// `(p_c, d p_c / d phi)` of [`critical_pressure_total`] in one evaluation (the stepper needs both
-/// per cell and step).
-pub fn critical_pressure_with_slope(
-    rheo: &GranularRheology,
-    jam: &Jamming,
-    phi: f64,
-    gammadot: f64,
-    d: f64,
-    rho_s: f64,
-    eta_f: f64,
-) -> (f64, f64) {
-    total_and_slope(rheo, jam, phi, gammadot, d, rho_s, eta_f)
+    critical_pressure_with_slope(rheo, jam, phi, gammadot, d, rho_s, eta_f).0
 }
 
 /// `d p_c / d phi` (Pa) of [`critical_pressure_total`] at fixed gammadot, analytic (at phi_j
@@ -1223,7 +1210,7 @@ pub fn critical_pressure_derivative(
     rho_s: f64,
     eta_f: f64,
 ) -> f64 {
-    total_and_slope(rheo, jam, phi, gammadot, d, rho_s, eta_f).1
+    critical_pressure_with_slope(rheo, jam, phi, gammadot, d, rho_s, eta_f).1
 }
 
 #[cfg(test)]
