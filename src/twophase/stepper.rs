@@ -44,8 +44,10 @@
 //!      p_s = p_s,k - r (div v - T')
 //!    ```
 //!
-//!    and the Picard passes update `p_s,k`: a converged pass has `div v = T'`, the closure itself
-//!    (exactly in one pass where `lambda <= r`). The coupled predictor, one SPD system in
+//!    and the Picard passes update `p_s,k` (the augmented-Lagrangian/Uzawa iteration of Fortin &
+//!    Glowinski 1983 for a constraint on div v; `r` is a numerical weight, not a regularisation:
+//!    a converged pass has `div v = T'`, the closure itself, whatever `r`, and exactly in one
+//!    pass where `lambda <= r`). The coupled predictor, one SPD system in
 //!    `x* = [v*; u*]`, implicit in the viscous, bulk (`r`) and drag terms (the drag pair
 //!    `b (v - u)^2 / 2` is positive semi-definite), with the iterate's pore pressure:
 //!
@@ -146,8 +148,9 @@ struct TanPsiCell<'a> {
     eta_max: f64,
 }
 
-/// The tan-psi closure `div v = gammadot K_dil clip(phi' - phi_eq(X(p_s)))` (`phi' = phi - dt phi
-/// div v` the packing at the end of the step) as `(P, T, lambda, lambda_c)` of
+/// The tan-psi closure `div v = gammadot K_dil clip(phi' - phi_eq(X(p_s)))` (critical-state
+/// dilatancy, Roux & Radjai 1998, Pailha & Pouliquen 2009, 003 eq. 4.5; the volume form of
+/// MODEL.md section 3; `phi' = phi - dt phi div v` the packing at the end of the step) as `(P, T, lambda, lambda_c)` of
 /// `p_s = P - lambda (div v - T)`, linearised about the iterate.
 ///
 /// The law is a monotone graph between `div v` and `p_s`. Inverting phi_eq (X -> 0 as p -> inf
@@ -1079,5 +1082,88 @@ impl Attempt for TwoPhaseStepper {
     }
     fn numerics(&self) -> &Numerics {
         &self.num
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::closures::GranularRheology;
+
+    fn cell(rheo: &GranularRheology, phi: f64, div: f64, p_k: f64) -> TanPsiCell<'_> {
+        let dl = rheo.dilatancy.unwrap();
+        TanPsiCell {
+            rheo,
+            k_dil: dl.k_dil,
+            tan_max: dl.tan_psi_max,
+            phi,
+            gde: 2.0,
+            div,
+            p_k,
+            dt_phi: 1e-3 * phi,
+            d: 225e-6,
+            rho_s: 2500.0,
+            eta_f: 0.01212,
+            eta_max: 1e9,
+        }
+    }
+
+    /// On the smooth part of the graph the linearisation's point is on the law itself: the
+    /// pressure P it returns at the iterate's rate T = div v_k gives back that rate through
+    /// `div v = gammadot K_dil (phi' - phi_eq(X(P)))`, `phi' = phi - dt phi div v` (003 eq. 4.5,
+    /// MODEL.md section 3), and lambda is the slope of the graph (finite differences).
+    #[test]
+    fn tan_psi_graph_inverts_the_law_and_has_its_slope() {
+        for rheo in [
+            GranularRheology::bougouin_2021_viscous(),
+            GranularRheology::rondon_two_fluid(),
+        ] {
+            let k = rheo.dilatancy.unwrap().k_dil;
+            let mut checked = 0;
+            for (phi, div) in [(0.55, -0.1), (0.56, 0.05), (0.5, 0.2)] {
+                let q = cell(&rheo, phi, div, 50.0);
+                let (gd, dtp) = (q.gde, q.dt_phi);
+                let (p, t, lam, _) = tan_psi_closure(cell(&rheo, phi, div, 50.0));
+                if lam >= 1e9 {
+                    continue; // an end of the graph (tested below)
+                }
+                assert_eq!(t, div);
+                let phi_end = phi - dtp * div;
+                let back =
+                    gd * k * (phi_end - rheo.local(phi, gd, p, 225e-6, 2500.0, 0.01212).phi_eq);
+                assert!(
+                    (back - div).abs() < 1e-9 * div.abs().max(1e-3),
+                    "phi {phi}: rate {div} -> p {p} -> rate {back}"
+                );
+                let h = 1e-7;
+                let (pp, ..) = tan_psi_closure(cell(&rheo, phi, div + h, 50.0));
+                let (pm, ..) = tan_psi_closure(cell(&rheo, phi, div - h, 50.0));
+                let slope = -(pp - pm) / (2.0 * h);
+                assert!(
+                    (slope - lam).abs() < 1e-5 * lam,
+                    "lambda {lam} against {slope}"
+                );
+                checked += 1;
+            }
+            assert!(checked >= 2, "only {checked} points on the smooth part");
+        }
+    }
+
+    /// The ends: a packing denser than phi_j + tan_max / K_dil dilates at the clip whatever its
+    /// pressure (a multiplier, lambda = eta_max, P the iterate's pressure); a cell without
+    /// pressure that separates faster than the clip is not in contact.
+    #[test]
+    fn tan_psi_graph_ends() {
+        let rheo = GranularRheology::rondon_two_fluid();
+        let (p, t, lam, _) = tan_psi_closure(cell(&rheo, 0.60, -0.3, 300.0));
+        assert_eq!((p, t, lam), (300.0, 2.0 * 0.4, 1e9));
+        assert_eq!(
+            tan_psi_closure(cell(&rheo, 0.55, 5.0, 0.0)),
+            (0.0, 0.0, 0.0, 0.0)
+        );
+        // compacting faster than the clip allows: the rate is held at -tan_max gammadot with a
+        // pressure at least that of the graph's end
+        let (p, t, lam, _) = tan_psi_closure(cell(&rheo, 0.50, -5.0, 0.0));
+        assert!(t < 0.0 && (t + 2.0 * 0.4).abs() < 1e-12 && lam == 1e9 && p > 0.0);
     }
 }
