@@ -129,6 +129,10 @@ const F_DRAG: u8 = 6;
 /// Width of the band below phi_max where a packing counts as full.
 const PHI_MAX_BAND: f64 = 1e-6;
 
+/// Floor of the augmented-Lagrangian weight, in units of the grains' inertial stiffness in the
+/// projection (`A_c / (G^T A_vv G)_cc`).
+const AL_FLOOR: f64 = 10.0;
+
 /// One cell's data for [`tan_psi_closure`].
 struct TanPsiCell<'a> {
     rheo: &'a closures::GranularRheology,
@@ -150,78 +154,69 @@ struct TanPsiCell<'a> {
 
 /// The tan-psi closure `div v = gammadot K_dil clip(phi' - phi_eq(X(p_s)))` (critical-state
 /// dilatancy, Roux & Radjai 1998, Pailha & Pouliquen 2009, 003 eq. 4.5; the volume form of
-/// MODEL.md section 3; `phi' = phi - dt phi div v` the packing at the end of the step) as `(P, T, lambda, lambda_c)` of
-/// `p_s = P - lambda (div v - T)`, linearised about the iterate.
+/// MODEL.md section 3; `phi' = phi - dt phi div v` the packing at the end of the step) as `(P, T,
+/// lambda, lambda_c)` of `p_s = P - lambda (div v - T)`, linearised about the iterate's pressure.
 ///
-/// The law is a monotone graph between `div v` and `p_s`. Inverting phi_eq (X -> 0 as p -> inf
-/// gives phi_eq -> phi_j from below) gives, for a rate between the two ends
+/// The law is a monotone graph between `div v` and `p_s`: the rate at a pressure is
 ///
 /// ```text
-///   div_lo = clip(gammadot K_dil (phi - phi_j) / (1 + c))   (the rate at p_s -> inf, or the clip)
-///   div_hi = gammadot tan_max                                (the dilation clip; inf without one)
+///   T(p) = clip(kappa (phi - phi_eq(X(p)))),   kappa = gammadot K_dil / (1 + c),  c = gammadot K_dil dt phi
 /// ```
 ///
-/// the pressure `p_s = p_c(phi - div v / kappa)`, `kappa = gammadot K_dil / (1 + c)`, `c = gammadot
-/// K_dil dt phi` (the critical pressure of the "effective" packing: a packing dilating at rate
-/// `div v` is at the critical state of a looser one); at the ends the graph is vertical: at
-/// `div_lo` any `p_s >=` its end value (at infinite pressure a packing still changes its volume
-/// at that rate), at `div_hi` any `p_s` in `[0, p_c(phi - tan_max/K_dil)]`, and faster dilation
-/// means the grains separate (no contact). So:
+/// (the clip `+-gammadot tan_max`, none without one), decreasing in `p` from its value at `p -> 0`
+/// (`X -> inf`, `phi_eq -> 0`: a packing without pressure dilates) to `kappa (phi - phi_j)` at
+/// `p -> inf`, the rate a packing keeps at infinite pressure. So it is linearised at `p_k`:
+/// `P = p_k`, `T = T(p_k)`, and `lambda` the chord of the graph from `(T(p_k), p_k)` to its
+/// point at the iterate's rate, `(div v_k, p_c(phi - div v_k / kappa))`, where that point exists
+/// (a secant through two points of a monotone graph: it does not overshoot the way the tangent
+/// at a small `p_k` does, and it becomes the tangent as the passes converge); else the tangent
+/// `-dp/dT = p_c'(phi_eq(p_k)) / kappa` (from the slope of the critical pressure, the inverse of
+/// phi_eq; `lambda_c = dt phi p_c'`). Where the graph is vertical at `p_k` (the clip active, or
+/// `phi_eq` clamped at 0) `lambda = eta_max`: the rate is imposed and `p_s` is its multiplier. A
+/// cell without pressure that separates faster than the dilation clip is not in contact (all
+/// zero).
 ///
-/// * between the ends: Newton in `div v` about the iterate, `P = p_c(phi_eff)`, `T = div_k`,
-///   `lambda = p_c'(phi_eff) / kappa` (and its part `lambda_c = dt phi p_c'` from the change of phi);
-/// * at or past an end: the rate is fixed (`T` = the end), `p_s` is the multiplier
-///   (`lambda = eta_max`, `P` the iterate's `p_s` held inside the end's range);
-/// * a packing denser than `phi_j + tan_max / K_dil` has no smooth part (`div_lo >= div_hi`): its
-///   rate is the clip `gammadot tan_max` at every pressure (the published Rondon calibration's dense
-///   column).
-///
-/// Linearising in `p_s` instead (Newton on `T(p_s)`) has `T' = 0` wherever the clip is active: a
-/// cell entering contact at `p_s = 0` (where `phi_eq -> 0`, tan psi clipped at `+tan_max`) was
-/// then held to dilate at `+tan_max gammadot` while it was being compacted, its multiplier pushed
-/// the grains apart with 10^3-10^5 Pa and the energy budget of the loose Rondon column rose
-/// hundredfold (validation/twophase/README.md).
+/// Why about the pressure and not about the rate: the rate a packing reaches at the iterate's
+/// pressure is then on the graph, `T >= kappa (phi - phi_j)` whatever `p_k`. Linearised about the
+/// iterate's rate instead (`P = p_c(phi - div v_k / kappa)`, `lambda = p_c' / kappa`), the tangent
+/// is nearly flat where `p_c` is small and the augmented Lagrangian's target `T + (P - p_k) /
+/// lambda` (the rate at which the tangent reaches `p_k`) came out as a compaction of -2e4 1/s for a
+/// cell at `phi = 0.61 > phi_c`: the 003 collapse packed to `phi_max` = 0.64 everywhere within
+/// 0.1 s and crept without arresting (validation/twophase/README.md, finding 12).
 fn tan_psi_closure(q: TanPsiCell) -> (f64, f64, f64, f64) {
     let gd = q.gde;
     let m = q.tan_max.unwrap_or(f64::INFINITY);
     let c = gd * q.k_dil * q.dt_phi;
     let kappa = gd * q.k_dil / (1.0 + c);
-    let phi_j = q.rheo.phi_jam();
     let div_hi = gd * m;
-    let div_lo = (gd * q.k_dil * (q.phi - phi_j) / (1.0 + c)).clamp(-div_hi, div_hi);
-    let pc = |phi_eff: f64| -> (f64, f64) {
-        if phi_eff <= 0.0 {
-            return (0.0, 0.0);
-        }
+    let p_k = q.p_k.max(0.0);
+    if p_k <= 0.0 && q.div >= div_hi {
+        return (0.0, 0.0, 0.0, 0.0);
+    }
+    let x = q.rheo.number.number(gd, p_k, q.d, q.rho_s, q.eta_f);
+    let phi_eq = q.rheo.packing.phi_eq(x);
+    let free = kappa * (q.phi - phi_eq);
+    let rate = free.clamp(-div_hi, div_hi);
+    if rate != free || phi_eq <= 0.0 || p_k <= 0.0 {
+        return (p_k, rate, q.eta_max, 0.0);
+    }
+    let pc = |phi_eff: f64| -> Option<(f64, f64)> {
         q.rheo
             .critical_pressure_and_slope(phi_eff, gd, q.d, q.rho_s, q.eta_f)
-            .unwrap_or((f64::INFINITY, f64::INFINITY))
+            .filter(|(p, s)| p.is_finite() && s.is_finite())
     };
-    if div_lo >= div_hi || q.div >= div_hi {
-        // the dilation end: the multiplier in [0, p_c(phi - tan_max / K_dil)]; none in contact
-        // when the grains separate faster than that (or carry no pressure yet while dilating)
-        if q.p_k <= 0.0 && q.div >= div_hi {
-            return (0.0, 0.0, 0.0, 0.0);
-        }
-        let p_end = if div_lo >= div_hi {
-            f64::INFINITY
-        } else {
-            pc(q.phi - div_hi / kappa).0
-        };
-        return (q.p_k.min(p_end), div_hi, q.eta_max, 0.0);
-    }
-    if q.div <= div_lo {
-        // the compaction end: the multiplier at or above the end's pressure
-        let p_end = pc(q.phi - div_lo / kappa).0.min(q.eta_max);
-        return (q.p_k.max(p_end), div_lo, q.eta_max, 0.0);
-    }
-    let (p0, dp0) = pc(q.phi - q.div / kappa);
-    if !(p0.is_finite() && dp0.is_finite()) {
-        return (q.p_k, div_lo, q.eta_max, 0.0);
-    }
-    let lambda = (dp0 / kappa).min(q.eta_max);
-    let lambda_c = (q.dt_phi * dp0).min(lambda);
-    (p0, q.div, lambda, lambda_c)
+    let Some((_, dpc)) = pc(phi_eq).filter(|(_, s)| *s > 0.0) else {
+        return (p_k, rate, q.eta_max, 0.0);
+    };
+    // the chord to the graph's point at the iterate's rate, where there is one (the secant
+    // through two points of the monotone graph: it cannot overshoot the way the tangent at a
+    // small p_k does), else the tangent at p_k
+    let tangent = dpc / kappa;
+    let chord = pc(q.phi - q.div / kappa)
+        .map(|(p_div, _)| (p_div - p_k) / (rate - q.div))
+        .filter(|c| c.is_finite() && *c > 0.0 && (rate - q.div).abs() > 1e-9 * rate.abs().max(gd));
+    let lambda = chord.unwrap_or(tangent).min(q.eta_max);
+    (p_k, rate, lambda, (q.dt_phi * dpc).min(lambda))
 }
 
 /// The state of a two-phase run.
@@ -770,6 +765,25 @@ impl TwoPhaseStepper {
             self.dofs.scatter(g, &xu_k, &mut vel_u);
             self.coefficients_excluding(&phi, &xv_k, &ps_k, dt, &released);
             beta = self.face_drag(&phi_e, &vel_v, &vel_u);
+            // the per-face mobility of the projection (the drag eliminated), and per cell the
+            // grains' response to its solid pressure, kappa_v = (G^T A_vv G)_cc
+            let mut kappa_v = vec![0.0; nc];
+            for d in 0..n {
+                let b = beta[d] * self.geo.volume[d];
+                let ms = mass_dt[d];
+                let mf = mass_dt[n + d];
+                let det = ms * mf + b * (ms + mf);
+                let ph_d = phi_d[d];
+                mob[d] = [
+                    (ph_d * ph_d * mf + (1.0 - ph_d).powi(2) * ms + b) / det,
+                    (ph_d * mf + b) / det,
+                    (mf + b) / det,
+                ];
+                let a2 = self.geo.length[d] * self.geo.length[d] * mob[d][2];
+                for c in [self.geo.low[d], self.geo.high[d]].into_iter().flatten() {
+                    kappa_v[c] += a2;
+                }
+            }
             let c = &self.coef;
             for k in 0..nc {
                 // incremental in the solid pressure, as in the pore pressure: the predictor
@@ -789,8 +803,17 @@ impl TwoPhaseStepper {
                 // predictor and the projection impose p_s = p_s,k - r (div v - T'); the passes
                 // update p_s,k, and a converged one has div v = T' (the closure itself). Where
                 // lambda <= r this is the closure in one pass.
-                let r = c.lambda[k].min(c.eta_s[k].max(ph.eta_f));
-                let t_al = c.target[k] + (c.p_c[k] - ps_k[k]) / c.lambda[k];
+                // the weight r is at least AL_FLOOR times the grains' inertial stiffness, so
+                // that one pass imposes the rate to within 1 / AL_FLOOR of its error even where
+                // the shear viscosity is small (a packing whose p_s fell to zero)
+                let r_inertia = AL_FLOOR * self.cell_area[k] / kappa_v[k].max(f64::MIN_POSITIVE);
+                let r = c.lambda[k].min(c.eta_s[k].max(ph.eta_f).max(r_inertia));
+                // (at an end of the graph, lambda is the cap and the rate itself is imposed)
+                let t_al = if c.lambda[k] >= ph.eta_max {
+                    c.target[k]
+                } else {
+                    c.target[k] + (c.p_c[k] - ps_k[k]) / c.lambda[k]
+                };
                 lam_pred[k] = r;
                 lam_tot[k] = r;
                 pred_t[k] = t_al;
@@ -827,17 +850,7 @@ impl TwoPhaseStepper {
             // the two-field projection (pore and solid pressure) with the drag eliminated per face
             let mut w_star = vec![0.0; n];
             for d in 0..n {
-                let b = beta[d] * self.geo.volume[d];
-                let ms = mass_dt[d];
-                let mf = mass_dt[n + d];
-                let det = ms * mf + b * (ms + mf);
-                let ph_d = phi_d[d];
-                mob[d] = [
-                    (ph_d * ph_d * mf + (1.0 - ph_d).powi(2) * ms + b) / det,
-                    (ph_d * mf + b) / det,
-                    (mf + b) / det,
-                ];
-                w_star[d] = ph_d * x_star[d] + (1.0 - ph_d) * x_star[n + d];
+                w_star[d] = phi_d[d] * x_star[d] + (1.0 - phi_d[d]) * x_star[n + d];
             }
             for k in 0..nc {
                 closure_w[k] = (self.coef.contact[k] && lam_tot[k] > 0.0)
@@ -891,6 +904,17 @@ impl TwoPhaseStepper {
                 }
             }
             report.released += newly_released;
+            // and a released cell that the pass compacts is not separating: back in contact
+            let mut re_engaged = 0;
+            if released.iter().any(|r| *r) {
+                let dn = self.div_cells(&xv_new);
+                for k in 0..nc {
+                    if released[k] && ps_new[k] == 0.0 && dn[k] < 0.0 {
+                        released[k] = false;
+                        re_engaged += 1;
+                    }
+                }
+            }
             let (mut num, mut den) = (0.0, 0.0);
             for d in 0..n {
                 num += (xv_new[d] - xv_k[d]).powi(2) + (xu_new[d] - xu_k[d]).powi(2);
@@ -910,7 +934,7 @@ impl TwoPhaseStepper {
             pf_k = pf_new;
             last_dp = dp;
             it += 1;
-            let set_settled = newly_released == 0;
+            let set_settled = newly_released == 0 && re_engaged == 0;
             if (set_settled && (report.picard_change < self.num.picard_tol || it >= max_passes))
                 || it >= max_passes + 2
             {
@@ -1108,10 +1132,16 @@ mod tests {
         }
     }
 
-    /// On the smooth part of the graph the linearisation's point is on the law itself: the
-    /// pressure P it returns at the iterate's rate T = div v_k gives back that rate through
-    /// `div v = gammadot K_dil (phi' - phi_eq(X(P)))`, `phi' = phi - dt phi div v` (003 eq. 4.5,
-    /// MODEL.md section 3), and lambda is the slope of the graph (finite differences).
+    fn q_max(rheo: &GranularRheology) -> f64 {
+        rheo.dilatancy.unwrap().tan_psi_max.unwrap_or(f64::INFINITY)
+    }
+
+    /// On the smooth part of the graph the linearisation's point is on the law itself: the rate
+    /// T it returns at the iterate's pressure satisfies `T = gammadot K_dil (phi' - phi_eq(X(p_k)))`,
+    /// `phi' = phi - dt phi T` (003 eq. 4.5, MODEL.md section 3), it never compacts faster than
+    /// the packing at infinite pressure, and lambda is the chord to the graph's point at the
+    /// iterate's rate, the slope `-dp/dT` of the graph (finite differences in the pressure) at
+    /// the iterate's own rate.
     #[test]
     fn tan_psi_graph_inverts_the_law_and_has_its_slope() {
         for rheo in [
@@ -1119,29 +1149,50 @@ mod tests {
             GranularRheology::rondon_two_fluid(),
         ] {
             let k = rheo.dilatancy.unwrap().k_dil;
+            let phi_j = rheo.phi_jam();
             let mut checked = 0;
-            for (phi, div) in [(0.55, -0.1), (0.56, 0.05), (0.5, 0.2)] {
-                let q = cell(&rheo, phi, div, 50.0);
+            for (phi, p_k) in [(0.55, 50.0), (0.56, 5.0), (0.5, 200.0), (0.58, 1e4), (0.57, 1e3), (0.585, 1e2), (0.59, 1e3)] {
+                let q = cell(&rheo, phi, 0.0, p_k);
                 let (gd, dtp) = (q.gde, q.dt_phi);
-                let (p, t, lam, _) = tan_psi_closure(cell(&rheo, phi, div, 50.0));
+                let kappa = gd * k / (1.0 + gd * k * dtp);
+                let (p, t, lam, _) = tan_psi_closure(q);
+                assert_eq!(p, p_k);
+                let clip = gd * q_max(&rheo);
+                assert!(
+                    t >= (kappa * (phi - phi_j)).min(clip) - 1e-12,
+                    "phi {phi}: rate {t}"
+                );
                 if lam >= 1e9 {
                     continue; // an end of the graph (tested below)
                 }
-                assert_eq!(t, div);
-                let phi_end = phi - dtp * div;
-                let back =
-                    gd * k * (phi_end - rheo.local(phi, gd, p, 225e-6, 2500.0, 0.01212).phi_eq);
+                let phi_end = phi - dtp * t;
+                let law = gd * k * (phi_end - rheo.local(phi, gd, p, 225e-6, 2500.0, 0.01212).phi_eq);
                 assert!(
-                    (back - div).abs() < 1e-9 * div.abs().max(1e-3),
-                    "phi {phi}: rate {div} -> p {p} -> rate {back}"
+                    (law - t).abs() < 1e-9 * t.abs().max(1e-3),
+                    "phi {phi}: p {p} -> rate {t}, law {law}"
                 );
-                let h = 1e-7;
-                let (pp, ..) = tan_psi_closure(cell(&rheo, phi, div + h, 50.0));
-                let (pm, ..) = tan_psi_closure(cell(&rheo, phi, div - h, 50.0));
-                let slope = -(pp - pm) / (2.0 * h);
+                // the chord: the linear model passes through the graph's point at the
+                // iterate's rate (0 here)
+                // (none where that point is beyond jamming: then the tangent)
+                let (_, _, tangent, _) = tan_psi_closure(cell(&rheo, phi, t, p_k));
+                if phi < phi_j {
+                    let p0 = p_k - lam * (0.0 - t);
+                    let (_, t0, ..) = tan_psi_closure(cell(&rheo, phi, 0.0, p0));
+                    assert!(
+                        t0.abs() < 1e-9 * t.abs().max(1e-3),
+                        "phi {phi}: chord lands at {t0}"
+                    );
+                } else {
+                    assert_eq!(lam, tangent);
+                }
+                // at the iterate's own rate it is the tangent
+                let h = 1e-6 * p_k;
+                let (_, tp, ..) = tan_psi_closure(cell(&rheo, phi, 0.0, p_k + h));
+                let (_, tm, ..) = tan_psi_closure(cell(&rheo, phi, 0.0, p_k - h));
+                let slope = -(2.0 * h) / (tp - tm);
                 assert!(
-                    (slope - lam).abs() < 1e-5 * lam,
-                    "lambda {lam} against {slope}"
+                    (slope - tangent).abs() < 1e-4 * tangent,
+                    "tangent {tangent} against {slope}"
                 );
                 checked += 1;
             }
@@ -1151,7 +1202,9 @@ mod tests {
 
     /// The ends: a packing denser than phi_j + tan_max / K_dil dilates at the clip whatever its
     /// pressure (a multiplier, lambda = eta_max, P the iterate's pressure); a cell without
-    /// pressure that separates faster than the clip is not in contact.
+    /// pressure that separates faster than the clip is not in contact; one without pressure that
+    /// is compacted is held at the rate of a packing without pressure (the dilation clip), with
+    /// a multiplier.
     #[test]
     fn tan_psi_graph_ends() {
         let rheo = GranularRheology::rondon_two_fluid();
@@ -1161,9 +1214,10 @@ mod tests {
             tan_psi_closure(cell(&rheo, 0.55, 5.0, 0.0)),
             (0.0, 0.0, 0.0, 0.0)
         );
-        // compacting faster than the clip allows: the rate is held at -tan_max gammadot with a
-        // pressure at least that of the graph's end
         let (p, t, lam, _) = tan_psi_closure(cell(&rheo, 0.50, -5.0, 0.0));
-        assert!(t < 0.0 && (t + 2.0 * 0.4).abs() < 1e-12 && lam == 1e9 && p > 0.0);
+        assert_eq!((p, t, lam), (0.0, 2.0 * 0.4, 1e9));
+        // a loose packing at a large pressure compacts at the clip
+        let (p, t, lam, _) = tan_psi_closure(cell(&rheo, 0.40, 0.0, 1e7));
+        assert_eq!((p, t, lam), (1e7, -2.0 * 0.4, 1e9));
     }
 }
