@@ -990,7 +990,16 @@ impl TwoPhaseStepper {
             let r = self.op.work_by_field(&x, &x_star, &fields);
             energy.solid_shear += dt * (r[F_S_CELL as usize] + r[F_S_NODE as usize]);
             energy.fluid_viscous += dt * (r[F_F_CELL as usize] + r[F_F_NODE as usize]);
-            energy.drag += dt * r[F_DRAG as usize];
+            // the drag is in the projection's correction too (the 2x2 elimination per face):
+            // the force it applied is that of the accepted slip, b (u - v), so its power is
+            // b (u - v)^2, not the predictor's x^T B x* (measured: the two differ by under 1 %
+            // on the 003 collapse, whose budget rise is elsewhere: twophase/README.md finding 12)
+            let mut pd = 0.0;
+            for d in 0..n {
+                let slip = xu_k[d] - xv_k[d];
+                pd += beta[d] * self.geo.volume[d] * slip * slip;
+            }
+            energy.drag += dt * pd;
             // -p_s div v splits into the critical work -(P - lambda_c div v) div v (the critical
             // pressure closure; the elastic part lambda_c acts with p_c) and the bulk
             // dissipation (lambda - lambda_c) (div v)^2; with the tan-psi closure it is all bulk
