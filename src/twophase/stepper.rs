@@ -1160,7 +1160,15 @@ mod tests {
             let k = rheo.dilatancy.unwrap().k_dil;
             let phi_j = rheo.phi_jam();
             let mut checked = 0;
-            for (phi, p_k) in [(0.55, 50.0), (0.56, 5.0), (0.5, 200.0), (0.58, 1e4), (0.57, 1e3), (0.585, 1e2), (0.59, 1e3)] {
+            for (phi, p_k) in [
+                (0.55, 50.0),
+                (0.56, 5.0),
+                (0.5, 200.0),
+                (0.58, 1e4),
+                (0.57, 1e3),
+                (0.585, 1e2),
+                (0.59, 1e3),
+            ] {
                 let q = cell(&rheo, phi, 0.0, p_k);
                 let (gd, dtp) = (q.gde, q.dt_phi);
                 let kappa = gd * k / (1.0 + gd * k * dtp);
@@ -1175,7 +1183,8 @@ mod tests {
                     continue; // an end of the graph (tested below)
                 }
                 let phi_end = phi - dtp * t;
-                let law = gd * k * (phi_end - rheo.local(phi, gd, p, 225e-6, 2500.0, 0.01212).phi_eq);
+                let law =
+                    gd * k * (phi_end - rheo.local(phi, gd, p, 225e-6, 2500.0, 0.01212).phi_eq);
                 assert!(
                     (law - t).abs() < 1e-9 * t.abs().max(1e-3),
                     "phi {phi}: p {p} -> rate {t}, law {law}"
