@@ -27,17 +27,19 @@
 //!      change of `p_c` through the change of `phi` that the new `div v` makes in step 6,
 //!      `dphi = -dt phi div v`);
 //!    * tan psi: `div v = gammadot_e K_dil clip(phi - phi_eq(X(p_s)))` as a monotone graph
-//!      between `div v` and `p_s` ([`tan_psi_closure`]): between its two ends `p_s =
-//!      p_c(phi - div v / kappa)`, Newton in `div v` about the iterate (`P = p_c(phi_eff)`,
-//!      `T = div v_k`, `lambda = p_c' / kappa`); at an end (the clip, or the rate a packing
-//!      keeps at infinite pressure) the rate is fixed and `p_s` is its multiplier
+//!      between `div v` and `p_s` ([`tan_psi_closure`]), linearised about the iterate's
+//!      pressure: `P = p_s,k`, `T` the law's rate at `p_s,k` (on the graph), `lambda` the chord
+//!      to the graph's point at the iterate's rate (else the tangent); where the graph is
+//!      vertical (the clip, or no pressure yet) the rate is fixed and `p_s` is its multiplier
 //!      (`lambda = eta_max`, the cap of every lambda);
 //!
 //!    a cell is in contact when `phi >= phi_contact` and either its iterate carries a pressure or
 //!    the closure gives one at the iterate's rate (`div v_k < T + P / lambda`), else its `p_s` and
 //!    closure are zero; a cell at `phi_max` gets `lambda = eta_max`, `T >= 0` (it cannot compact);
 //! 3. the closure as an augmented Lagrangian of its target rate: with `r = min(lambda, max(eta_s,
-//!    eta_f))` and `T' = T + (P - p_s,k) / lambda` (the rate the closure gives at the iterate's
+//!    eta_f, r_i))` (`r_i` = 10 times the grains' inertial stiffness in the projection, `A_c /
+//!    (G^T A_vv G)_cc`, so that a packing whose p_s fell to zero is not left with `r = eta_f`)
+//!    and `T' = T + (P - p_s,k) / lambda` (the rate the closure gives at the iterate's
 //!    pressure; `T' = T` where `lambda` is the cap), both the predictor and the projection impose
 //!
 //!    ```text
@@ -798,7 +800,7 @@ impl TwoPhaseStepper {
                     continue;
                 }
                 // the closure p_s = P - lambda (div v - T) as the augmented Lagrangian of its
-                // target rate: with r = min(lambda, max(eta_s, eta_f)) and the rate the closure
+                // target rate: with r = min(lambda, max(eta_s, eta_f, r_i)) and the rate the closure
                 // gives at the iterate's pressure, T' = T + (P - p_s,k) / lambda, both the
                 // predictor and the projection impose p_s = p_s,k - r (div v - T'); the passes
                 // update p_s,k, and a converged one has div v = T' (the closure itself). Where
