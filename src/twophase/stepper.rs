@@ -806,8 +806,9 @@ impl TwoPhaseStepper {
                 // update p_s,k, and a converged one has div v = T' (the closure itself). Where
                 // lambda <= r this is the closure in one pass.
                 // the weight r is at least AL_FLOOR times the grains' inertial stiffness, so
-                // that one pass imposes the rate to within 1 / AL_FLOOR of its error even where
-                // the shear viscosity is small (a packing whose p_s fell to zero)
+                // that the penalty outweighs the grains' inertia even where the shear viscosity
+                // is small (a packing whose p_s fell to zero); a numerical weight, not a
+                // regularisation: the converged closure does not depend on it (finding 12)
                 let r_inertia = AL_FLOOR * self.cell_area[k] / kappa_v[k].max(f64::MIN_POSITIVE);
                 let r = c.lambda[k].min(c.eta_s[k].max(ph.eta_f).max(r_inertia));
                 // (at an end of the graph, lambda is the cap and the rate itself is imposed)
@@ -911,7 +912,7 @@ impl TwoPhaseStepper {
             if released.iter().any(|r| *r) {
                 let dn = self.div_cells(&xv_new);
                 for k in 0..nc {
-                    if released[k] && ps_new[k] == 0.0 && dn[k] < 0.0 {
+                    if released[k] && dn[k] < 0.0 {
                         released[k] = false;
                         re_engaged += 1;
                     }
@@ -976,7 +977,8 @@ impl TwoPhaseStepper {
         {
             let c = &self.coef;
             let eta_sn = interp_c2n(g, &c.eta_s);
-            // the solid pressure's work is taken from p_s itself below, not from the bulk term
+            // the solid pressure's work is taken from p_s itself below, not from the bulk term,
+            // and the drag's from the accepted slip
             let fields: [&[f64]; 7] = [
                 c.eta_s.as_slice(),
                 eta_sn.as_slice(),
@@ -984,10 +986,10 @@ impl TwoPhaseStepper {
                 eta_fc.as_slice(),
                 eta_fn.as_slice(),
                 &[],
-                &beta,
+                &[],
             ];
-            // the power of the viscous and drag forces the step applied (those of the
-            // predictor's velocity) on the accepted velocity
+            // the power of the viscous forces the step applied (those of the predictor's
+            // velocity) on the accepted velocity
             let x: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
             let r = self.op.work_by_field(&x, &x_star, &fields);
             energy.solid_shear += dt * (r[F_S_CELL as usize] + r[F_S_NODE as usize]);
