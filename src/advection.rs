@@ -28,6 +28,26 @@
 //! with a TVD limiter and the Lax-Wendroff factor `(1 - |c|)` (second order in space and time
 //! where smooth, bounded at extrema; a space-time scheme stable with forward Euler for the CFL of
 //! [`max_courant`]).
+//!
+//! For one phase of a mixture, whose momentum per control volume is `rho f_d V_d u_d` (`f` its
+//! volume fraction, `f_d` the control volume's), the flux through a side carries the phase's mass
+//! there, `rho f_s U_s A_s`, with `f_s` the fraction on the side's donor: the cell's own on a
+//! side through a cell centre, the upwind control volume's on a side through a node. So
+//!
+//! ```text
+//!   A(u) = (1/V) sum_s w_s U_s A_s (u_s - u_d),   w_s = min(1, f_s / f_d)
+//! ```
+//!
+//! ([`momentum_advection_of_phase`]): the momentum flux per unit of the phase's own mass (the
+//! non-conservative form of `d(m u)/dt + div(F_m u)` with the mass fluxes `F_m = rho f_s U_s A_s`),
+//! capped at the volume-flux form where the donor is denser than the control volume (so that a
+//! nearly empty control volume next to a packing keeps the Courant limit of the single phase).
+//! With central values its power is `-sum u^2/2 D(F_m)`, the kinetic energy the moving mass
+//! carries, as in the continuum. The volume-flux form (`w_s = 1`) lets a phase's nearly massless
+//! part drive its dense part: the grains at a packing's surface were advected by the settling
+//! velocity of the (massless) solid phase in the fluid above, at `U / dy`, about 100 1/s in the
+//! 003 collapse at St = 60, and that explicit term did 35 % of gravity's work there
+//! (validation/twophase/README.md, finding 13).
 
 use crate::boundary::Boundaries;
 #[cfg(test)]
@@ -401,8 +421,72 @@ pub fn momentum_advection(
     dt: f64,
     lim: Limiter,
 ) -> Vec<f64> {
+    momentum_advection_of_phase(grid, bc, dofs, u, dt, lim, None)
+}
+
+/// [`momentum_advection`] of one phase of a mixture, whose volume fraction per cell is `frac`:
+/// each side's flux is weighted by `w_s = min(1, f_s / f_d)`, the donor fraction on the side
+/// against the control volume's own, so that the term is the phase's momentum flux per unit of
+/// its mass (see the module doc). `None`: a single phase (`w_s = 1`).
+pub fn momentum_advection_of_phase(
+    grid: &Grid,
+    bc: &Boundaries,
+    dofs: &FaceDofs,
+    u: &FaceVelocity,
+    dt: f64,
+    lim: Limiter,
+    frac: Option<&CellField>,
+) -> Vec<f64> {
     let (nx, ny) = (grid.nx(), grid.ny());
     let per = grid.x.periodic();
+    // the phase fraction of a cell (wrapped in a periodic x), of the control volume of an x
+    // face and of a y face (width-weighted mean of the cells on either side), and the weight of
+    // a side with donor fraction f_s on a control volume of fraction f_d
+    let wrap = |i: i64| -> Option<usize> {
+        if per {
+            Some(i.rem_euclid(nx as i64) as usize)
+        } else {
+            (i >= 0 && i < nx as i64).then_some(i as usize)
+        }
+    };
+    let cell_f = |i: i64, j: i64| -> Option<(f64, f64, f64)> {
+        let f = frac?;
+        let ii = wrap(i)?;
+        (j >= 0 && j < ny as i64).then(|| {
+            (
+                f[grid.cell(ii, j as usize)],
+                grid.x.w(ii),
+                grid.y.w(j as usize),
+            )
+        })
+    };
+    let mean2 = |a: Option<(f64, f64)>, b: Option<(f64, f64)>| -> f64 {
+        match (a, b) {
+            (Some((fa, wa)), Some((fb, wb))) => (fa * wa + fb * wb) / (wa + wb),
+            (Some((f, _)), None) | (None, Some((f, _))) => f,
+            (None, None) => 0.0,
+        }
+    };
+    let fx = |i: i64, j: i64| -> f64 {
+        mean2(
+            cell_f(i - 1, j).map(|(f, w, _)| (f, w)),
+            cell_f(i, j).map(|(f, w, _)| (f, w)),
+        )
+    };
+    let fy = |i: i64, j: i64| -> f64 {
+        mean2(
+            cell_f(i, j - 1).map(|(f, _, h)| (f, h)),
+            cell_f(i, j).map(|(f, _, h)| (f, h)),
+        )
+    };
+    let weight = |f_s: f64, f_d: f64| -> f64 {
+        if frac.is_none() || f_s >= f_d || f_d <= 0.0 {
+            1.0
+        } else {
+            (f_s / f_d).max(0.0)
+        }
+    };
+    let cf = |i: i64, j: i64| cell_f(i, j).map_or(0.0, |(f, _, _)| f);
     // x-face value with wrapping; None outside the domain
     let ux = |i: i64, j: i64| -> Option<f64> {
         if j < 0 || j >= ny as i64 {
@@ -451,6 +535,7 @@ pub fn momentum_advection(
                 let (i, j) = (i as i64, j as i64);
                 let ud = ux(i, j).unwrap();
                 let vol_h = grid.y.w(j as usize);
+                let f_d = fx(i, j);
                 let mut acc = 0.0;
                 // east side: the centre of cell i
                 let cell_e_exists = per || (i as usize) < nx;
@@ -458,7 +543,7 @@ pub fn momentum_advection(
                     let ue = ux(i + 1, j).unwrap();
                     let vel = 0.5 * (ud + ue);
                     let val = recon(vel, ux(i - 1, j), ud, ue, ux(i + 2, j), xw(i));
-                    acc += vel * vol_h * (val - ud);
+                    acc += weight(cf(i, j), f_d) * vel * vol_h * (val - ud);
                 }
                 // west side: the centre of cell i - 1
                 let cell_w_exists = per || i > 0;
@@ -466,7 +551,7 @@ pub fn momentum_advection(
                     let uw = ux(i - 1, j).unwrap();
                     let vel = 0.5 * (uw + ud);
                     let val = recon(vel, ux(i - 2, j), uw, ud, ux(i + 1, j), xw(i - 1));
-                    acc -= vel * vol_h * (val - ud);
+                    acc -= weight(cf(i - 1, j), f_d) * vel * vol_h * (val - ud);
                 }
                 // north and south sides: nodes (i, j+1) and (i, j)
                 let vnode = |jj: i64| -> f64 {
@@ -499,7 +584,8 @@ pub fn momentum_advection(
                         ux(i, j + 2),
                         grid.y.dc(j as usize + 1),
                     );
-                    acc += vel * len_x * (val - ud);
+                    let f_s = if vel >= 0.0 { f_d } else { fx(i, j + 1) };
+                    acc += weight(f_s, f_d) * vel * len_x * (val - ud);
                 }
                 // south
                 if j > 0 {
@@ -513,7 +599,8 @@ pub fn momentum_advection(
                         ux(i, j + 1),
                         grid.y.dc(j as usize),
                     );
-                    acc -= vel * len_x * (val - ud);
+                    let f_s = if vel >= 0.0 { fx(i, j - 1) } else { f_d };
+                    acc -= weight(f_s, f_d) * vel * len_x * (val - ud);
                 }
                 out[d] = acc / grid.xface_area(i as usize, j as usize);
             }
@@ -521,6 +608,7 @@ pub fn momentum_advection(
                 let (i, j) = (i as i64, j as i64);
                 let vd = vy(i, j).unwrap();
                 let w = grid.x.w(i as usize);
+                let f_d = fy(i, j);
                 let mut acc = 0.0;
                 // north side: centre of cell j (exists if j < ny)
                 if (j as usize) < ny {
@@ -534,7 +622,7 @@ pub fn momentum_advection(
                         vy(i, j + 2),
                         grid.y.w(j as usize),
                     );
-                    acc += vel * w * (val - vd);
+                    acc += weight(cf(i, j), f_d) * vel * w * (val - vd);
                 }
                 if j > 0 {
                     let vs = vy(i, j - 1).unwrap();
@@ -547,7 +635,7 @@ pub fn momentum_advection(
                         vy(i, j + 1),
                         grid.y.w(j as usize - 1),
                     );
-                    acc -= vel * w * (val - vd);
+                    acc -= weight(cf(i, j - 1), f_d) * vel * w * (val - vd);
                 }
                 // east and west sides: nodes (i+1, j) and (i, j); u interpolated in y
                 let unode = |ii: i64| -> f64 {
@@ -575,7 +663,8 @@ pub fn momentum_advection(
                         vy(i + 2, j),
                         grid.x.dc(i as usize + 1),
                     );
-                    acc += vel * len_y * (val - vd);
+                    let f_s = if vel >= 0.0 { f_d } else { fy(i + 1, j) };
+                    acc += weight(f_s, f_d) * vel * len_y * (val - vd);
                 }
                 let west_exists = per || i > 0;
                 if west_exists {
@@ -589,7 +678,8 @@ pub fn momentum_advection(
                         vy(i + 1, j),
                         grid.x.dc(i as usize),
                     );
-                    acc -= vel * len_y * (val - vd);
+                    let f_s = if vel >= 0.0 { fy(i - 1, j) } else { f_d };
+                    acc -= weight(f_s, f_d) * vel * len_y * (val - vd);
                 }
                 out[d] = acc / grid.yface_area(i as usize, j as usize);
             }
@@ -748,5 +838,82 @@ mod tests {
         let (e1, e2) = (err(32), err(64));
         let p = (e1 / e2).log2();
         assert!(p > 1.8, "errors {e1:.3e} {e2:.3e} order {p:.2}");
+    }
+
+    /// A packing (fraction 0.6, rows 0-3) under an empty region (rows 4-7) into which the
+    /// (massless) solid phase above falls: with the phase's fraction, the advection of the
+    /// packing's own velocity unknowns does not see the velocity of the phase above it (its
+    /// momentum flux carries no mass); without it, the top row of the packing is driven toward it.
+    /// First-order upwind, so that no limiter reaches across the interface through an outflow side.
+    #[test]
+    fn a_packing_is_not_advected_by_the_empty_phase_above_it() {
+        let (g, bc) = periodic_box(8);
+        let dofs = FaceDofs::new(&g, &bc);
+        let frac = CellField::from_fn(&g, |_, y| if y < 0.5 { 0.6 } else { 0.0 });
+        let base = |g: &Grid| {
+            let mut u = FaceVelocity {
+                x: XFaceField::from_fn(g, |x, y| 0.1 * (6.0 * x).sin() + 0.05 * y),
+                y: YFaceField::from_fn(g, |x, y| -0.02 - 0.01 * (6.0 * x).cos() * y),
+            };
+            for i in 0..g.nx() {
+                u.y[g.yface(i, 0)] = 0.0;
+                u.y[g.yface(i, g.ny())] = 0.0;
+            }
+            u
+        };
+        let u_a = base(&g);
+        // the same field with other velocities in the empty region (the interface faces kept)
+        let mut u_b = u_a.clone();
+        for j in 4..g.ny() {
+            for i in 0..g.nfx() {
+                u_b.x[g.xface(i, j)] = 0.7 * ((i * j) as f64).sin();
+            }
+        }
+        for j in 5..g.ny() {
+            for i in 0..g.nx() {
+                u_b.y[g.yface(i, j)] = -0.3 - 0.1 * (i as f64).cos();
+            }
+        }
+        let heavy = |f: &DofFace| match *f {
+            DofFace::X { j, .. } => j <= 3,
+            DofFace::Y { j, .. } => j <= 3,
+        };
+        for (weighted, should_match) in [(true, true), (false, false)] {
+            let fr = weighted.then_some(&frac);
+            let a = momentum_advection_of_phase(&g, &bc, &dofs, &u_a, 0.0, Limiter::Upwind, fr);
+            let b = momentum_advection_of_phase(&g, &bc, &dofs, &u_b, 0.0, Limiter::Upwind, fr);
+            let diff = dofs
+                .faces
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| heavy(f))
+                .map(|(d, _)| (a[d] - b[d]).abs())
+                .fold(0.0, f64::max);
+            if should_match {
+                assert!(
+                    diff < 1e-15,
+                    "weighted: the packing felt the empty phase ({diff:.3e})"
+                );
+            } else {
+                assert!(diff > 1e-3, "unweighted: expected the leak, got {diff:.3e}");
+            }
+        }
+    }
+
+    /// A uniform fraction changes nothing: the weights are all one.
+    #[test]
+    fn a_uniform_fraction_gives_the_single_phase_advection() {
+        let (g, bc) = periodic_box(8);
+        let dofs = FaceDofs::new(&g, &bc);
+        let mut u = rotation(&g);
+        u.x.as_mut_slice()
+            .iter_mut()
+            .enumerate()
+            .for_each(|(k, v)| *v += 0.01 * k as f64);
+        let frac = CellField::from_fn(&g, |_, _| 0.4);
+        let a = momentum_advection(&g, &bc, &dofs, &u, 0.01, Limiter::VanLeer);
+        let b =
+            momentum_advection_of_phase(&g, &bc, &dofs, &u, 0.01, Limiter::VanLeer, Some(&frac));
+        assert_eq!(a, b);
     }
 }

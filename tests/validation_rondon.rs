@@ -10,54 +10,7 @@
 
 mod common;
 
-use common::{load_and_run, repo};
-
-struct Series {
-    t: Vec<f64>,
-    cols: Vec<String>,
-    rows: Vec<Vec<f64>>,
-}
-
-impl Series {
-    fn read(path: &std::path::Path) -> Self {
-        let text = std::fs::read_to_string(path).unwrap();
-        let mut lines = text.lines();
-        let cols: Vec<String> = lines
-            .next()
-            .unwrap()
-            .split(',')
-            .map(|s| s.to_string())
-            .collect();
-        let rows: Vec<Vec<f64>> = lines
-            .map(|l| {
-                l.split(',')
-                    .map(|v| v.parse().unwrap_or(f64::NAN))
-                    .collect()
-            })
-            .collect();
-        let t = rows.iter().map(|r| r[0]).collect();
-        Self { t, cols, rows }
-    }
-    fn col(&self, name: &str) -> Vec<f64> {
-        let k = self.cols.iter().position(|c| c == name).unwrap();
-        self.rows.iter().map(|r| r[k]).collect()
-    }
-    /// mean of a column over t in [a, b]
-    fn mean(&self, name: &str, a: f64, b: f64) -> f64 {
-        let v = self.col(name);
-        let sel: Vec<f64> = self
-            .t
-            .iter()
-            .zip(&v)
-            .filter(|(t, _)| **t >= a && **t <= b)
-            .map(|(_, x)| *x)
-            .collect();
-        sel.iter().sum::<f64>() / sel.len() as f64
-    }
-    fn last(&self, name: &str) -> f64 {
-        *self.col(name).last().unwrap()
-    }
-}
+use common::{Series, load_and_run, repo};
 
 struct Outcome {
     diag: Series,

@@ -60,7 +60,9 @@
 //!          -m_f (a1 u^n + a2 u^{n-1})/dt + m_f (g - A_f) - (1 - phi_d) G p_f,k
 //!    ```
 //!
-//!    `A_s`, `A_f` the explicit advection of each phase (extrapolated in time with BDF2). Why not
+//!    `A_s`, `A_f` the explicit advection of each phase (extrapolated in time with BDF2), each
+//!    weighted by the phase's own fraction ([`crate::advection::momentum_advection_of_phase`]:
+//!    its momentum flux per unit of its mass; finding 13 of validation/twophase/README.md). Why not
 //!    the whole `lambda` (up to `eta_max` = 1e9 Pa s for a clipped tan psi or a packing at
 //!    phi_max): in `p_s = P - lambda div v` it loses the pressure to cancellation (the dense
 //!    Rondon column, tan psi clipped everywhere, carried 1e5 Pa after one step and blew up); and
@@ -101,13 +103,20 @@
 //! closure holds), in the budget `E = E_kin + E_pot + int (dissipation + critical work) dt`. With
 //! the tan-psi closure all of `-p_s div v` is "bulk": negative where the packing dilates (the work
 //! of dilatancy against p_s), paid by the tan psi part of the friction in the shear dissipation.
+//! The energy identity of the discrete momentum equations is recorded term by term (the power of
+//! the inertia terms on the accepted velocity against that of gravity, advection, the pore and
+//! solid pressures, the viscous stresses and the drag: `R_identity` of diagnostics.csv, zero to
+//! the solvers' tolerance), with the advection's work and the kinetic energy that the change of
+//! the masses carries (`W_advection`, `E_kin_mass`: their sum is what the explicit advection
+//! adds, zero in the continuum and negative with upwinding), the pore pressure's work (zero
+//! where the mixture constraint holds) and that of a tension cut on a final pass (`W_tension`).
 //! Paper 000's inequality (E can only fall) assumes `p_c(phi)`; with the rate-dependent
 //! `p_c(phi, gammadot)` of MODEL.md the critical work is not a stored energy, and the budget is a
 //! check only where `p_c` is small against `p_s` (measured: validation/twophase/README.md).
 
 use super::projection::TwoFieldProjection;
 use super::{Closure, TwoPhaseModel};
-use crate::advection::{max_courant, momentum_advection, transport_fct_counted};
+use crate::advection::{max_courant, momentum_advection_of_phase, transport_fct_counted};
 use crate::error::{Error, Result};
 use crate::field::{CellField, FaceVelocity};
 use crate::linsolve::{SolveInfo, SpdSolver};
@@ -259,6 +268,23 @@ pub struct EnergyAccount {
     /// transported phi, the difference measures the mismatch of momentum and transport)
     #[serde(default)]
     pub gravity_work: f64,
+    /// the power of the explicit momentum advection on the accepted velocity, `-int sum m A.x dt`
+    #[serde(default)]
+    pub advection_work: f64,
+    /// the kinetic energy that the change of the masses over a step carries, `sum (m^{n+1} -
+    /// m^n) x^2 / 2` (in the continuum it cancels the advection's work)
+    #[serde(default)]
+    pub mass_kinetic: f64,
+    /// the power of the pore pressure on both phases (zero where the mixture constraint holds)
+    #[serde(default)]
+    pub pore_work: f64,
+    /// the discrete energy identity's residual: the power of the inertia terms on the accepted
+    /// velocity minus that of all the forces (zero up to the solvers' tolerance)
+    #[serde(default)]
+    pub identity_residual: f64,
+    /// the work of the tensions that the active set cut to zero on the final pass
+    #[serde(default)]
+    pub tension_work: f64,
 }
 
 impl EnergyAccount {
@@ -697,12 +723,23 @@ impl TwoPhaseStepper {
         mass_dt.extend(m_s.iter().map(|m| a0 * m / dt));
         mass_dt.extend(m_f.iter().map(|m| a0 * m / dt));
         // explicit parts: history, gravity, advection, old pore pressure
-        let adv = |vel: &FaceVelocity, bc, vp: Option<&FaceVelocity>| -> Vec<f64> {
+        // each phase's advection weighted by its own fraction (its momentum flux per unit of its
+        // mass): the grains at the surface of a packing are not advected by the velocity of the
+        // (massless) solid phase above it (finding 13)
+        let mut frac_f = CellField::zeros(g);
+        for k in 0..nc {
+            frac_f[k] = 1.0 - phi[k];
+        }
+        let adv = |vel: &FaceVelocity, bc, vp: Option<&FaceVelocity>, f: &CellField| -> Vec<f64> {
+            let lim = self.num.limiter;
+            let a = |v: &FaceVelocity, dt: f64| {
+                momentum_advection_of_phase(g, bc, &self.dofs, v, dt, lim, Some(f))
+            };
             match vp {
-                None => momentum_advection(g, bc, &self.dofs, vel, dt, self.num.limiter),
+                None => a(vel, dt),
                 Some(p) => {
-                    let an = momentum_advection(g, bc, &self.dofs, vel, 0.0, self.num.limiter);
-                    let ap = momentum_advection(g, bc, &self.dofs, p, 0.0, self.num.limiter);
+                    let an = a(vel, 0.0);
+                    let ap = a(p, 0.0);
                     an.iter()
                         .zip(&ap)
                         .map(|(x, y)| (1.0 + w) * x - w * y)
@@ -710,8 +747,8 @@ impl TwoPhaseStepper {
                 }
             }
         };
-        let adv_s = adv(&state.v, &self.model.solid_bc, prev.map(|p| &p.0));
-        let adv_f = adv(&state.u, &self.model.fluid_bc, prev.map(|p| &p.1));
+        let adv_s = adv(&state.v, &self.model.solid_bc, prev.map(|p| &p.0), &phi);
+        let adv_f = adv(&state.u, &self.model.fluid_bc, prev.map(|p| &p.1), &frac_f);
         let xv_n = self.dofs.gather(g, &state.v);
         let xu_n = self.dofs.gather(g, &state.u);
         let xv_p = prev.map(|p| self.dofs.gather(g, &p.0));
@@ -753,6 +790,7 @@ impl TwoPhaseStepper {
         let mut lam_pred = CellField::zeros(g);
         let mut pred_t = vec![0.0; nc];
         let mut div_star = vec![0.0; nc];
+        let mut ps_raw = vec![0.0; nc];
         let mut vel_v = state.v.clone();
         let mut vel_u = state.u.clone();
         // the active set: a contact cell whose multiplier comes out as a tension is released (no
@@ -894,11 +932,13 @@ impl TwoPhaseStepper {
             // solid pressure: the predictor's plus the correction (not P - lambda div v, whose
             // cancellation loses the pressure where lambda is large)
             let mut ps_new = CellField::zeros(g);
+            ps_raw.iter_mut().for_each(|p| *p = 0.0);
             let mut newly_released = 0;
             for k in 0..nc {
                 if self.coef.contact[k] {
                     let ps_star = ps_k[k] - lam_pred[k] * (div_star[k] - pred_t[k]);
                     let p = ps_star + dps[k];
+                    ps_raw[k] = p;
                     if p < 0.0 {
                         released[k] = true;
                         newly_released += 1;
@@ -1038,6 +1078,41 @@ impl TwoPhaseStepper {
                     * self.geo.volume[d];
             }
             energy.gravity_work += dt * gw;
+            // the discrete identity: each force's power on the accepted velocity
+            let mut gpf = vec![0.0; n];
+            self.geo.grad_p(&pf_k, &mut gpf);
+            let (mut p_in, mut w_g, mut w_adv, mut w_pf) = (0.0, 0.0, 0.0, 0.0);
+            let mut ke_mass = 0.0;
+            let m_new = self.geo.masses(g, &phi_new);
+            for d in 0..n {
+                let (hv, hu) = (
+                    a1 * xv_n[d] + xv_p.as_ref().map_or(0.0, |x| a2 * x[d]),
+                    a1 * xu_n[d] + xu_p.as_ref().map_or(0.0, |x| a2 * x[d]),
+                );
+                p_in += m_s[d] * (a0 * xv_k[d] + hv) / dt * xv_k[d]
+                    + m_f[d] * (a0 * xu_k[d] + hu) / dt * xu_k[d];
+                w_g += self.g_dof[d] * (m_s[d] * xv_k[d] + m_f[d] * xu_k[d]);
+                w_adv -= m_s[d] * adv_s[d] * xv_k[d] + m_f[d] * adv_f[d] * xu_k[d];
+                w_pf -= gpf[d] * (phi_e[d] * xv_k[d] + (1.0 - phi_d[d]) * xu_k[d]);
+                let phd_new = m_new[d] / self.geo.volume[d];
+                ke_mass += 0.5
+                    * self.geo.volume[d]
+                    * (ph.rho_s * (phd_new - phi_d[d]) * xv_k[d] * xv_k[d]
+                        - ph.rho_f * (phd_new - phi_d[d]) * xu_k[d] * xu_k[d]);
+            }
+            let mut w_raw = 0.0;
+            for k in 0..nc {
+                w_raw += ps_raw[k] * div[k] * self.cell_area[k];
+            }
+            let w_visc = -(r[F_S_CELL as usize]
+                + r[F_S_NODE as usize]
+                + r[F_F_CELL as usize]
+                + r[F_F_NODE as usize]);
+            energy.advection_work += dt * w_adv;
+            energy.mass_kinetic += ke_mass;
+            energy.pore_work += dt * w_pf;
+            energy.tension_work += dt * (w_raw + wp);
+            energy.identity_residual += dt * (p_in - (w_g + w_adv + w_pf + w_raw + w_visc - pd));
         }
         let keep_prev = self.num.time_scheme == TimeScheme::Bdf2;
         let next = TwoPhaseState {

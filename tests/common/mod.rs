@@ -210,3 +210,51 @@ h_i = 0.5
 pub fn small_collapse_mesh(nx: usize, ny: usize) -> String {
     format!("[x]\nrange = [0.0, 2.5]\ncells = {nx}\n[y]\nrange = [0.0, 0.75]\ncells = {ny}\n")
 }
+
+/// A CSV series of a run (diagnostics.csv, probes.csv): named columns over time.
+pub struct Series {
+    pub t: Vec<f64>,
+    pub cols: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Series {
+    pub fn read(path: &std::path::Path) -> Self {
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut lines = text.lines();
+        let cols: Vec<String> = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .map(|s| s.to_string())
+            .collect();
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect();
+        let t = rows.iter().map(|r| r[0]).collect();
+        Self { t, cols, rows }
+    }
+    pub fn col(&self, name: &str) -> Vec<f64> {
+        let k = self.cols.iter().position(|c| c == name).unwrap();
+        self.rows.iter().map(|r| r[k]).collect()
+    }
+    /// mean of a column over t in [a, b]
+    pub fn mean(&self, name: &str, a: f64, b: f64) -> f64 {
+        let v = self.col(name);
+        let sel: Vec<f64> = self
+            .t
+            .iter()
+            .zip(&v)
+            .filter(|(t, _)| **t >= a && **t <= b)
+            .map(|(_, x)| *x)
+            .collect();
+        sel.iter().sum::<f64>() / sel.len() as f64
+    }
+    pub fn last(&self, name: &str) -> f64 {
+        *self.col(name).last().unwrap()
+    }
+}

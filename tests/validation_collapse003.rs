@@ -1,0 +1,70 @@
+//! The energy of the 003 immersed collapse (validation/collapse003/collapse003.toml) at St = 60,
+//! phi_i = 0.59, on 48 x 13 cells over its first 0.3 s (3 T_i; about a second to run): the fast,
+//! inertial end of the 003 sweep, where the momentum advection of the grains matters.
+//!
+//! * The discrete energy identity holds to the solvers' tolerance: on every step the power of the
+//!   inertia terms on the accepted velocities equals that of all the forces (gravity, advection,
+//!   pore and solid pressure, viscous stresses, drag), `R_identity` of diagnostics.csv.
+//! * The budget of the momentum equations, `E_budget_work` (kinetic energy, minus gravity's work,
+//!   plus every dissipation and the work of the solid pressure), does not rise beyond 1 % of the
+//!   work gravity has done. The advection of each phase weighted by its own fraction keeps it
+//!   falling; the single-phase advection of stop 9, which advected the grains at a packing's
+//!   surface by the velocity of the massless solid phase above it, raised it by 5.5 % of
+//!   gravity's work here and by 0.18 J/m over the full run at 96 x 26
+//!   (validation/twophase/README.md, finding 13).
+
+mod common;
+
+use common::{Series, load_and_run};
+
+#[test]
+fn st60_collapse_keeps_its_energy_identity_and_budget() {
+    let (_scene, s, dir) = load_and_run(
+        "validation/collapse003/collapse003.toml",
+        vec![
+            "fluid.eta=1.29592e-4".into(),
+            "mesh.x.cells=48".into(),
+            "mesh.y.cells=13".into(),
+            "time.t_end=0.3".into(),
+            "output.vtk=false".into(),
+        ],
+    );
+    assert!(s.completed, "{}", s.stop_reason);
+    assert!(s.max_mass_error < 1e-12, "mass {:.2e}", s.max_mass_error);
+    assert!(
+        s.phi_min >= -1e-12 && s.phi_max <= 0.64 + 1e-12,
+        "phi in [{}, {}]",
+        s.phi_min,
+        s.phi_max
+    );
+    let d = Series::read(&dir.path().join("diagnostics.csv"));
+    let wg = d.last("W_gravity");
+    assert!(
+        wg > 0.05,
+        "the column hardly moved: gravity's work {wg:.3e} J/m"
+    );
+    let r = d.col("R_identity");
+    let r_max = r.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(
+        r_max < 1e-7 * wg,
+        "the energy identity is off by {r_max:.3e} J/m (gravity's work {wg:.3e})"
+    );
+    let e = d.col("E_budget_work");
+    let rise = e.iter().fold(f64::NEG_INFINITY, |m, x| m.max(x - e[0]));
+    let adv = d.last("W_advection") + d.last("E_kin_mass");
+    eprintln!(
+        "003 St = 60 at 48 x 13, 0.3 s: {} steps, gravity's work {wg:.4e} J/m, budget rise \
+         {rise:.3e} J/m, net advection {adv:.3e} J/m, identity residual {r_max:.2e} J/m",
+        d.t.len()
+    );
+    assert!(
+        rise <= 1e-2 * wg,
+        "the energy budget rose by {rise:.3e} J/m (gravity's work {wg:.3e})"
+    );
+    // the advection of the momentum, net of the kinetic energy the moving masses carry, only
+    // dissipates (upwinding), up to 1 % of gravity's work
+    assert!(
+        adv <= 1e-2 * wg,
+        "the momentum advection supplied {adv:.3e} J/m (gravity's work {wg:.3e})"
+    );
+}
