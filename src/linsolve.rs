@@ -6,7 +6,8 @@
 //! * `Cholesky` (default): a sparse Cholesky factor of the operator (faer supernodal, AMD ordering,
 //!   symbolic analysis done once per pattern) *reused over time steps* as the preconditioner.
 //!   The refresh is amortised: with `F` the cost of the last factorisation and `S` that of the
-//!   `n` solves since, the factor is refreshed as soon as one solve costs more than the mean
+//!   `n` solves since (costs in operations counted from the factor's structure, not in measured
+//!   seconds, so that a run is bit-reproducible: [`factor_work`]), the factor is refreshed as soon as one solve costs more than the mean
 //!   `(F + S)/n` (the rule that minimises the cost per solve for a slowly drifting operator), or
 //!   when a solve needs more than `refactor_iters` iterations, or when CG fails; a solve with a
 //!   reused factor is cut off (and redone after a refresh) once its iterations have cost as much
@@ -38,7 +39,8 @@ use faer::matrix_free::conjugate_gradient::{
 };
 use faer::matrix_free::{InitialGuessStatus, LinOp, Precond as FaerPrecond};
 use faer::sparse::linalg::cholesky::{
-    CholeskySymbolicParams, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+    CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+    factorize_symbolic_cholesky,
 };
 use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
@@ -449,6 +451,48 @@ impl CholFactor {
     }
 }
 
+/// The speed of faer's supernodal factorisation per counted operation over that of a
+/// preconditioned CG iteration (two triangular solves and a product, memory-bound) per counted
+/// operation. Measured on 2026-12-17 (seconds per counted operation, medians over the solves of
+/// a run, one thread): 003 collapse at 96 x 26, two-phase momentum (9,740 unknowns) 5.4 and
+/// pore pressure (4,992) 3.5; dry collapse a = 0.5 at refine 2, momentum (61,344) 8.9 and
+/// pressure (30,720) 4.4. Their geometric mean, rounded.
+const FACTOR_SPEED_RATIO: f64 = 5.0;
+
+/// The work of a sparse Cholesky factorisation with this structure, in the units of
+/// [`iteration_work`]: its multiply-adds (per supernode of `w` columns and `r` rows below
+/// them, `w^3/3 + w^2 r + w r^2`: the diagonal block, the panel and the update; per column of a
+/// simplicial factor with `c` entries, `c^2`), divided by [`FACTOR_SPEED_RATIO`]. A count, not
+/// a measured time, so that the decisions it drives are the same in every run.
+fn factor_work(sym: &SymbolicCholesky<usize>) -> f64 {
+    let ops: f64 = match sym.raw() {
+        SymbolicCholeskyRaw::Simplicial(s) => {
+            let cp = s.col_ptr();
+            (0..s.ncols())
+                .map(|j| ((cp[j + 1] - cp[j]) as f64).powi(2))
+                .sum()
+        }
+        SymbolicCholeskyRaw::Supernodal(s) => {
+            let (begin, end) = (s.supernode_begin(), s.supernode_end());
+            let rows = s.col_ptr_for_row_idx();
+            (0..s.n_supernodes())
+                .map(|k| {
+                    let w = (end[k] - begin[k]) as f64;
+                    let r = (rows[k + 1] - rows[k]) as f64;
+                    w * w * w / 3.0 + w * w * r + w * r * r
+                })
+                .sum()
+        }
+    };
+    ops / FACTOR_SPEED_RATIO
+}
+
+/// The work of one CG iteration preconditioned by a factor of `factor_nnz` stored values: the
+/// two triangular solves, the product with `a` and the vector updates, in multiply-adds.
+fn iteration_work(a: &SpdMatrix, factor_nnz: usize) -> f64 {
+    (2 * factor_nnz + a.nnz() + 5 * a.n()) as f64
+}
+
 impl LinOp<f64> for CholFactor {
     fn apply_scratch(&self, rhs_ncols: usize, par: Par) -> StackReq {
         self.scratch(rhs_ncols, par)
@@ -671,16 +715,18 @@ pub struct SpdSolver {
     coords: Option<Vec<[f64; 2]>>,
     /// diagonal blocks (contiguous ranges) factorised separately with `block_cholesky`
     blocks: Vec<(usize, usize)>,
-    /// (wall seconds, solves) since the last factorisation, for the amortised refresh
+    /// (work, solves) since the last factorisation, for the amortised refresh (work in the
+    /// units of [`factor_work`])
     cycle: (f64, u64),
     /// solves so far, and the solve count before which every solve refactorises
     solves_done: u64,
     direct_until: u64,
     /// length of the current run of direct factorisations
     direct_span: u64,
-    /// seconds of the last factorisation and of one preconditioned CG iteration (last measured)
-    factor_s: f64,
-    iter_s: f64,
+    /// work of a factorisation and of one preconditioned CG iteration, counted from the factor's
+    /// structure ([`factor_work`], [`iteration_work`]): deterministic, unlike measured seconds
+    factor_w: f64,
+    iter_w: f64,
     pub stats: SolverStats,
 }
 
@@ -698,8 +744,8 @@ impl SpdSolver {
             solves_done: 0,
             direct_until: 0,
             direct_span: 0,
-            factor_s: 0.0,
-            iter_s: 0.0,
+            factor_w: 0.0,
+            iter_w: 0.0,
             stats: SolverStats::default(),
         }
     }
@@ -819,6 +865,9 @@ impl SpdSolver {
                         values,
                     });
                 }
+                self.factor_w = blocks.iter().map(|b| factor_work(&b.symbolic)).sum();
+                self.iter_w =
+                    iteration_work(a, blocks.iter().map(|b| b.values.len()).sum::<usize>());
                 self.precond = PrecondState::Chol(CholFactor { n: a.n(), blocks });
             }
             Precond::Ic0 => self.precond = PrecondState::Ic0(Ic0::new(a)?),
@@ -932,8 +981,8 @@ impl SpdSolver {
                 );
             let cap = if reused {
                 // iterations that cost as much as a factorisation (at least 4)
-                let even = if self.params.cost_cutoff && self.iter_s > 0.0 {
-                    (self.factor_s / self.iter_s).ceil() as usize
+                let even = if self.params.cost_cutoff && self.iter_w > 0.0 {
+                    (self.factor_w / self.iter_w).ceil() as usize
                 } else {
                     usize::MAX
                 };
@@ -989,12 +1038,8 @@ impl SpdSolver {
             // CG's recursive residual converged but the true one did not: restart from x
         }
         info.solve_seconds += t0.elapsed().as_secs_f64() - refactor_in_loop;
-        if info.factorised {
-            self.factor_s = info.factor_seconds;
-        }
-        if info.iterations > 0 {
-            self.iter_s = info.solve_seconds / info.iterations as f64;
-        }
+        // the work of this solve's iterations
+        let solve_w = info.iterations as f64 * self.iter_w;
         if matches!(
             self.params.precond,
             Precond::Cholesky | Precond::BlockCholesky
@@ -1009,15 +1054,15 @@ impl SpdSolver {
                     self.direct_span = (2 * self.direct_span).clamp(16, 256);
                     self.direct_until = self.solves_done + self.direct_span;
                 }
-                self.cycle = (info.factor_seconds + info.solve_seconds, 1);
+                self.cycle = (self.factor_w + solve_w, 1);
                 self.stale = self.solves_done < self.direct_until;
             } else {
                 // a reuse that worked: the doubling starts again at 16
                 self.direct_span = 0;
                 let (cost, n) = self.cycle;
                 let mean = cost / n as f64;
-                self.cycle = (cost + info.solve_seconds, n + 1);
-                if info.solve_seconds > mean {
+                self.cycle = (cost + solve_w, n + 1);
+                if solve_w > mean {
                     self.stale = true;
                     if n == 1 {
                         // the first reuse already cost more than a factorisation and a solve
