@@ -3,16 +3,13 @@
 //! One velocity in this version (the mixture's); the two-phase model adds the fluid velocity and
 //! the solid pressure beside these fields.
 //!
-//! Checkpoints are little-endian binary: a magic, a JSON header (time, step, dt, grid shape, field
-//! lengths), then the raw f64 values of phi, u_x, u_y, p, the last pressure increment (and u_x,
-//! u_y, p one step back for BDF2), so that a restart continues bit for bit. The header floats
-//! are written by serde_json with round-trip precision. They are written to a temporary file and
-//! renamed, so a kill never leaves a half-written checkpoint.
+//! Checkpoints ([`crate::writers::checkpoint`], magic `J2DCKPT1`): a JSON header (time, step,
+//! dt, grid shape, field lengths), then the raw f64 values of phi, u_x, u_y, the last pressure
+//! increment, p (and u_x, u_y, p one step back for BDF2), so that a restart continues bit for bit.
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::field::{CellField, FaceVelocity, XFaceField, YFaceField};
 use crate::grid::Grid;
-use std::io::Read;
 use std::path::Path;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -119,17 +116,7 @@ impl State {
             has_prev: self.prev.is_some(),
             carry,
         };
-        let head = serde_json::to_vec(&h).map_err(|e| Error::output(path, e))?;
-        let mut buf = Vec::with_capacity(16 + head.len() + 8 * (h.n_phi + h.n_ux + h.n_uy + h.n_p));
-        buf.extend_from_slice(MAGIC);
-        buf.extend_from_slice(&(head.len() as u64).to_le_bytes());
-        buf.extend_from_slice(&head);
-        for f in self.fields() {
-            for v in f {
-                buf.extend_from_slice(&v.to_le_bytes());
-            }
-        }
-        crate::writers::atomic_write(path, &buf)
+        crate::writers::checkpoint::write(path, MAGIC, &h, &self.fields())
     }
 
     /// Read a checkpoint written for the same grid.
@@ -139,41 +126,21 @@ impl State {
 
     /// Read a checkpoint and the run loop's statistics stored with it.
     pub fn read_checkpoint_with(grid: &Grid, path: &Path) -> Result<(Self, serde_json::Value)> {
-        let bad = |m: &str| Error::Input {
-            file: path.to_path_buf(),
-            message: m.to_string(),
-        };
-        let mut f =
-            std::fs::File::open(path).map_err(|e| bad(&format!("cannot open checkpoint: {e}")))?;
-        let mut buf = Vec::new();
-        f.read_to_end(&mut buf).map_err(|e| bad(&e.to_string()))?;
-        if buf.len() < 16 || &buf[..8] != MAGIC {
-            return Err(bad("not a jackson2d checkpoint"));
-        }
-        let hl = u64::from_le_bytes(buf[8..16].try_into().unwrap()) as usize;
-        let h: Header =
-            serde_json::from_slice(&buf[16..16 + hl]).map_err(|e| bad(&e.to_string()))?;
+        let (h, mut vals): (Header, _) =
+            crate::writers::checkpoint::read(path, MAGIC, "one-velocity")?;
         if h.nx != grid.nx() || h.ny != grid.ny() {
-            return Err(bad(&format!(
-                "checkpoint grid {}x{} differs from the scene's {}x{}",
-                h.nx,
-                h.ny,
-                grid.nx(),
-                grid.ny()
-            )));
+            return Err(crate::writers::checkpoint::bad(
+                path,
+                &format!(
+                    "checkpoint grid {}x{} differs from the scene's {}x{}",
+                    h.nx,
+                    h.ny,
+                    grid.nx(),
+                    grid.ny()
+                ),
+            ));
         }
-        let mut off = 16 + hl;
-        let mut take = |n: usize| -> Result<Vec<f64>> {
-            if off + 8 * n > buf.len() {
-                return Err(bad("truncated checkpoint"));
-            }
-            let v = buf[off..off + 8 * n]
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-                .collect();
-            off += 8 * n;
-            Ok(v)
-        };
+        let mut take = |n: usize| vals.take(n);
         let phi = CellField::from_vec(grid, take(h.n_phi)?);
         let ux = XFaceField::from_vec(grid, take(h.n_ux)?);
         let uy = YFaceField::from_vec(grid, take(h.n_uy)?);

@@ -28,8 +28,8 @@
 //!   non-zero status (or a signal other than SIGINT, SIGTERM or SIGHUP) before writing a
 //!   summary; it is **failed**, as above.
 //! * otherwise a directory that exists is **incomplete** (the sweep was interrupted while it
-//!   ran): with `checkpoint.bin` and a scene that can restart (not a two-phase scene) it is
-//!   continued with `jackson2d run --restart`; else it is run again from scratch in the same
+//!   ran): with `checkpoint.bin` (every run kind, one-velocity and two-phase, writes one and can
+//!   restart from it) it is continued with `jackson2d run --restart`; else it is run again from scratch in the same
 //!   directory, everything in it but `log.txt` removed first (`run` itself overwrites a
 //!   directory without checking; stale snapshots would otherwise stay beside the new ones).
 //! * no directory: **pending**, run from scratch.
@@ -447,7 +447,9 @@ impl Sweep {
                         dir,
                         values,
                         overrides,
-                        restartable: s.spec.two_phase.is_none(),
+                        // every kind of scene restarts from its checkpoint (the two-phase
+                        // runs since 2026-12-17); the flag stays in the manifest
+                        restartable: true,
                         fingerprint: fnv1a(body),
                     });
                 }

@@ -182,10 +182,10 @@ values = [[1.0, 30.0], [2, 15.0]]
 }
 
 #[test]
-fn restart_mode_follows_the_scene_kind() {
+fn an_interrupted_run_of_either_kind_is_restarted() {
     let dir = tempfile::tempdir().unwrap();
     for (scene, restartable) in [
-        (common::repo("validation/twophase/settling.toml"), false),
+        (common::repo("validation/twophase/settling.toml"), true),
         (common::repo("validation/channel/poiseuille.toml"), true),
     ] {
         let file = dir.path().join("s.toml");

@@ -48,6 +48,7 @@
 //! (viscous, bulk and drag terms; one SPD system), projection on the mixture constraint with the
 //! per-face 2x2 drag elimination, the solid pressure from the closure, Picard iterations.
 
+pub mod checkpoint;
 pub mod projection;
 pub mod run;
 pub mod stepper;

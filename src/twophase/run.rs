@@ -14,9 +14,13 @@
 //!   trace, wall and largest heights, centre of mass, kinetic and potential energy of the grains
 //!   with the cell-centred solid velocity), which validation/tools/check_run.py recomputes;
 //! * `probes.csv`: p_f, its excess, p_s and phi at the probe points of the scene, every step;
-//! * `summary.json` and `scene.resolved.toml` (every closure and constant that produced the run).
-//!
-//! Restarting a two-phase run from a checkpoint is not implemented in this version.
+//! * `summary.json` and `scene.resolved.toml` (every closure and constant that produced the run);
+//! * `checkpoint.bin` ([`super::checkpoint`]): written at every output time, every
+//!   `output.checkpoint_every_s` wall seconds, at the end and when a step fails; `jackson2d run
+//!   --restart` continues from it, keeping the snapshots and rows up to its time. Restarted with
+//!   the same scene and `precond = "direct"`, a run goes on bit for bit as the uninterrupted one
+//!   would; with the default factor reuse (its state is not checkpointed) the solves after the
+//!   restart differ at round-off (SCENES.md, `[two_phase]`).
 
 use super::stepper::{TwoPhaseReport, TwoPhaseState, TwoPhaseStepper};
 use crate::diagnostics::{
@@ -24,9 +28,11 @@ use crate::diagnostics::{
 };
 use crate::error::{Error, Result};
 use crate::field::CellField;
+use crate::linsolve::SolverStats;
 use crate::operators::velocity_c;
 use crate::scene::Scene;
-use crate::simulation::{RunOptions, Summary, collapse_summary, cpu_and_rss};
+use crate::simulation::{RunOptions, Summary, collapse_summary, cpu_and_rss, nan_if_null};
+use crate::writers::checkpoint;
 use crate::writers::csv::CsvSeries;
 use crate::writers::vtk::{CellArray, write_vtu};
 use crate::writers::{PvdSeries, atomic_write};
@@ -84,13 +90,40 @@ pub const COLUMNS: &[&str] = &[
     "wall_s",
 ];
 
-/// Run a scene with `[two_phase]`.
+/// What a two-phase run carries across a restart, in its checkpoint's header.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+struct Carry {
+    /// grain volume that left through outlets (m2 per unit depth)
+    #[serde(deserialize_with = "nan_if_null")]
+    outflow_vol: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    max_mass_error: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    phi_min: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    phi_max: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    max_momentum_residual: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    max_pressure_residual: f64,
+    /// momentum and pressure iterations, Picard passes, retried steps
+    reports: (usize, usize, usize, u64),
+    arrest: ArrestTracker,
+    momentum: SolverStats,
+    pressure: SolverStats,
+    #[serde(deserialize_with = "nan_if_null")]
+    cpu_s: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    wall_s: f64,
+    /// the next output time (accumulated, so that a restart lands on the same times)
+    #[serde(deserialize_with = "nan_if_null")]
+    next_out: f64,
+}
+
+/// Run a scene with `[two_phase]`; with `opts.restart`, continue the run in `opts.out_dir` from
+/// its checkpoint (written at every output time, every `output.checkpoint_every_s` wall seconds,
+/// at the end and when a step fails), keeping its snapshots and diagnostics up to that time.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
-    if opts.restart {
-        return Err(Error::Other(
-            "--restart: restarting a two-phase run is not implemented in this version".into(),
-        ));
-    }
     let out = opts.out_dir.clone();
     let snap_dir = out.join("snapshots");
     std::fs::create_dir_all(&snap_dir)
@@ -104,15 +137,15 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         _ => 0.0,
     };
     let mut st = TwoPhaseStepper::new(model, scene.spec.numerics)?;
-    let phi = scene.initial_phi(&grid);
-    let (p_f, p_s) = st.rest_pressures(&phi, p_top);
+    let ckpt_path = out.join("checkpoint.bin");
+    let phi0 = scene.initial_phi(&grid);
     let p_hyd = st.rest_pressures(&CellField::zeros(&grid), p_top).0;
     let phi_deposit = scene
         .spec
         .collapse
         .as_ref()
         .and_then(|c| c.phi_deposit)
-        .unwrap_or_else(|| phi.max())
+        .unwrap_or_else(|| phi0.max())
         .max(1e-12);
     // the collapse numbers of summary.json, as the one-velocity runs compute them (the grains'
     // kinetic energy for the arrest)
@@ -121,14 +154,30 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         .collapse
         .as_ref()
         .map(|c| (c.l_i, c.h_i, st.model.phys.d, phi_deposit));
-    let mut arrest = ArrestTracker::new(0.01);
+    let restarting = opts.restart;
+    let (mut s, before) = if restarting {
+        let (s, carry) = TwoPhaseState::read_checkpoint(&grid, &ckpt_path)?;
+        let c: Carry = serde_json::from_value(carry).map_err(|e| {
+            checkpoint::bad(&ckpt_path, &format!("its run statistics do not read: {e}"))
+        })?;
+        (s, c)
+    } else {
+        let (p_f, p_s) = st.rest_pressures(&phi0, p_top);
+        let c = Carry {
+            phi_min: f64::INFINITY,
+            phi_max: f64::NEG_INFINITY,
+            arrest: ArrestTracker::new(0.01),
+            next_out: f64::NAN,
+            ..Default::default()
+        };
+        (TwoPhaseState::at_rest(&grid, phi0.clone(), p_f, p_s), c)
+    };
+    let mut arrest = before.arrest.clone();
     let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
-    let mut s = TwoPhaseState::at_rest(&grid, phi, p_f, p_s);
     atomic_write(
         &out.join("scene.resolved.toml"),
         scene.resolved_toml().as_bytes(),
     )?;
-    let mut csv = CsvSeries::create(&out.join("diagnostics.csv"), COLUMNS)?;
     let probes = scene
         .spec
         .two_phase
@@ -145,13 +194,42 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         }
     }
     let ph: Vec<&str> = probe_header.iter().map(|s| s.as_str()).collect();
-    let mut probe_csv = CsvSeries::create(&out.join("probes.csv"), &ph)?;
-    let mut series = PvdSeries::default();
-    let mut snap = 0usize;
+    let diag_path = out.join("diagnostics.csv");
+    let probes_path = out.join("probes.csv");
+    // a restart keeps the rows and snapshots up to the checkpoint's time
+    let (mut csv, mut probe_csv, mut series) = if restarting {
+        let mut series = PvdSeries::read(&out.join("series.pvd")).unwrap_or_default();
+        series.entries.retain(|(t, _)| *t <= s.t * (1.0 + 1e-12));
+        let csv = CsvSeries::resume(&diag_path, COLUMNS, s.t)?;
+        if let Some((l_i, ..)) = geom {
+            // the front series of the collapse summary, from the kept rows
+            let text =
+                std::fs::read_to_string(&diag_path).map_err(|e| Error::output(&diag_path, e))?;
+            let k_xf = COLUMNS.iter().position(|c| *c == "x_f").unwrap_or(0);
+            for line in text.lines().skip(1) {
+                let v: Vec<f64> = line
+                    .split(',')
+                    .map(|x| x.parse().unwrap_or(f64::NAN))
+                    .collect();
+                if v.len() == COLUMNS.len() {
+                    front_t.push(v[0]);
+                    front_x.push(v[k_xf] - grid.x.node(0) - l_i);
+                }
+            }
+        }
+        (csv, CsvSeries::resume(&probes_path, &ph, s.t)?, series)
+    } else {
+        (
+            CsvSeries::create(&diag_path, COLUMNS)?,
+            CsvSeries::create(&probes_path, &ph)?,
+            PvdSeries::default(),
+        )
+    };
+    let mut snap = series.entries.len();
     let t0 = Instant::now();
     let cpu0 = cpu_and_rss().0;
-    let v0 = s.phi.integral(&grid);
-    let mut outflow_vol = 0.0;
+    let v0 = phi0.integral(&grid);
+    let mut outflow_vol = before.outflow_vol;
     let rho_s = st.model.phys.rho_s;
     let gmag = (st.model.gravity[0].powi(2) + st.model.gravity[1].powi(2)).sqrt();
     let mut summary = Summary {
@@ -160,8 +238,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         cells: grid.ncells(),
         nx: grid.nx(),
         ny: grid.ny(),
-        phi_min: f64::INFINITY,
-        phi_max: f64::NEG_INFINITY,
+        phi_min: before.phi_min,
+        phi_max: before.phi_max,
+        max_mass_error: before.max_mass_error,
+        max_momentum_residual: before.max_momentum_residual,
+        max_pressure_residual: before.max_pressure_residual,
+        grain_outflow: rho_s * before.outflow_vol,
         ..Default::default()
     };
     let mut write_snapshot = |st: &mut TwoPhaseStepper, s: &TwoPhaseState| -> Result<()> {
@@ -208,14 +290,49 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         snap += 1;
         Ok(())
     };
-    write_snapshot(&mut st, &s)?;
+    if !restarting {
+        write_snapshot(&mut st, &s)?;
+    }
     let time = &scene.spec.time;
     let every = scene.spec.output.every.unwrap_or(time.t_end / 40.0);
-    let mut next_out = every;
+    let mut next_out = if restarting && before.next_out.is_finite() && before.next_out > s.t {
+        before.next_out
+    } else {
+        let mut n = every;
+        while n <= s.t * (1.0 + 1e-12) {
+            n += every;
+        }
+        n
+    };
     let dt_init = time
         .dt_init
         .unwrap_or(1e-3 * st.model.phys.relaxation_time().max(1e-6));
-    let mut reports = (0usize, 0usize, 0usize, 0u64);
+    let mut reports = before.reports;
+    // the run's totals so far, for the checkpoint
+    let carry = |summary: &Summary,
+                 st: &TwoPhaseStepper,
+                 outflow_vol: f64,
+                 reports: (usize, usize, usize, u64),
+                 arrest: &ArrestTracker,
+                 next_out: f64| {
+        let c = Carry {
+            outflow_vol,
+            max_mass_error: summary.max_mass_error,
+            phi_min: summary.phi_min,
+            phi_max: summary.phi_max,
+            max_momentum_residual: summary.max_momentum_residual,
+            max_pressure_residual: summary.max_pressure_residual,
+            reports,
+            arrest: arrest.clone(),
+            momentum: before.momentum.merged(&st.mom_solver.stats),
+            pressure: before.pressure.merged(&st.p_solver.stats),
+            cpu_s: before.cpu_s + cpu_and_rss().0 - cpu0,
+            wall_s: before.wall_s + t0.elapsed().as_secs_f64(),
+            next_out,
+        };
+        serde_json::to_value(c).unwrap_or(serde_json::Value::Null)
+    };
+    let mut last_ckpt = Instant::now();
     let stop_reason;
     loop {
         if s.t >= time.t_end * (1.0 - 1e-12) {
@@ -234,9 +351,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                 summary.completed = false;
                 summary.stop_reason = e.to_string();
                 write_snapshot(&mut st, &s)?;
+                let c = carry(&summary, &st, outflow_vol, reports, &arrest, next_out);
+                let _ = s.write_checkpoint(&grid, &ckpt_path, c);
                 summary.collapse =
                     geom.map(|gm| collapse_summary(&grid, &s.phi, gm, &arrest, &front_t, &front_x));
-                finish(&mut summary, &s, t0, cpu0, reports, &out)?;
+                finish(&mut summary, &s, &st, &before, (t0, cpu0), reports, &out)?;
                 return Err(e);
             }
         };
@@ -325,35 +444,48 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             while next_out <= s.t * (1.0 + 1e-12) {
                 next_out += every;
             }
+            let c = carry(&summary, &st, outflow_vol, reports, &arrest, next_out);
+            s.write_checkpoint(&grid, &ckpt_path, c)?;
+            last_ckpt = Instant::now();
+        } else if last_ckpt.elapsed().as_secs_f64() > scene.spec.output.checkpoint_every_s {
+            let c = carry(&summary, &st, outflow_vol, reports, &arrest, next_out);
+            s.write_checkpoint(&grid, &ckpt_path, c)?;
+            last_ckpt = Instant::now();
         }
     }
+    let c = carry(&summary, &st, outflow_vol, reports, &arrest, next_out);
+    s.write_checkpoint(&grid, &ckpt_path, c)?;
     summary.completed = true;
     summary.stop_reason = stop_reason;
-    summary.momentum_factorisations = st.mom_solver.stats.factorisations;
-    summary.pressure_factorisations = st.p_solver.stats.factorisations;
-    summary.momentum_solve_s = st.mom_solver.stats.solve_seconds;
-    summary.momentum_factor_s = st.mom_solver.stats.factor_seconds;
-    summary.pressure_solve_s = st.p_solver.stats.solve_seconds;
-    summary.pressure_factor_s = st.p_solver.stats.factor_seconds;
     summary.collapse =
         geom.map(|gm| collapse_summary(&grid, &s.phi, gm, &arrest, &front_t, &front_x));
-    finish(&mut summary, &s, t0, cpu0, reports, &out)?;
+    finish(&mut summary, &s, &st, &before, (t0, cpu0), reports, &out)?;
     Ok(summary)
 }
 
+/// Fill in the run's totals (all segments of a restarted run) and write summary.json.
 fn finish(
     summary: &mut Summary,
     s: &TwoPhaseState,
-    t0: Instant,
-    cpu0: f64,
+    st: &TwoPhaseStepper,
+    before: &Carry,
+    (t0, cpu0): (Instant, f64),
     (mom, press, picard, retries): (usize, usize, usize, u64),
     out: &std::path::Path,
 ) -> Result<()> {
     let (cpu, rss) = cpu_and_rss();
+    let ms = before.momentum.merged(&st.mom_solver.stats);
+    let ps = before.pressure.merged(&st.p_solver.stats);
+    summary.momentum_factorisations = ms.factorisations;
+    summary.pressure_factorisations = ps.factorisations;
+    summary.momentum_solve_s = ms.solve_seconds;
+    summary.momentum_factor_s = ms.factor_seconds;
+    summary.pressure_solve_s = ps.solve_seconds;
+    summary.pressure_factor_s = ps.factor_seconds;
     summary.steps = s.step;
     summary.t_end = s.t;
-    summary.wall_time_s = t0.elapsed().as_secs_f64();
-    summary.cpu_time_s = cpu - cpu0;
+    summary.wall_time_s = before.wall_s + t0.elapsed().as_secs_f64();
+    summary.cpu_time_s = before.cpu_s + cpu - cpu0;
     summary.peak_rss_mb = rss;
     let steps = s.step.max(1) as f64;
     summary.us_per_cell_step = 1e6 * summary.cpu_time_s / (steps * summary.cells.max(1) as f64);

@@ -13,6 +13,7 @@
 //! by whole lines, so a crash or a kill leaves every finished snapshot, the collection and the
 //! diagnostics readable.
 
+pub mod checkpoint;
 pub mod csv;
 pub mod vtk;
 

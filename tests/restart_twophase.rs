@@ -1,0 +1,277 @@
+//! Restarts of a two-phase run (the 003 collapse at St = 60 on 48 x 13 cells, a second of CPU).
+//!
+//! * A run stopped at t = 0.1 s and continued with `--restart` to 0.2 s ends as the
+//!   uninterrupted run to 0.2 s: the same diagnostics.csv and probes.csv to the last digit (the
+//!   wall-clock column aside), the same summary numbers and the same final fields. The solvers'
+//!   reused Cholesky factors are not checkpointed, so both runs factorise at every solve
+//!   (`precond = "direct"`); with the default reuse a restart agrees within the solvers' tolerance.
+//! * A run killed by SIGKILL leaves a readable directory and `--restart` takes it to the end.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use vtkio::model::{Attribute, DataSet};
+
+const BIN: &str = env!("CARGO_BIN_EXE_jackson2d");
+
+fn scene() -> PathBuf {
+    common::repo("validation/collapse003/collapse003.toml")
+}
+
+const BASE: &[&str] = &[
+    "--set",
+    "fluid.eta=1.29592e-4",
+    "--set",
+    "mesh.x.cells=48",
+    "--set",
+    "mesh.y.cells=13",
+    "--set",
+    "output.every=0.05",
+    "--set",
+    "numerics.momentum_solver.precond=\"direct\"",
+    "--set",
+    "numerics.pressure_solver.precond=\"direct\"",
+];
+
+fn run_ok(out: &Path, extra: &[&str]) {
+    let o = Command::new(BIN)
+        .arg("run")
+        .arg(scene())
+        .arg("--out")
+        .arg(out)
+        .args(["--progress", "quiet"])
+        .args(BASE)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "run into {} failed ({:?}):\n{}",
+        out.display(),
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// The lines of a CSV file without its `wall_s` column.
+fn csv_without_wall(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    assert!(
+        text.ends_with('\n'),
+        "{} ends in a torn row",
+        path.display()
+    );
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let wall = header.iter().position(|h| *h == "wall_s");
+    std::iter::once(header.join(","))
+        .chain(lines.map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| Some(*i) != wall)
+                .map(|(_, v)| v)
+                .collect::<Vec<_>>()
+                .join(",")
+        }))
+        .collect()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The snapshot files that series.pvd lists, in order.
+fn snapshots(dir: &Path) -> Vec<(f64, PathBuf)> {
+    let text = std::fs::read_to_string(dir.join("series.pvd")).unwrap();
+    assert!(
+        text.trim_end().ends_with("</VTKFile>"),
+        "series.pvd:\n{text}"
+    );
+    let attr = |line: &str, key: &str| -> String {
+        let p = line.find(&format!("{key}=\"")).unwrap();
+        let rest = &line[p + key.len() + 2..];
+        rest[..rest.find('"').unwrap()].to_string()
+    };
+    text.lines()
+        .filter(|l| l.contains("<DataSet"))
+        .map(|l| {
+            (
+                attr(l, "timestep").parse().unwrap(),
+                dir.join(attr(l, "file")),
+            )
+        })
+        .collect()
+}
+
+/// The cell arrays of a snapshot.
+fn arrays(path: &Path) -> Vec<(String, Vec<f64>)> {
+    let vtk = vtkio::Vtk::import(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
+        panic!("{} is not an unstructured grid", path.display())
+    };
+    let piece = pieces[0].load_piece_data(None).unwrap();
+    piece
+        .data
+        .cell
+        .into_iter()
+        .filter_map(|a| match a {
+            Attribute::DataArray(d) => Some((d.name, d.data.cast_into::<f64>().unwrap())),
+            Attribute::Field { .. } => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_restarted_two_phase_run_continues_bit_for_bit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("whole"), tmp.path().join("parts"));
+    run_ok(&a, &["--set", "time.t_end=0.2"]);
+    run_ok(&b, &["--set", "time.t_end=0.1"]);
+    let half = summary(&b);
+    assert_eq!(half["completed"], true, "{half}");
+    run_ok(&b, &["--set", "time.t_end=0.2", "--restart"]);
+    let (sa, sb) = (summary(&a), summary(&b));
+    for key in [
+        "steps",
+        "completed",
+        "t_end",
+        "max_mass_error",
+        "phi_min",
+        "phi_max",
+        "max_momentum_residual",
+        "max_pressure_residual",
+        "momentum_factorisations",
+        "pressure_factorisations",
+        "picard_iters_per_step",
+        "rejected_steps",
+        "collapse",
+    ] {
+        assert_eq!(
+            sa[key], sb[key],
+            "summary.json {key}: {} vs {}",
+            sa[key], sb[key]
+        );
+    }
+    assert!(
+        sb["steps"].as_u64().unwrap() > half["steps"].as_u64().unwrap() + 5,
+        "the restart took too few steps: {} after {}",
+        sb["steps"],
+        half["steps"]
+    );
+    for file in ["diagnostics.csv", "probes.csv"] {
+        let (x, y) = (
+            csv_without_wall(&a.join(file)),
+            csv_without_wall(&b.join(file)),
+        );
+        if let Some(k) = (0..x.len().min(y.len())).find(|&k| x[k] != y[k]) {
+            panic!("{file} differs from line {k}:\n{}\n{}", x[k], y[k]);
+        }
+        assert_eq!(
+            x.len(),
+            y.len(),
+            "{file}: {} and {} lines",
+            x.len(),
+            y.len()
+        );
+    }
+    let (ea, eb) = (snapshots(&a), snapshots(&b));
+    let ta: Vec<f64> = ea.iter().map(|e| e.0).collect();
+    let tb: Vec<f64> = eb.iter().map(|e| e.0).collect();
+    assert_eq!(ta, tb, "snapshot times");
+    for ((_, fa), (_, fb)) in ea.iter().zip(&eb) {
+        let (xa, xb) = (arrays(fa), arrays(fb));
+        assert_eq!(xa.len(), xb.len());
+        for ((name, u), (_, v)) in xa.iter().zip(&xb) {
+            assert!(
+                u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits()),
+                "{}: {name} differs",
+                fb.display()
+            );
+        }
+    }
+    eprintln!(
+        "two-phase restart at t = 0.1 s: {} steps, {} snapshots, bit for bit",
+        sb["steps"],
+        eb.len()
+    );
+}
+
+#[test]
+fn a_killed_two_phase_run_restarts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("killed");
+    let mut child = Command::new(BIN)
+        .arg("run")
+        .arg(scene())
+        .arg("--out")
+        .arg(&out)
+        .args(["--progress", "quiet"])
+        .args(BASE)
+        .args(["--set", "time.t_end=0.4", "--set", "output.every=0.01"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        let n = std::fs::read_to_string(out.join("series.pvd"))
+            .map(|t| t.matches("<DataSet").count())
+            .unwrap_or(0);
+        if n >= 4 {
+            break;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended ({status}) before it could be killed");
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no snapshots after 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(
+        !out.join("summary.json").exists(),
+        "the run finished before the kill"
+    );
+    for (t, f) in snapshots(&out) {
+        let a = arrays(&f);
+        assert!(
+            a.iter().any(|(n, _)| n == "phi"),
+            "{} (t = {t})",
+            f.display()
+        );
+    }
+    let rows = csv_without_wall(&out.join("diagnostics.csv"));
+    assert!(rows.len() > 2);
+    assert!(out.join("checkpoint.bin").is_file());
+    run_ok(
+        &out,
+        &[
+            "--set",
+            "time.t_end=0.4",
+            "--set",
+            "output.every=0.01",
+            "--restart",
+        ],
+    );
+    let s = summary(&out);
+    assert_eq!(s["completed"], true, "{s}");
+    assert!((s["t_end"].as_f64().unwrap() - 0.4).abs() < 1e-12, "{s}");
+    let text = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let steps: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+        .collect();
+    for (k, st) in steps.iter().enumerate() {
+        assert_eq!(*st, (k + 1) as f64, "row {} is step {st}", k + 1);
+    }
+    assert_eq!(steps.len() as u64, s["steps"].as_u64().unwrap());
+    let snaps = snapshots(&out);
+    assert!((snaps.last().unwrap().0 - 0.4).abs() < 1e-9);
+    assert!(snaps.windows(2).all(|w| w[1].0 > w[0].0), "snapshot times");
+}
