@@ -5,8 +5,8 @@
 //!   nothing references a temporary (dot) file, and `--restart` continues to t_end.
 //! * A run stopped half-way and continued with `--restart` ends where the uninterrupted run
 //!   ends: the same steps, summary numbers, snapshot times and final fields. The default
-//!   preconditioner policy refreshes factors on a wall-clock rule, so both runs use
-//!   `precond = "direct"` and one thread to be deterministic.
+//!   preconditioner policy reuses Cholesky factors, which a checkpoint does not hold, so both
+//!   runs use `precond = "direct"` (and one thread) to agree bit for bit.
 //!
 //! The scenes are a 40 x 12 dry collapse (480 cells), a fraction of a second of CPU each.
 
