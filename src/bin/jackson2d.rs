@@ -50,8 +50,9 @@ enum Command {
         /// continue from DIR/checkpoint.bin
         #[arg(long)]
         restart: bool,
-        /// worker threads (0: all cores)
-        #[arg(long, default_value_t = 0)]
+        /// worker threads of the sparse factorisations (0: all cores); one is the fastest measured
+        /// on this project's grids up to 1.2e5 cells on 2 cores (validation/benchmarks/README.md)
+        #[arg(long, default_value_t = 1)]
         threads: usize,
         #[arg(long, value_enum, default_value = "auto")]
         progress: ProgressArg,

@@ -24,6 +24,9 @@ pub fn repo(path: &str) -> PathBuf {
 /// Load `scene` (a path relative to the repository) with overrides and run it into a temporary
 /// directory.
 pub fn load_and_run(scene: &str, ov: Vec<String>) -> (Scene, Summary, tempfile::TempDir) {
+    // one worker thread, as `jackson2d run` by default: the fastest on this project's grids
+    // (validation/benchmarks/README.md), and the tests run side by side anyway
+    jackson2d::set_threads(1);
     let scene = Scene::load(&repo(scene), &ov).unwrap_or_else(|e| panic!("{e}"));
     let dir = tempfile::tempdir().unwrap();
     let summary = run(
