@@ -128,18 +128,7 @@ impl State {
     pub fn read_checkpoint_with(grid: &Grid, path: &Path) -> Result<(Self, serde_json::Value)> {
         let (h, mut vals): (Header, _) =
             crate::writers::checkpoint::read(path, MAGIC, "one-velocity")?;
-        if h.nx != grid.nx() || h.ny != grid.ny() {
-            return Err(crate::writers::checkpoint::bad(
-                path,
-                &format!(
-                    "checkpoint grid {}x{} differs from the scene's {}x{}",
-                    h.nx,
-                    h.ny,
-                    grid.nx(),
-                    grid.ny()
-                ),
-            ));
-        }
+        crate::writers::checkpoint::check_grid(path, (h.nx, h.ny), grid)?;
         let mut take = |n: usize| vals.take(n);
         let phi = CellField::from_vec(grid, take(h.n_phi)?);
         let ux = XFaceField::from_vec(grid, take(h.n_ux)?);

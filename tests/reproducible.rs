@@ -7,25 +7,7 @@
 
 mod common;
 
-use common::load_and_run;
-
-/// diagnostics.csv without its `wall_s` column.
-fn diagnostics_without_wall(dir: &std::path::Path) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join("diagnostics.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let wall = header.iter().position(|h| *h == "wall_s");
-    std::iter::once(header.join(","))
-        .chain(lines.map(|l| {
-            l.split(',')
-                .enumerate()
-                .filter(|(i, _)| Some(*i) != wall)
-                .map(|(_, v)| v)
-                .collect::<Vec<_>>()
-                .join(",")
-        }))
-        .collect()
-}
+use common::{csv_without_wall, load_and_run};
 
 fn same_twice(scene: &str, overrides: &[&str]) {
     let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
@@ -38,8 +20,8 @@ fn same_twice(scene: &str, overrides: &[&str]) {
         s2.stop_reason
     );
     let (a, b) = (
-        diagnostics_without_wall(d1.path()),
-        diagnostics_without_wall(d2.path()),
+        csv_without_wall(&d1.path().join("diagnostics.csv")),
+        csv_without_wall(&d2.path().join("diagnostics.csv")),
     );
     assert!(a.len() > 10, "{scene}: only {} rows", a.len());
     if let Some(k) = (0..a.len().min(b.len())).find(|&k| a[k] != b[k]) {

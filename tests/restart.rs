@@ -14,7 +14,6 @@ mod common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 use vtkio::model::{Attribute, DataSet};
 
 const BIN: &str = env!("CARGO_BIN_EXE_jackson2d");
@@ -221,24 +220,7 @@ fn a_killed_run_leaves_readable_output_and_restarts() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    loop {
-        let n = std::fs::read_to_string(out.join("series.pvd"))
-            .map(|t| t.matches("<DataSet").count())
-            .unwrap_or(0);
-        if n >= 3 {
-            break;
-        }
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("the run ended ({status}) before it could be killed");
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "no snapshots after 30 s"
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    child.kill().unwrap(); // SIGKILL
+    common::kill_after_snapshots(&mut child, &out, 3, 30);
     let status = child.wait().unwrap();
     assert!(
         !status.success(),

@@ -9,9 +9,9 @@
 
 mod common;
 
+use common::csv_without_wall;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 use vtkio::model::{Attribute, DataSet};
 
 const BIN: &str = env!("CARGO_BIN_EXE_jackson2d");
@@ -53,29 +53,6 @@ fn run_ok(out: &Path, extra: &[&str]) {
         o.status,
         String::from_utf8_lossy(&o.stderr)
     );
-}
-
-/// The lines of a CSV file without its `wall_s` column.
-fn csv_without_wall(path: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(path).unwrap();
-    assert!(
-        text.ends_with('\n'),
-        "{} ends in a torn row",
-        path.display()
-    );
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let wall = header.iter().position(|h| *h == "wall_s");
-    std::iter::once(header.join(","))
-        .chain(lines.map(|l| {
-            l.split(',')
-                .enumerate()
-                .filter(|(i, _)| Some(*i) != wall)
-                .map(|(_, v)| v)
-                .collect::<Vec<_>>()
-                .join(",")
-        }))
-        .collect()
 }
 
 fn summary(dir: &Path) -> serde_json::Value {
@@ -214,24 +191,7 @@ fn a_killed_two_phase_run_restarts() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    loop {
-        let n = std::fs::read_to_string(out.join("series.pvd"))
-            .map(|t| t.matches("<DataSet").count())
-            .unwrap_or(0);
-        if n >= 4 {
-            break;
-        }
-        if let Some(status) = child.try_wait().unwrap() {
-            panic!("the run ended ({status}) before it could be killed");
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "no snapshots after 60 s"
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    child.kill().unwrap();
+    common::kill_after_snapshots(&mut child, &out, 4, 60);
     child.wait().unwrap();
     assert!(
         !out.join("summary.json").exists(),

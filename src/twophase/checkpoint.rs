@@ -83,18 +83,7 @@ impl TwoPhaseState {
     /// Read a checkpoint written for the same grid, and the run loop's statistics stored with it.
     pub fn read_checkpoint(grid: &Grid, path: &Path) -> Result<(Self, serde_json::Value)> {
         let (h, mut vals): (Header, _) = checkpoint::read(path, MAGIC, "two-phase")?;
-        if h.nx != grid.nx() || h.ny != grid.ny() {
-            return Err(checkpoint::bad(
-                path,
-                &format!(
-                    "checkpoint grid {}x{} differs from the scene's {}x{}",
-                    h.nx,
-                    h.ny,
-                    grid.nx(),
-                    grid.ny()
-                ),
-            ));
-        }
+        crate::writers::checkpoint::check_grid(path, (h.nx, h.ny), grid)?;
         let phi = CellField::from_vec(grid, vals.take(h.n_cells)?);
         let v = velocity(grid, &mut vals, &h)?;
         let u = velocity(grid, &mut vals, &h)?;

@@ -61,6 +61,21 @@ pub fn bad(path: &Path, message: &str) -> Error {
     }
 }
 
+/// Check that a checkpoint of an `nx` x `ny` grid belongs to `grid`.
+pub fn check_grid(path: &Path, (nx, ny): (usize, usize), grid: &crate::grid::Grid) -> Result<()> {
+    if nx != grid.nx() || ny != grid.ny() {
+        return Err(bad(
+            path,
+            &format!(
+                "checkpoint grid {nx}x{ny} differs from the scene's {}x{}",
+                grid.nx(),
+                grid.ny()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Read a checkpoint's header and open its values; `kind` names the run that writes `magic`.
 pub fn read<H: serde::de::DeserializeOwned>(
     path: &Path,

@@ -261,3 +261,50 @@ impl Series {
         *self.col(name).last().unwrap()
     }
 }
+
+/// The lines of a CSV file of a run (diagnostics.csv, probes.csv) without its `wall_s` column,
+/// the one column that differs between two runs of the same scene.
+pub fn csv_without_wall(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    assert!(
+        text.ends_with('\n'),
+        "{} ends in a torn row",
+        path.display()
+    );
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let wall = header.iter().position(|h| *h == "wall_s");
+    std::iter::once(header.join(","))
+        .chain(lines.map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| Some(*i) != wall)
+                .map(|(_, v)| v)
+                .collect::<Vec<_>>()
+                .join(",")
+        }))
+        .collect()
+}
+
+/// Wait until the run of `child` into `out` has listed `n` snapshots in series.pvd, then kill it
+/// with SIGKILL; panics if the run ends first or takes longer than `timeout_s`.
+pub fn kill_after_snapshots(child: &mut std::process::Child, out: &Path, n: usize, timeout_s: u64) {
+    let t0 = std::time::Instant::now();
+    loop {
+        let k = std::fs::read_to_string(out.join("series.pvd"))
+            .map(|t| t.matches("<DataSet").count())
+            .unwrap_or(0);
+        if k >= n {
+            break;
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the run ended ({status}) before it could be killed");
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(timeout_s),
+            "fewer than {n} snapshots after {timeout_s} s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap(); // SIGKILL
+}
