@@ -453,10 +453,10 @@ impl CholFactor {
 
 /// The speed of faer's supernodal factorisation per counted operation over that of a
 /// preconditioned CG iteration (two triangular solves and a product, memory-bound) per counted
-/// operation. Measured on 2026-12-17 (seconds per counted operation, medians over the solves of
-/// a run, one thread): 003 collapse at 96 x 26, two-phase momentum (9,740 unknowns) 5.4 and
-/// pore pressure (4,992) 3.5; dry collapse a = 0.5 at refine 2, momentum (61,344) 8.9 and
-/// pressure (30,720) 4.4. Their geometric mean, rounded.
+/// operation: the ratio of a CG iteration's seconds per counted operation to a factorisation's,
+/// medians over the solves of a run, one thread, measured on 2026-12-17: 003 collapse at 96 x 26,
+/// two-phase momentum (9,740 unknowns) 5.2 and pore pressure (4,992) 3.5; dry collapse a = 0.5
+/// at refine 2, momentum (61,344) 8.9 and pressure (30,720) 4.4. Their geometric mean, rounded.
 const FACTOR_SPEED_RATIO: f64 = 5.0;
 
 /// The work of a sparse Cholesky factorisation with this structure, in the units of
