@@ -1124,6 +1124,56 @@ mod tests {
         a
     }
 
+    /// The counted work of a factorisation: a dense SPD matrix is one supernode, `n^3/3`
+    /// multiply-adds; the count is the same on every call (it drives the reuse policy), and on a
+    /// 2D grid it grows faster with the unknowns than an iteration's.
+    #[test]
+    fn factor_work_counts_the_dense_case_and_is_deterministic() {
+        let n = 12;
+        let mut pairs = Vec::new();
+        let mut vals = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                pairs.push((i, j));
+                vals.push(if i == j { n as f64 + 1.0 } else { 1.0 });
+            }
+        }
+        let (mut a, slots) = SpdMatrix::from_pairs(n, &pairs);
+        for (s, v) in slots.iter().zip(vals) {
+            a.values_mut()[*s] += v;
+        }
+        let mut solver = SpdSolver::new("dense", SolverParams::default());
+        let b = vec![1.0; n];
+        let mut x = vec![0.0; n];
+        solver.solve(&a, &b, &mut x).unwrap();
+        let dense = (n * n * n) as f64 / 3.0 / FACTOR_SPEED_RATIO;
+        assert!(
+            (solver.factor_w - dense).abs() < 1e-12 * dense,
+            "{} against {dense}",
+            solver.factor_w
+        );
+        let p = poisson(24, 1.0);
+        let mut s1 = SpdSolver::new("poisson", SolverParams::default());
+        let mut s2 = SpdSolver::new("poisson", SolverParams::default());
+        let (b, mut x1, mut x2) = (vec![1.0; p.n()], vec![0.0; p.n()], vec![0.0; p.n()]);
+        s1.solve(&p, &b, &mut x1).unwrap();
+        s2.solve(&p, &b, &mut x2).unwrap();
+        assert_eq!(s1.factor_w.to_bits(), s2.factor_w.to_bits());
+        assert_eq!(x1, x2);
+        // on a 2D grid the factorisation's work grows faster than an iteration's (about n^1.5
+        // against n log n): four times the unknowns
+        let q = poisson(48, 1.0);
+        let mut s4 = SpdSolver::new("poisson", SolverParams::default());
+        let (b, mut x4) = (vec![1.0; q.n()], vec![0.0; q.n()]);
+        s4.solve(&q, &b, &mut x4).unwrap();
+        let (rf, ri) = (s4.factor_w / s1.factor_w, s4.iter_w / s1.iter_w);
+        eprintln!("work ratios from 24^2 to 48^2: factorisation {rf:.2}, iteration {ri:.2}");
+        assert!(
+            rf > 1.4 * ri && ri > 4.0,
+            "work ratios from 24^2 to 48^2: factorisation {rf:.2}, iteration {ri:.2}"
+        );
+    }
+
     #[test]
     fn every_preconditioner_reaches_the_true_residual() {
         let a = poisson(24, 1e4);
