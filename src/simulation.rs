@@ -221,6 +221,27 @@ struct Carry {
     next_out: f64,
 }
 
+/// The front series of a collapse summary rebuilt from the rows of a diagnostics.csv with the
+/// columns `columns` (its `t` and `x_f`): the times and the front's distance beyond `x_col`, the
+/// column's edge (shared by the restarts of both run kinds). Rows that do not read are skipped.
+pub(crate) fn front_series(path: &Path, columns: &[&str], x_col: f64) -> (Vec<f64>, Vec<f64>) {
+    let (mut t, mut x) = (Vec::new(), Vec::new());
+    let k_xf = columns.iter().position(|c| *c == "x_f").unwrap_or(0);
+    if let Ok(text) = std::fs::read_to_string(path) {
+        for line in text.lines().skip(1) {
+            let v: Vec<f64> = line
+                .split(',')
+                .map(|s| s.parse().unwrap_or(f64::NAN))
+                .collect();
+            if v.len() == columns.len() {
+                t.push(v[0]);
+                x.push(v[k_xf] - x_col);
+            }
+        }
+    }
+    (t, x)
+}
+
 /// The collapse numbers of a run from its last phi, the arrest tracker and the front series
 /// (`front_x` the front's distance beyond the column, x_f - x_0 - L_i); `geom` = (L_i, H_i, d,
 /// phi_deposit). Shared by the one-velocity and the two-phase run loops.
@@ -602,20 +623,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         runner.picard_total = before.picard_total;
         runner.arrest = before.arrest.clone();
         runner.before = before;
-        // rebuild the front series from the kept diagnostics rows
-        if let Ok(text) = std::fs::read_to_string(out.join("diagnostics.csv")) {
-            for line in text.lines().skip(1) {
-                let v: Vec<f64> = line
-                    .split(',')
-                    .map(|s| s.parse().unwrap_or(f64::NAN))
-                    .collect();
-                if v.len() == COLUMNS.len() {
-                    if let Some((l_i, ..)) = runner.collapse {
-                        runner.front_t.push(v[0]);
-                        runner.front_x.push(v[3] - grid.x.node(0) - l_i);
-                    }
-                }
-            }
+        if let Some((l_i, ..)) = runner.collapse {
+            (runner.front_t, runner.front_x) =
+                front_series(&out.join("diagnostics.csv"), COLUMNS, grid.x.node(0) + l_i);
         }
     } else {
         runner.write_snapshot(&state)?;

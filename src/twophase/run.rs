@@ -31,7 +31,9 @@ use crate::field::CellField;
 use crate::linsolve::SolverStats;
 use crate::operators::velocity_c;
 use crate::scene::Scene;
-use crate::simulation::{RunOptions, Summary, collapse_summary, cpu_and_rss, nan_if_null};
+use crate::simulation::{
+    RunOptions, Summary, collapse_summary, cpu_and_rss, front_series, nan_if_null,
+};
 use crate::writers::checkpoint;
 use crate::writers::csv::CsvSeries;
 use crate::writers::vtk::{CellArray, write_vtu};
@@ -202,20 +204,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         series.entries.retain(|(t, _)| *t <= s.t * (1.0 + 1e-12));
         let csv = CsvSeries::resume(&diag_path, COLUMNS, s.t)?;
         if let Some((l_i, ..)) = geom {
-            // the front series of the collapse summary, from the kept rows
-            let text =
-                std::fs::read_to_string(&diag_path).map_err(|e| Error::output(&diag_path, e))?;
-            let k_xf = COLUMNS.iter().position(|c| *c == "x_f").unwrap_or(0);
-            for line in text.lines().skip(1) {
-                let v: Vec<f64> = line
-                    .split(',')
-                    .map(|x| x.parse().unwrap_or(f64::NAN))
-                    .collect();
-                if v.len() == COLUMNS.len() {
-                    front_t.push(v[0]);
-                    front_x.push(v[k_xf] - grid.x.node(0) - l_i);
-                }
-            }
+            (front_t, front_x) = front_series(&diag_path, COLUMNS, grid.x.node(0) + l_i);
         }
         (csv, CsvSeries::resume(&probes_path, &ph, s.t)?, series)
     } else {
@@ -308,13 +297,15 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         .dt_init
         .unwrap_or(1e-3 * st.model.phys.relaxation_time().max(1e-6));
     let mut reports = before.reports;
-    // the run's totals so far, for the checkpoint
-    let carry = |summary: &Summary,
-                 st: &TwoPhaseStepper,
-                 outflow_vol: f64,
-                 reports: (usize, usize, usize, u64),
-                 arrest: &ArrestTracker,
-                 next_out: f64| {
+    // write the checkpoint: the state and the run's totals so far
+    let save = |s: &TwoPhaseState,
+                summary: &Summary,
+                st: &TwoPhaseStepper,
+                outflow_vol: f64,
+                reports: (usize, usize, usize, u64),
+                arrest: &ArrestTracker,
+                next_out: f64|
+     -> Result<()> {
         let c = Carry {
             outflow_vol,
             max_mass_error: summary.max_mass_error,
@@ -330,7 +321,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             wall_s: before.wall_s + t0.elapsed().as_secs_f64(),
             next_out,
         };
-        serde_json::to_value(c).unwrap_or(serde_json::Value::Null)
+        let c = serde_json::to_value(c).unwrap_or(serde_json::Value::Null);
+        s.write_checkpoint(&grid, &ckpt_path, c)
     };
     let mut last_ckpt = Instant::now();
     let stop_reason;
@@ -351,8 +343,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                 summary.completed = false;
                 summary.stop_reason = e.to_string();
                 write_snapshot(&mut st, &s)?;
-                let c = carry(&summary, &st, outflow_vol, reports, &arrest, next_out);
-                let _ = s.write_checkpoint(&grid, &ckpt_path, c);
+                let _ = save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out);
                 summary.collapse =
                     geom.map(|gm| collapse_summary(&grid, &s.phi, gm, &arrest, &front_t, &front_x));
                 finish(&mut summary, &s, &st, &before, (t0, cpu0), reports, &out)?;
@@ -444,17 +435,14 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             while next_out <= s.t * (1.0 + 1e-12) {
                 next_out += every;
             }
-            let c = carry(&summary, &st, outflow_vol, reports, &arrest, next_out);
-            s.write_checkpoint(&grid, &ckpt_path, c)?;
+            save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out)?;
             last_ckpt = Instant::now();
         } else if last_ckpt.elapsed().as_secs_f64() > scene.spec.output.checkpoint_every_s {
-            let c = carry(&summary, &st, outflow_vol, reports, &arrest, next_out);
-            s.write_checkpoint(&grid, &ckpt_path, c)?;
+            save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out)?;
             last_ckpt = Instant::now();
         }
     }
-    let c = carry(&summary, &st, outflow_vol, reports, &arrest, next_out);
-    s.write_checkpoint(&grid, &ckpt_path, c)?;
+    save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out)?;
     summary.completed = true;
     summary.stop_reason = stop_reason;
     summary.collapse =
