@@ -10,7 +10,8 @@
 //! * height at the wall: `h` of the first column; `H` the largest `h`;
 //! * centre of mass `(X_g, Y_g)` of the grains, kinetic energy `E = sum rho_s phi |u|^2/2 dA`;
 //! * run-out `r = (L_f - L_i)/L_i` with `L_f = x_f - x_0`; `t_stop` the first time after the
-//!   kinetic-energy peak at which `E` falls below 1 % of the peak; `t95` the first time the front
+//!   kinetic-energy peak at which `E` falls below 1 % of the peak (a two-phase run: the grains'
+//!   kinetic energy of its face masses, `E_kin_solid`); `t95` the first time the front
 //!   covers 95 % of the run-out at `t_stop`; the deposit slope `tan(alpha) = H_f / (L_f - L_b)`,
 //!   `L_b` the end of the flat top (the largest x with `h >= 0.98 H_f`; near 0 for a triangle).
 

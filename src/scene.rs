@@ -228,6 +228,20 @@ pub struct TwoPhaseSpec {
     /// below this fraction a cell holds no grains
     #[serde(default = "default_tp_phi_empty")]
     pub phi_empty: f64,
+    /// the Coulomb friction at the base of a cell below `phi_contact` resting on a no-slip wall
+    /// or on a cell in contact (a deposit thinner than a cell), with its grains' buoyant weight
+    /// as the normal stress
+    #[serde(default = "default_true")]
+    pub layer_friction: bool,
+    /// the grains of a surface cell resting at its base in the face fractions of the vertical
+    /// faces (the face above a partly filled surface cell holds none of its grains)
+    #[serde(default = "default_true")]
+    pub layer_faces: bool,
+    /// a domain periodic in x inside a tilted tank (an infinite layer on an incline under a
+    /// fluid at rest): the fluid's hydrostatic pressure gradient along x, `rho_f g_x`, acts on
+    /// both phases; needs periodic left and right walls
+    #[serde(default)]
+    pub tilted_tank: bool,
     /// walls of the fluid (default: those of `[boundary]`)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fluid_boundary: Option<BoundarySpec>,
@@ -247,6 +261,9 @@ fn default_tp_phi_contact() -> f64 {
 }
 fn default_tp_phi_empty() -> f64 {
     1e-6
+}
+fn default_true() -> bool {
+    true
 }
 
 /// Walls by side: a name (`"no_slip"`, `"free_slip"`, `"outlet"`, `"periodic"`) or a table
@@ -1049,6 +1066,9 @@ impl Scene {
             eta_max: tp.eta_max,
             phi_contact: tp.phi_contact,
             phi_empty: tp.phi_empty,
+            layer_friction: tp.layer_friction,
+            layer_faces: tp.layer_faces,
+            tilted_tank: tp.tilted_tank,
         };
         phys.validate().map_err(|m| keyed_err(f, "two_phase", &m))?;
         let (x0, x1) = grid.x.range();
@@ -1062,6 +1082,15 @@ impl Scene {
                     &format!("must lie in the domain x in [{x0}, {x1}], y in [{y0}, {y1}] (m)"),
                 ));
             }
+        }
+        if tp.tilted_tank && !matches!(solid_bc.left, crate::boundary::Wall::Periodic) {
+            return Err(value_err(
+                f,
+                "two_phase.tilted_tank",
+                "true",
+                "needs boundary.left = boundary.right = \"periodic\" (the tank's hydrostatic \
+                 gradient along x replaces the end walls of an infinite layer)",
+            ));
         }
         crate::twophase::TwoPhaseModel::new(grid, solid_bc, fluid_bc, gravity, phys)
             .map(Some)

@@ -37,6 +37,9 @@ fn beads(k_p: f64, gammadot_reg: f64) -> TwoPhase {
         eta_max: 1e12,
         phi_contact: 0.5,
         phi_empty: 1e-6,
+        layer_friction: true,
+        layer_faces: true,
+        tilted_tank: false,
     }
 }
 

@@ -38,7 +38,8 @@
 //!
 //! **Arrest, run-out, T_95** ([`deposit::arrest`]), from the per-step rows of diagnostics.csv with
 //! the run loop's definitions (so equal to summary.json's for a dry run): `t_stop` the first time
-//! after the kinetic-energy peak with `E_kin` below 1 % of it; `r = (L_f - L_i)/L_i` with
+//! after the kinetic-energy peak with `E_kin` (`E_kin_solid`, of the face masses, for a two-phase
+//! run) below 1 % of it; `r = (L_f - L_i)/L_i` with
 //! `L_f = x_f(t_stop) - x_0`; `T_95` the first time the front covers 95 % of that run-out (003
 //! section 3.3).
 //!
@@ -308,7 +309,11 @@ pub fn analyse(run_dir: &Path, opts: &Options) -> Result<Analysis> {
         col("t"),
         col("x_f"),
         col("h_max"),
-        col("E_kin"),
+        col(if run.kind == RunKind::TwoPhase {
+            "E_kin_solid"
+        } else {
+            "E_kin"
+        }),
         col("grain_mass"),
     );
     let n_diag = [dxf.len(), dhm.len(), dek.len()]

@@ -100,6 +100,17 @@ pub struct TwoPhase {
     pub phi_contact: f64,
     /// below this volume fraction a cell holds no grains (test-grain solid velocity)
     pub phi_empty: f64,
+    /// a cell below `phi_contact` that rests on a no-slip wall or on a cell in contact holds a
+    /// deposit thinner than the cell: its base carries the Coulomb friction of its grains'
+    /// buoyant weight ([`stepper`], "resting layers")
+    pub layer_friction: bool,
+    /// the grains of a surface cell resting on what is below it in the face fractions of the
+    /// vertical faces ([`stepper::TwoPhaseStepper::half_fractions`])
+    pub layer_faces: bool,
+    /// a domain periodic in x inside a tilted tank: the fluid's hydrostatic pressure gradient
+    /// along x, `rho_f g_x`, acts on both phases (the fluid at rest stays at rest, the grains
+    /// feel their buoyant weight downslope)
+    pub tilted_tank: bool,
 }
 
 impl TwoPhase {

@@ -370,7 +370,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         // potential energy rho_s phi |g| y): the Python checks recompute them from the snapshots
         let mo = grain_moments(&grid, &s.phi, &s.v, rho_s, gmag);
         if let Some((l_i, ..)) = geom {
-            arrest.update(s.t, mo.e_kin, xf, &h);
+            // the arrest from the model's own kinetic energy of the grains (the face masses,
+            // `E_kin_solid`): the cell-centred one (`E_kin`) averages into a surface cell the
+            // velocity of the face above it, whose control volume holds none of its grains
+            // (`layer_faces`), and stays above 1 % of the peak at rest
+            arrest.update(s.t, e.kinetic_solid, xf, &h);
             front_t.push(s.t);
             front_x.push(xf - grid.x.node(0) - l_i);
         }

@@ -117,8 +117,9 @@
 use super::projection::TwoFieldProjection;
 use super::{Closure, TwoPhaseModel};
 use crate::advection::{max_courant, momentum_advection_of_phase, transport_fct_counted};
+use crate::boundary::Wall;
 use crate::error::{Error, Result};
-use crate::field::{CellField, FaceVelocity};
+use crate::field::{CellField, FaceVelocity, NodeField};
 use crate::linsolve::{SolveInfo, SpdSolver};
 use crate::model::{Numerics, TimeScheme};
 use crate::momentum::{StressForm, TermSet, ViscousOperator};
@@ -377,6 +378,13 @@ pub struct CellCoefficients {
     pub target: CellField,
     /// contact flag (1 or 0)
     pub contact: Vec<bool>,
+    /// the normal stress at the base of a resting layer (Pa; 0 elsewhere): the buoyant weight of
+    /// the grains of a cell below `phi_contact` on a no-slip wall or on a cell in contact
+    pub p_layer: CellField,
+    /// the resting layers' Coulomb friction at their base, as a viscosity at the nodes (Pa s)
+    pub eta_base: NodeField,
+    /// the solid pressure that holds a resting layer's grains above its centre (Pa; explicit)
+    pub p_hold: CellField,
 }
 
 impl CellCoefficients {
@@ -392,9 +400,22 @@ impl CellCoefficients {
             lambda: z.clone(),
             lambda_c: z.clone(),
             target: z.clone(),
+            p_layer: z.clone(),
+            p_hold: z.clone(),
             p_c: z,
             contact: vec![false; g.ncells()],
+            eta_base: NodeField::zeros(g),
         }
+    }
+
+    /// The solid shear viscosity at the nodes: the cells' mean plus the resting layers' base
+    /// friction.
+    pub fn node_viscosity(&self, g: &crate::grid::Grid) -> NodeField {
+        let mut n = interp_c2n(g, &self.eta_s);
+        for (a, b) in n.as_mut_slice().iter_mut().zip(self.eta_base.as_slice()) {
+            *a += b;
+        }
+        n
     }
 }
 
@@ -410,7 +431,10 @@ pub struct TwoPhaseStepper {
     press: TwoFieldProjection,
     pub mom_solver: SpdSolver,
     pub p_solver: SpdSolver,
-    g_dof: Vec<f64>,
+    /// gravity per unknown, `[solid, fluid]` (m/s2): along x in a tilted tank (`tilted_tank`)
+    /// the fluid's hydrostatic pressure gradient `rho_f g_x` takes the fluid's weight and the
+    /// grains' buoyancy, `[g_x (1 - rho_f / rho_s), 0]`
+    g_dof: Vec<[f64; 2]>,
     /// the coefficients of the last iterate (for output)
     pub coef: CellCoefficients,
     cell_area: Vec<f64>,
@@ -469,12 +493,16 @@ impl TwoPhaseStepper {
             None,
         );
         let press = TwoFieldProjection::new(&geo, g.ncells(), model.solid_bc.has_outlet());
+        let ph = &model.phys;
         let g_dof = dofs
             .faces
             .iter()
             .map(|f| match f {
-                DofFace::X { .. } => model.gravity[0],
-                DofFace::Y { .. } => model.gravity[1],
+                DofFace::X { .. } if ph.tilted_tank => {
+                    [model.gravity[0] * (1.0 - ph.rho_f / ph.rho_s), 0.0]
+                }
+                DofFace::X { .. } => [model.gravity[0]; 2],
+                DofFace::Y { .. } => [model.gravity[1]; 2],
             })
             .collect();
         let cell_area = (0..g.ncells())
@@ -525,10 +553,93 @@ impl TwoPhaseStepper {
         self.model.phys.phi_max
     }
 
-    /// Face volume fractions `phi_d` (area-weighted mean of the two cells).
+    /// The area-weighted mean of a cell field on the faces (of the two half cells).
     pub fn face_phi(&self, phi: &CellField) -> Vec<f64> {
         let m = self.geo.masses(&self.model.grid, phi);
         m.iter().zip(&self.geo.volume).map(|(a, v)| a / v).collect()
+    }
+
+    /// The grain fraction `phi_d` of each face's control volume: the area-weighted mean of the
+    /// two half cells' fractions, with a vertical face taking the upper half of the cell below
+    /// and the lower half of the cell above from [`Self::half_fractions`] (resting layers), the
+    /// plain mean without them.
+    pub fn face_grains(&self, phi: &CellField) -> Vec<f64> {
+        let Some((lo, hi)) = self.half_fractions(phi) else {
+            return self.face_phi(phi);
+        };
+        let g = &self.model.grid;
+        (0..self.dofs.n())
+            .map(|d| {
+                let (mut m, mut v) = (0.0, 0.0);
+                let y_face = matches!(self.dofs.faces[d], DofFace::Y { .. });
+                for (c, upper) in [(self.geo.low[d], true), (self.geo.high[d], false)] {
+                    let Some(c) = c else { continue };
+                    let a = 0.5 * g.area(c % g.nx(), c / g.nx());
+                    let f = match (y_face, upper) {
+                        (false, _) => phi[c],
+                        (true, true) => hi[c],
+                        (true, false) => lo[c],
+                    };
+                    m += f * a;
+                    v += a;
+                }
+                m / v
+            })
+            .collect()
+    }
+
+    /// The grain fractions of the lower and upper halves of each cell where the grains of a
+    /// surface cell rest on what is below it (None with `layer_faces = false`, or gravity not
+    /// towards -y). A cell of fraction `a` under a sparser cell (`phi_up`) and over a denser one
+    /// (`phi_dn`; at an impermeable bottom the deposit's fraction, the jamming fraction `phi_c`)
+    /// holds, in the limit of a sharp surface, a deposit of fraction `p = max(a, phi_dn)` and
+    /// thickness `a dy / p` at its base:
+    ///
+    /// ```text
+    ///   lo = a + theta (min(2a, p) - a),   hi = 2a - lo,   theta = clamp(1 - phi_up / a, 0, 1)
+    /// ```
+    ///
+    /// (`theta` = 1 under an empty cell, 0 in a uniform column, where `lo = hi = a`; continuous in
+    /// every fraction; `lo + hi = 2a`, so the grains of the faces' control volumes are those of
+    /// the cells). Without it, the face above a partly filled surface cell holds half the cell's
+    /// grains as a mass that the transport never moves (its donor, the cell above, is empty):
+    /// they settle at the terminal velocity through the face, and the mixture constraint makes
+    /// the fluid flow up through it to compensate, a forced circulation that did not decay
+    /// (validation/twophase/README.md, finding 14).
+    pub fn half_fractions(&self, phi: &CellField) -> Option<(Vec<f64>, Vec<f64>)> {
+        if !self.model.phys.layer_faces || self.model.gravity[1] >= 0.0 {
+            return None;
+        }
+        let mut lo = phi.as_slice().to_vec();
+        let mut hi = lo.clone();
+        for c in 0..phi.len() {
+            if let Some((l, h, _)) = self.half_split(phi, c) {
+                lo[c] = l;
+                hi[c] = h;
+            }
+        }
+        Some((lo, hi))
+    }
+
+    /// `(lo, hi, held)` of one cell for [`Self::half_fractions`] (None where the cell has no
+    /// support below or is in the top row): `held = theta max(0, 2a - p)`, the deposit's share of
+    /// the upper half (the rest of `hi`, `(1 - theta) a`, is the share of a suspension).
+    fn half_split(&self, phi: &CellField, c: usize) -> Option<(f64, f64, f64)> {
+        let g = &self.model.grid;
+        let (nx, ny) = (g.nx(), g.ny());
+        let (a, j) = (phi[c], c / nx);
+        if a <= 0.0 || j + 1 >= ny {
+            return None;
+        }
+        let dn = match j {
+            0 if self.model.solid_bc.bottom.is_wall() => self.model.phys.rheology.phi_jam(),
+            0 => return None,
+            _ => phi[c - nx],
+        };
+        let p = a.max(dn);
+        let theta = (1.0 - phi[c + nx] / a).clamp(0.0, 1.0);
+        let lo = a + theta * ((2.0 * a).min(p) - a);
+        Some((lo, 2.0 * a - lo, theta * (2.0 * a - p).max(0.0)))
     }
 
     /// Courant rate of both velocities.
@@ -642,6 +753,96 @@ impl TwoPhaseStepper {
                 c.eta_s[k] = 0.0;
             }
         }
+        self.resting_layers(phi, xv);
+    }
+
+    /// The resting layers of an iterate (the contact flags set): a cell below `phi_contact` that
+    /// holds grains and rests on a no-slip bottom wall or on a cell in contact holds, in the
+    /// mean of a cell, a deposit thinner than the cell (`phi dy / phi_c` at its base), whose
+    /// grains rest on what is below; the closure cannot see it (its mean phi is that of a
+    /// suspension), so without this it slides without friction. Its base carries the Coulomb
+    /// friction of the grains' buoyant weight, `p_b = (rho_s - rho_f) g_n phi dy`, as a node
+    /// viscosity on the base nodes (the mean of `p_b` over the one or two layer cells above the
+    /// node):
+    ///
+    /// ```text
+    ///   eta_b = min(mu_eq(X(gammadot_n, p_b)) p_b / sqrt(gammadot_n^2 + gammadot_reg^2), eta_max),
+    ///   gammadot_n = 2 |D_xy|   (the node's own shear rate: tau_xy = mu_eq p_b when it slides)
+    /// ```
+    ///
+    /// added to the node viscosity of the cells ([`CellCoefficients::node_viscosity`]), so that
+    /// only the shear along the base is resisted, not the layer's compaction (a settling
+    /// suspension still fills the cell) nor its top. Off with `layer_friction = false`.
+    fn resting_layers(&mut self, phi: &CellField, xv: &[f64]) {
+        let g = &self.model.grid;
+        let ph = &self.model.phys;
+        let splits: Vec<Option<(f64, f64, f64)>> = if ph.layer_friction {
+            (0..phi.len()).map(|k| self.half_split(phi, k)).collect()
+        } else {
+            Vec::new()
+        };
+        let c = &mut self.coef;
+        c.p_layer.as_mut_slice().fill(0.0);
+        c.p_hold.as_mut_slice().fill(0.0);
+        c.eta_base.as_mut_slice().fill(0.0);
+        let g_n = -self.model.gravity[1];
+        let weight = (ph.rho_s - ph.rho_f) * g_n;
+        if !ph.layer_friction || weight <= 0.0 {
+            return;
+        }
+        let nx = g.nx();
+        let on_wall = matches!(self.model.solid_bc.bottom, Wall::NoSlip { .. });
+        let mut any = false;
+        for k in 0..phi.len() {
+            let j = k / nx;
+            let supported = if j == 0 { on_wall } else { c.contact[k - nx] };
+            if supported && !c.contact[k] && phi[k] > ph.phi_empty && phi[k] < ph.phi_contact {
+                c.p_layer[k] = weight * phi[k] * g.y.w(j);
+                any = true;
+            }
+        }
+        // the grains of a layer above its centre rest on it: they belong to the face above,
+        // whose weight a solid pressure in the layer holds, `p_hold = (rho_s - rho_f) g_n held
+        // dy / 2` (`held` the deposit's share of the upper half; the standard share `theta a`
+        // with `layer_faces = false`)
+        for k in 0..phi.len() {
+            if c.p_layer[k] > 0.0 {
+                let Some((_, _, held)) = splits[k] else {
+                    continue;
+                };
+                let held = if ph.layer_faces {
+                    held
+                } else {
+                    let up = phi[k + nx];
+                    (1.0 - up / phi[k]).clamp(0.0, 1.0) * phi[k]
+                };
+                c.p_hold[k] = 0.5 * weight * held * g.y.w(k / nx);
+            }
+        }
+        if !any {
+            return;
+        }
+        let (_, _, dxy) = self.strain_s.rates(g, xv);
+        for j in 0..g.ny() {
+            for i in 0..g.nfx() {
+                let cells = [g.x.cell_below_face(i), g.x.cell_above_face(i)];
+                let (mut p, mut n) = (0.0, 0.0);
+                for ic in cells.into_iter().flatten() {
+                    p += c.p_layer[g.cell(ic, j)];
+                    n += 1.0;
+                }
+                if p <= 0.0 {
+                    continue;
+                }
+                let p = p / n;
+                let node = g.node(i, j);
+                let gd = 2.0 * dxy[node].abs();
+                let gde = (gd * gd + ph.gammadot_reg * ph.gammadot_reg).sqrt();
+                let x = ph.rheology.number.number(gde, p, ph.d, ph.rho_s, ph.eta_f);
+                let mu = ph.rheology.friction.mu_eq(x).max(0.0);
+                c.eta_base[node] = (mu * p / gde).min(ph.eta_max);
+            }
+        }
     }
 
     /// Drag coefficients `beta` on every face (kg m^-3 s^-1) for face fractions `phi_e` and the
@@ -665,7 +866,7 @@ impl TwoPhaseStepper {
     pub fn energy(&self, s: &TwoPhaseState) -> Energy {
         let g = &self.model.grid;
         let ph = &self.model.phys;
-        let phi_d = self.face_phi(&s.phi);
+        let phi_d = self.face_grains(&s.phi);
         let xv = self.dofs.gather(g, &s.v);
         let xu = self.dofs.gather(g, &s.u);
         let mut e = Energy::default();
@@ -711,7 +912,7 @@ impl TwoPhaseStepper {
         // the coefficients of the step are those of phi^n; phi is transported last, with the new
         // solid velocity, so that the implicit critical-pressure term sees the compaction it makes
         let phi = state.phi.clone();
-        let phi_d = self.face_phi(&phi);
+        let phi_d = self.face_grains(&phi);
         let phi_e: Vec<f64> = phi_d.iter().map(|p| p.max(ph.phi_empty)).collect();
         let m_s: Vec<f64> = (0..n)
             .map(|d| ph.rho_s * phi_e[d] * self.geo.volume[d])
@@ -758,8 +959,8 @@ impl TwoPhaseStepper {
         for d in 0..n {
             let hs = -a1 * xv_n[d] - xv_p.as_ref().map_or(0.0, |x| a2 * x[d]);
             let hf = -a1 * xu_n[d] - xu_p.as_ref().map_or(0.0, |x| a2 * x[d]);
-            rhs_base[d] = m_s[d] * hs / dt + m_s[d] * (self.g_dof[d] - adv_s[d]);
-            rhs_base[n + d] = m_f[d] * hf / dt + m_f[d] * (self.g_dof[d] - adv_f[d]);
+            rhs_base[d] = m_s[d] * hs / dt + m_s[d] * (self.g_dof[d][0] - adv_s[d]);
+            rhs_base[n + d] = m_f[d] * hf / dt + m_f[d] * (self.g_dof[d][1] - adv_f[d]);
         }
         // the fluid stress coefficients (Jackson's form)
         let mut eta_fc = CellField::zeros(g);
@@ -834,7 +1035,8 @@ impl TwoPhaseStepper {
                 if !c.contact[k] {
                     lam_tot[k] = 0.0;
                     lam_pred[k] = 0.0;
-                    p_eff[k] = 0.0;
+                    // a resting layer's explicit pressure (0 elsewhere)
+                    p_eff[k] = c.p_hold[k];
                     continue;
                 }
                 // the closure p_s = P - lambda (div v - T) as the augmented Lagrangian of its
@@ -860,7 +1062,7 @@ impl TwoPhaseStepper {
                 pred_t[k] = t_al;
                 p_eff[k] = ps_k[k] + r * t_al;
             }
-            let eta_sn = interp_c2n(g, &c.eta_s);
+            let eta_sn = c.node_viscosity(g);
             let fields: [&[f64]; 7] = [
                 c.eta_s.as_slice(),
                 eta_sn.as_slice(),
@@ -944,6 +1146,9 @@ impl TwoPhaseStepper {
                         newly_released += 1;
                     }
                     ps_new[k] = p.max(0.0);
+                } else if self.coef.p_hold[k] > 0.0 {
+                    ps_raw[k] = self.coef.p_hold[k];
+                    ps_new[k] = self.coef.p_hold[k];
                 }
             }
             report.released += newly_released;
@@ -1016,7 +1221,7 @@ impl TwoPhaseStepper {
         let mut energy = state.energy;
         {
             let c = &self.coef;
-            let eta_sn = interp_c2n(g, &c.eta_s);
+            let eta_sn = c.node_viscosity(g);
             // the solid pressure's work is taken from p_s itself below, not from the bulk term,
             // and the drag's from the accepted slip
             let fields: [&[f64]; 7] = [
@@ -1073,8 +1278,9 @@ impl TwoPhaseStepper {
             energy.outlet_work += dt * pw;
             let mut gw = 0.0;
             for d in 0..n {
-                gw += self.g_dof[d]
-                    * (ph.rho_s * phi_d[d] * xv_k[d] + ph.rho_f * (1.0 - phi_d[d]) * xu_k[d])
+                let [gs, gf] = self.g_dof[d];
+                gw += (gs * ph.rho_s * phi_d[d] * xv_k[d]
+                    + gf * ph.rho_f * (1.0 - phi_d[d]) * xu_k[d])
                     * self.geo.volume[d];
             }
             energy.gravity_work += dt * gw;
@@ -1083,7 +1289,7 @@ impl TwoPhaseStepper {
             self.geo.grad_p(&pf_k, &mut gpf);
             let (mut p_in, mut w_g, mut w_adv, mut w_pf) = (0.0, 0.0, 0.0, 0.0);
             let mut ke_mass = 0.0;
-            let m_new = self.geo.masses(g, &phi_new);
+            let phd_new_all = self.face_grains(&phi_new);
             for d in 0..n {
                 let (hv, hu) = (
                     a1 * xv_n[d] + xv_p.as_ref().map_or(0.0, |x| a2 * x[d]),
@@ -1091,10 +1297,10 @@ impl TwoPhaseStepper {
                 );
                 p_in += m_s[d] * (a0 * xv_k[d] + hv) / dt * xv_k[d]
                     + m_f[d] * (a0 * xu_k[d] + hu) / dt * xu_k[d];
-                w_g += self.g_dof[d] * (m_s[d] * xv_k[d] + m_f[d] * xu_k[d]);
+                w_g += self.g_dof[d][0] * m_s[d] * xv_k[d] + self.g_dof[d][1] * m_f[d] * xu_k[d];
                 w_adv -= m_s[d] * adv_s[d] * xv_k[d] + m_f[d] * adv_f[d] * xu_k[d];
                 w_pf -= gpf[d] * (phi_e[d] * xv_k[d] + (1.0 - phi_d[d]) * xu_k[d]);
-                let phd_new = m_new[d] / self.geo.volume[d];
+                let phd_new = phd_new_all[d];
                 ke_mass += 0.5
                     * self.geo.volume[d]
                     * (ph.rho_s * (phd_new - phi_d[d]) * xv_k[d] * xv_k[d]
@@ -1201,6 +1407,75 @@ impl Attempt for TwoPhaseStepper {
 mod tests {
     use super::*;
     use crate::physics::closures::GranularRheology;
+
+    fn layer_stepper(layer_faces: bool) -> TwoPhaseStepper {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("validation/resting_layer/layer.toml");
+        let ov = [format!("two_phase.layer_faces={layer_faces}")];
+        let scene = crate::scene::Scene::load(&path, &ov).unwrap();
+        let model = scene.two_phase_model().unwrap().unwrap();
+        TwoPhaseStepper::new(model, scene.spec.numerics).unwrap()
+    }
+
+    /// The resting layers' half fractions: a uniform column and the top row are left alone, a
+    /// partly filled cell under an empty one puts its grains in its lower half up to the
+    /// deposit's fraction, the halves always hold the cell's grains (`lo + hi = 2 phi`), they
+    /// are continuous in phi, and without `layer_faces` the faces take the plain mean.
+    #[test]
+    fn half_fractions_rest_a_surface_cell_on_its_support() {
+        let st = layer_stepper(true);
+        let g = st.model.grid.clone();
+        let phi_c = st.model.phys.rheology.phi_jam();
+        let (nx, ny) = (g.nx(), g.ny());
+        let uniform = CellField::from_vec(&g, vec![0.3; g.ncells()]);
+        let (lo, hi) = st.half_fractions(&uniform).unwrap();
+        assert!(lo.iter().chain(&hi).all(|f| (f - 0.3).abs() < 1e-15));
+        // one row at 0.3 on the bed, water above
+        let mut layer = CellField::zeros(&g);
+        for i in 0..nx {
+            layer[g.cell(i, 0)] = 0.3;
+        }
+        let (lo, hi) = st.half_fractions(&layer).unwrap();
+        assert!((lo[0] - phi_c).abs() < 1e-15 && (hi[0] - (0.6 - phi_c)).abs() < 1e-15);
+        let faces = st.face_grains(&layer);
+        let plain = st.face_phi(&layer);
+        for (d, f) in st.dofs.faces.iter().enumerate() {
+            if let DofFace::Y { j: 1, .. } = f {
+                assert!(
+                    (faces[d] - 0.5 * (0.6 - phi_c)).abs() < 1e-15,
+                    "{}",
+                    faces[d]
+                );
+                assert!((plain[d] - 0.15).abs() < 1e-15);
+            }
+        }
+        // a rough profile: the halves hold the grains; a small change of phi moves them little
+        let mut rough = CellField::zeros(&g);
+        for k in 0..g.ncells() {
+            let j = k / nx;
+            rough[k] = (0.6 - 0.07 * j as f64 + 0.03 * ((k * 7) % 5) as f64).clamp(0.0, 0.63);
+        }
+        let (lo, hi) = st.half_fractions(&rough).unwrap();
+        for k in 0..g.ncells() {
+            assert!((lo[k] + hi[k] - 2.0 * rough[k]).abs() < 1e-14);
+            assert!(lo[k] >= 0.0 && hi[k] >= 0.0);
+        }
+        let mut moved = rough.clone();
+        for k in 0..g.ncells() {
+            moved[k] += 1e-9 * ((k % 3) as f64 - 1.0);
+        }
+        let (lo2, hi2) = st.half_fractions(&moved).unwrap();
+        for k in 0..g.ncells() {
+            assert!((lo2[k] - lo[k]).abs() < 1e-7 && (hi2[k] - hi[k]).abs() < 1e-7);
+        }
+        assert!(
+            (0..nx).all(|i| lo[g.cell(i, ny - 1)] == rough[g.cell(i, ny - 1)]),
+            "the top row has no cell above to tell its surface"
+        );
+        let off = layer_stepper(false);
+        assert!(off.half_fractions(&layer).is_none());
+        assert_eq!(off.face_grains(&layer), off.face_phi(&layer));
+    }
 
     fn cell(rheo: &GranularRheology, phi: f64, div: f64, p_k: f64) -> TanPsiCell<'_> {
         let dl = rheo.dilatancy.unwrap();
