@@ -33,7 +33,10 @@
 //!
 //! The closure describes grains in enduring contact. Below `phi_contact` (a named threshold,
 //! default 0.5) the grains are a suspension: `p_s = 0`, no bulk viscosity, no friction; a settling
-//! suspension then compacts freely until it reaches `phi_contact`. Where the closure gives a
+//! suspension then compacts freely until it reaches `phi_contact`. The exception is a cell below
+//! `phi_contact` that rests on a no-slip bed or on a cell in contact: its grains are taken as a
+//! deposit thinner than the cell, with the Coulomb friction of their buoyant weight at its base
+//! and a pressure that holds them ([`stepper`], "Resting layers"). Where the closure gives a
 //! negative pressure the grains lose contact and `p_s = 0` (no cohesion): that cell is taken out of
 //! the bulk term for the iterate that follows (an active set, see [`stepper`]).
 //!

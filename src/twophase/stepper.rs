@@ -92,6 +92,35 @@
 //!    Several passes are needed where cells enter or leave contact: with one pass the surface of
 //!    a forming bed oscillates and the step fails (the settling case).
 //!
+//! **Resting layers** (finding 14 of validation/twophase/README.md). The mean phi of a cell cannot
+//! tell grains in suspension from a deposit thinner than the cell, and below `phi_contact` the
+//! closure gives the latter neither pressure nor friction. A cell is a resting layer when
+//! `phi_empty < phi < phi_contact`, it is not in contact, and it rests on a no-slip bottom wall
+//! or on a cell in contact (the iterate's flags). Three terms, each on a switch of the scene:
+//!
+//! * `layer_faces`: the vertical faces take the grains of a surface cell (fraction `a`, denser
+//!   below, sparser above) at its base, [`TwoPhaseStepper::half_fractions`]: its lower and upper
+//!   halves hold `lo = a + theta (min(2a, p) - a)` and `hi = 2a - lo`, `p = max(a, phi_below)`
+//!   (the jamming fraction at a wall), `theta = clamp(1 - phi_above / a, 0, 1)`; a face's
+//!   `phi_d` is the area-weighted mean of the upper half below it and the lower half above it
+//!   (the plain mean where `theta = 0`, and on the x-faces);
+//! * `layer_friction`: the layer's base carries the Coulomb friction of its grains' buoyant
+//!   weight `p_b = (rho_s - rho_f) g_n phi dy`, as a node viscosity on its base nodes,
+//!   `eta_b = mu_eq(X(gammadot_n, p_b)) p_b / sqrt(gammadot_n^2 + gammadot_reg^2)` with the node's
+//!   own rate `gammadot_n = 2 |D_xy|` (so `tau_xy = mu_eq p_b` when it slides), added to the
+//!   mean of the cells' viscosities there ([`CellCoefficients::node_viscosity`]); the cells'
+//!   normal stresses keep `eta_s = 0`, so a settling suspension still fills the cell;
+//! * and the grains of the layer above its centre (the deposit's share of the upper half,
+//!   `held = theta max(0, 2a - p)`) rest on it: an explicit solid pressure
+//!   `p_hold = (rho_s - rho_f) g_n held dy / 2` in the layer holds the weight of the face above
+//!   (it enters the predictor as `-G p_hold` and the energy as the solid pressure's work).
+//!
+//! Without them the face above a partly filled surface cell held half its grains as a mass the
+//! transport never moves (its donor, the cell above, is empty); they settled at the terminal
+//! velocity through it, the mixture constraint made the fluid flow up to compensate, and the
+//! layer along the bed ran out without friction: the 003 collapse at St = 60 never stopped and
+//! reached the box's end (r = 2.00 for every packing); with them it stops at r = 0.89-0.94.
+//!
 //! The step is rejected and retried with a smaller dt when a solve fails, a value is not finite,
 //! phi leaves `[0, phi_max]`, or the end velocities give a Courant number above `cfl_reject`.
 //!

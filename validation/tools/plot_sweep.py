@@ -1,0 +1,208 @@
+#!/usr/bin/env python3
+"""Figures and a table of a 003 collapse sweep (003 figures 5 and 12 re-made from jackson2d runs).
+
+    python3 validation/tools/plot_sweep.py SWEEP_DIR [--out PREFIX] [--svg] [--table]
+
+Reads every SWEEP_DIR/run_NNNN that holds a summary.json, with its scene.resolved.toml, and
+computes for each run, from the scene alone (the sweep's own numbers are not trusted):
+
+  St   = sqrt(rho_p (rho_p - rho_f) g d^3) / (18 sqrt(2) eta_f)      (003 section 2.3)
+  T_i  = sqrt(2 rho_p H_i / ((rho_p - rho_f) g)),  T_v = 18 eta_f H_i / ((rho_p - rho_f) g d^2)
+  phi_i the value of the scene's first [[initial.phi]] region, a = H_i / L_i;
+
+and from summary.json (`collapse`): r and the deposit slope at t_stop (the run at rest by the 1 %
+rule), T_95, and r at the end. Writes
+
+  PREFIX_fig5.png   r, tan(alpha) and T_95 / T_c against St per phi_i (003 figure 5: filled
+                    T_c = T_i, open T_c = T_v); runs not at rest by their end are drawn hollow at
+                    their end values;
+  PREFIX_fig12.png  tan(alpha) and r against St with the deposit model of 003 eq. 5.1-5.3,
+                    mu = mu_c + b (phi_i - phi_c) / (1 + beta St sqrt(H_i / d)), tan(alpha) = mu,
+                    r = a / (2 mu), b = 5.5, phi_c = 0.592, beta = 0.65, mu_c = 0.24 (solid) and
+                    0.29 (dashed);
+
+PREFIX defaults to SWEEP_DIR/sweep. --table prints one markdown row per run. Exit status 2 when
+SWEEP_DIR holds no finished run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tomllib
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+COLOURS = {0.57: "tab:green", 0.59: "tab:red", 0.63: "tab:blue"}
+B, PHI_C, BETA = 5.5, 0.592, 0.65
+
+
+def colour(phi: float) -> str:
+    return min(COLOURS.items(), key=lambda kv: abs(kv[0] - phi))[1]
+
+
+def read_run(d: Path) -> dict | None:
+    try:
+        s = json.loads((d / "summary.json").read_text())
+        sc = tomllib.loads((d / "scene.resolved.toml").read_text())
+    except (OSError, ValueError):
+        return None
+    c = s.get("collapse") or {}
+    rho_p, d_g = sc["grains"]["rho_s"], sc["grains"]["d"]
+    rho_f, eta = sc["fluid"]["rho"], sc["fluid"]["eta"]
+    g = sc["gravity"]["g"]
+    h_i, l_i = sc["collapse"]["h_i"], sc["collapse"]["l_i"]
+    drho = rho_p - rho_f
+    f = lambda k: float("nan") if c.get(k) is None else float(c[k])  # noqa: E731
+    return {
+        "dir": d.name,
+        "st": math.sqrt(rho_p * drho * g * d_g**3) / (18.0 * math.sqrt(2.0) * eta),
+        "phi_i": sc["initial"]["phi"][0]["value"],
+        "a": h_i / l_i,
+        "h_over_d": h_i / d_g,
+        "t_i": math.sqrt(2.0 * rho_p * h_i / (drho * g)),
+        "t_v": 18.0 * eta * h_i / (drho * g * d_g**2),
+        "r": f("runout"),
+        "slope": f("deposit_slope"),
+        "t95": f("t95"),
+        "t_stop": f("t_stop"),
+        "r_end": f("runout_end"),
+        "slope_end": f("deposit_slope_end"),
+        "steps": s.get("steps"),
+        "cpu": s.get("cpu_time_s"),
+        "cells": s.get("cells"),
+        "completed": s.get("completed"),
+    }
+
+
+def model_mu(st: np.ndarray, phi_i: float, mu_c: float, h_over_d: float) -> np.ndarray:
+    return mu_c + B * (phi_i - PHI_C) / (1.0 + BETA * st * math.sqrt(h_over_d))
+
+
+def by_phi(runs: list[dict]) -> dict[float, list[dict]]:
+    out: dict[float, list[dict]] = {}
+    for r in runs:
+        out.setdefault(round(r["phi_i"], 3), []).append(r)
+    for v in out.values():
+        v.sort(key=lambda r: r["st"])
+    return out
+
+
+def scatter(ax, runs, key, end_key=None, filled=True, label=None):
+    for i, r in enumerate(runs):
+        at_rest = math.isfinite(r[key])
+        y = r[key] if at_rest else (r[end_key] if end_key else float("nan"))
+        ax.plot(
+            r["st"],
+            y,
+            "o" if at_rest else "s",
+            color=colour(r["phi_i"]),
+            mfc=colour(r["phi_i"]) if (filled and at_rest) else "none",
+            label=label if i == 0 else None,
+        )
+
+
+def fig5(groups, prefix: Path, svg: bool):
+    fig, ax = plt.subplots(1, 3, figsize=(13, 4))
+    for phi, runs in groups.items():
+        lab = f"phi_i = {phi}"
+        scatter(ax[0], runs, "r", "r_end", label=lab)
+        scatter(ax[1], runs, "slope", "slope_end", label=lab)
+        for r in runs:
+            c = colour(phi)
+            ax[2].plot(r["st"], r["t95"] / r["t_i"], "o", color=c)
+            ax[2].plot(r["st"], r["t95"] / r["t_v"], "o", color=c, mfc="none")
+    for a, yl in zip(ax, ["r = (L_f - L_i) / L_i", "tan(alpha)", "T_95 / T_c"]):
+        a.set_xscale("log")
+        a.set_xlabel("St")
+        a.set_ylabel(yl)
+        a.grid(alpha=0.3)
+    ax[2].set_yscale("log")
+    ax[0].legend(fontsize=8, title="filled: at rest; hollow squares: end", title_fontsize=7)
+    ax[2].set_title("filled T_c = T_i, open T_c = T_v", fontsize=9)
+    fig.suptitle("003 figure 5 from jackson2d runs")
+    fig.tight_layout()
+    save(fig, prefix.with_name(prefix.name + "_fig5"), svg)
+
+
+def fig12(groups, prefix: Path, svg: bool):
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    sts = [r["st"] for runs in groups.values() for r in runs]
+    grid = np.logspace(math.log10(min(sts)) - 0.2, math.log10(max(sts)) + 0.2, 200)
+    for phi, runs in groups.items():
+        c = colour(phi)
+        a, hd = runs[0]["a"], runs[0]["h_over_d"]
+        for mu_c, ls in [(0.24, "-"), (0.29, "--")]:
+            mu = model_mu(grid, phi, mu_c, hd)
+            ax[0].plot(grid, mu, ls, color=c, lw=1)
+            ax[1].plot(grid, a / (2.0 * mu), ls, color=c, lw=1)
+        scatter(ax[0], runs, "slope", "slope_end", label=f"phi_i = {phi}")
+        scatter(ax[1], runs, "r", "r_end")
+    for a, yl in zip(ax, ["tan(alpha)", "r"]):
+        a.set_xscale("log")
+        a.set_xlabel("St")
+        a.set_ylabel(yl)
+        a.grid(alpha=0.3)
+    ax[1].set_ylim(0, 3)
+    ax[0].set_ylim(0, 1)
+    ax[0].legend(fontsize=8)
+    fig.suptitle("003 figure 12: deposit model 5.3 (mu_c 0.24 solid, 0.29 dashed) and runs")
+    fig.tight_layout()
+    save(fig, prefix.with_name(prefix.name + "_fig12"), svg)
+
+
+def save(fig, stem: Path, svg: bool):
+    fig.savefig(stem.with_suffix(".png"), dpi=110)
+    if svg:
+        fig.savefig(stem.with_suffix(".svg"))
+    plt.close(fig)
+    print(f"wrote {stem.with_suffix('.png')}")
+
+
+def table(runs: list[dict]):
+    print(
+        "| run | St | phi_i | t_stop (s) | r at t_stop | tan alpha | T_95 / T_i | T_95 / T_v | "
+        "r at the end | model 5.3 r (mu_c 0.24 / 0.29) | steps | CPU s |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in sorted(runs, key=lambda r: (r["phi_i"], r["st"])):
+        m = [
+            r["a"] / (2.0 * model_mu(np.array(r["st"]), r["phi_i"], mc, r["h_over_d"]))
+            for mc in (0.24, 0.29)
+        ]
+        print(
+            f"| {r['dir']} | {r['st']:.3g} | {r['phi_i']} | {r['t_stop']:.3g} | {r['r']:.3f} | "
+            f"{r['slope']:.3f} | {r['t95'] / r['t_i']:.2f} | {r['t95'] / r['t_v']:.3g} | "
+            f"{r['r_end']:.3f} | {m[0]:.2f} / {m[1]:.2f} | {r['steps']} | {r['cpu']:.0f} |"
+        )
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("sweep", type=Path)
+    p.add_argument("--out", type=Path)
+    p.add_argument("--svg", action="store_true")
+    p.add_argument("--table", action="store_true")
+    a = p.parse_args(argv)
+    runs = [r for d in sorted(a.sweep.glob("run_*")) if (r := read_run(d))]
+    if not runs:
+        print(f"{a.sweep}: no finished run (run_*/summary.json)", file=sys.stderr)
+        return 2
+    groups = by_phi(runs)
+    prefix = a.out or a.sweep / "sweep"
+    fig5(groups, prefix, a.svg)
+    fig12(groups, prefix, a.svg)
+    if a.table:
+        table(runs)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
