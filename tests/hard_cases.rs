@@ -237,14 +237,15 @@ fn viscosity_contrast_of_eight_decades_and_more() {
 #[test]
 fn fast_dry_collapse_in_air() {
     // a = 6.26 in air, the first 0.15 s (about two fall times sqrt(H_i/g)); late in this stretch
-    // the momentum advection at the fast front supplies energy and the budget rises, by 2.5 % of
-    // gravity's work at these 50 x 35 cells and 1.0 % at 100 x 70 (validation/twophase/README.md,
-    // finding 15, open): the bound here is 5 %, the 1 % of the other cases is not met
+    // the momentum advection at the fast front supplies energy and the budget rises (finding 15
+    // of validation/twophase/README.md, open): by 2.6 % of gravity's work at these 50 x 35 cells
+    // before the resting layers (finding 14), 0.96 % with them; the bound here is 2 %, the 1 %
+    // of the other cases is met by too small a margin to hold as a test
     let (_scene, s, dir) = load_and_run(
         "validation/hard_cases/dry_a626_air.toml",
         vec!["time.t_end=0.15".into(), "output.vtk=false".into()],
     );
-    check("dry a = 6.26 in air", &s, dir.path(), 0.64, 5e-2);
+    check("dry a = 6.26 in air", &s, dir.path(), 0.64, 2e-2);
     let adv = front_advance(dir.path());
     assert!(
         adv > 0.03,
