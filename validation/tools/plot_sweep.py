@@ -117,14 +117,16 @@ def fig5(groups, prefix: Path, svg: bool):
         scatter(ax[1], runs, "slope", "slope_end", label=lab)
         for r in runs:
             c = colour(phi)
-            ax[2].plot(r["st"], r["t95"] / r["t_i"], "o", color=c)
-            ax[2].plot(r["st"], r["t95"] / r["t_v"], "o", color=c, mfc="none")
+            if math.isfinite(r["t95"]):
+                ax[2].plot(r["st"], r["t95"] / r["t_i"], "o", color=c)
+                ax[2].plot(r["st"], r["t95"] / r["t_v"], "o", color=c, mfc="none")
     for a, yl in zip(ax, ["r = (L_f - L_i) / L_i", "tan(alpha)", "T_95 / T_c"]):
         a.set_xscale("log")
         a.set_xlabel("St")
         a.set_ylabel(yl)
         a.grid(alpha=0.3)
-    ax[2].set_yscale("log")
+    if any(math.isfinite(r["t95"]) for runs in groups.values() for r in runs):
+        ax[2].set_yscale("log")
     ax[0].legend(fontsize=8, title="filled: at rest; hollow squares: end", title_fontsize=7)
     ax[2].set_title("filled T_c = T_i, open T_c = T_v", fontsize=9)
     fig.suptitle("003 figure 5 from jackson2d runs")
