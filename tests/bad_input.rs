@@ -793,3 +793,13 @@ fn two_phase_walls_of_the_phases_must_share_the_normal_condition() {
         &["two_phase.fluid_boundary", "normal condition"],
     );
 }
+
+#[test]
+fn two_phase_tilted_tank_without_periodic_sides() {
+    // the settling box has walls left and right: a tank's gradient along x has no meaning there
+    two_phase_case(
+        "phi_contact = 0.5",
+        "phi_contact = 0.5\ntilted_tank = true",
+        &["two_phase.tilted_tank", "periodic"],
+    );
+}
