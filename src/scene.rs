@@ -230,7 +230,7 @@ pub struct TwoPhaseSpec {
     pub phi_empty: f64,
     /// the Coulomb friction at the base of a cell below `phi_contact` resting on a no-slip wall
     /// or on a cell in contact (a deposit thinner than a cell), with its grains' buoyant weight
-    /// as the normal stress
+    /// as the normal stress, and the solid pressure that holds its grains above its centre
     #[serde(default = "default_true")]
     pub layer_friction: bool,
     /// the grains of a surface cell resting at its base in the face fractions of the vertical

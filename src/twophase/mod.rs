@@ -105,7 +105,8 @@ pub struct TwoPhase {
     pub phi_empty: f64,
     /// a cell below `phi_contact` that rests on a no-slip wall or on a cell in contact holds a
     /// deposit thinner than the cell: its base carries the Coulomb friction of its grains'
-    /// buoyant weight ([`stepper`], "resting layers")
+    /// buoyant weight, and a solid pressure holds its grains above its centre ([`stepper`],
+    /// "Resting layers")
     pub layer_friction: bool,
     /// the grains of a surface cell resting on what is below it in the face fractions of the
     /// vertical faces ([`stepper::TwoPhaseStepper::half_fractions`])
