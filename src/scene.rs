@@ -335,6 +335,10 @@ pub struct OutputSpec {
     /// simulated time between snapshots (s); default t_end / 40
     #[serde(skip_serializing_if = "Option::is_none")]
     pub every: Option<f64>,
+    /// ratio of successive intervals between snapshots (1: uniform): the k-th interval is
+    /// `every growth^(k-1)`, so that a run with time scales decades apart (a collapse at small
+    /// St: T_i = 0.1 s, T_v = 50 s) is sampled densely early and sparsely late
+    pub growth: f64,
     /// write VTK snapshots
     pub vtk: bool,
     /// wall-clock seconds between checkpoints (also written at every snapshot)
@@ -344,10 +348,32 @@ pub struct OutputSpec {
     pub vtk_options: crate::writers::vtk::VtkOptions,
 }
 
+impl OutputSpec {
+    /// The first output time after `t` (strictly), for a run to `t_end`: the times are
+    /// `t_k = sum_{j<k} every growth^j` (`every` defaulting to `t_end / 40`) and `t_end` itself,
+    /// so that the final state is always a snapshot; a `t_k` within 1 % of its interval below
+    /// `t_end` is taken as `t_end` (no sliver of a step at the end). The sum is formed in the
+    /// same order every time, so a restart finds the same times bit for bit.
+    pub fn next_output_after(&self, t_end: f64, t: f64) -> f64 {
+        let mut interval = self.every.unwrap_or(t_end / 40.0);
+        let mut n = interval;
+        while n <= t {
+            interval *= self.growth;
+            n += interval;
+        }
+        if t < t_end && n > t_end - 0.01 * interval {
+            t_end
+        } else {
+            n
+        }
+    }
+}
+
 impl Default for OutputSpec {
     fn default() -> Self {
         Self {
             every: None,
+            growth: 1.0,
             vtk: true,
             checkpoint_every_s: 300.0,
             vtk_options: Default::default(),
@@ -845,6 +871,14 @@ impl Scene {
         }
         if let Some(e) = s.output.every {
             pos("output.every", e, "s")?;
+        }
+        if !(s.output.growth >= 1.0 && s.output.growth <= 10.0) {
+            return Err(value_err(
+                f,
+                "output.growth",
+                s.output.growth,
+                "must be in [1, 10] (the ratio of successive snapshot intervals; 1: uniform)",
+            ));
         }
         if !(s.output.checkpoint_every_s >= 0.0) {
             return Err(value_err(

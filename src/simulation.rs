@@ -631,16 +631,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         runner.write_snapshot(&state)?;
     }
     let time = &scene.spec.time;
-    let every = scene.spec.output.every.unwrap_or(time.t_end / 40.0);
+    let output = &scene.spec.output;
     let resume_out = runner.before.next_out;
     let mut next_out = if restarting && resume_out.is_finite() && resume_out > state.t {
         resume_out
     } else {
-        let mut n = every;
-        while n <= state.t + 1e-12 * time.t_end {
-            n += every;
-        }
-        n
+        output.next_output_after(time.t_end, state.t + 1e-12 * time.t_end)
     };
     runner.next_out = next_out;
     let dt_init = time.dt_init.unwrap_or(
@@ -683,7 +679,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             runner.write_snapshot(&state)?;
             runner.checkpoint(&state, &ckpt_path)?;
             last_ckpt = Instant::now();
-            next_out += every;
+            next_out = output.next_output_after(time.t_end, next_out);
             runner.next_out = next_out;
         } else if last_ckpt.elapsed().as_secs_f64() > scene.spec.output.checkpoint_every_s {
             runner.checkpoint(&state, &ckpt_path)?;

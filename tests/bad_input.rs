@@ -457,6 +457,11 @@ fn other_numerics_and_times() {
             "must be a finite number > 0 (s)",
         ],
     );
+    scene_case(
+        &base_scene(),
+        &["output.growth=0.5"],
+        &["key `output.growth` = 0.5", "must be in [1, 10]"],
+    );
 }
 
 // ---- mesh files ---------------------------------------------------------------------------

@@ -235,3 +235,55 @@ fn a_killed_two_phase_run_restarts() {
     assert!((snaps.last().unwrap().0 - 0.4).abs() < 1e-9);
     assert!(snaps.windows(2).all(|w| w[1].0 > w[0].0), "snapshot times");
 }
+
+/// `output.growth`: snapshots at `t_k = sum_{j<k} every growth^j` and at t_end; a run stopped
+/// part-way (by `max_steps`, between two snapshots) and restarted writes the same times and the
+/// same diagnostics, bit for bit.
+#[test]
+fn geometric_snapshot_times_survive_a_restart() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("whole"), tmp.path().join("parts"));
+    let sched = ["--set", "output.every=0.01", "--set", "output.growth=1.5"];
+    run_ok(&a, &[&sched[..], &["--set", "time.t_end=0.3"]].concat());
+    run_ok(
+        &b,
+        &[
+            &sched[..],
+            &["--set", "time.t_end=0.3", "--set", "time.max_steps=25"],
+        ]
+        .concat(),
+    );
+    assert_eq!(summary(&b)["steps"], 25);
+    run_ok(
+        &b,
+        &[&sched[..], &["--set", "time.t_end=0.3", "--restart"]].concat(),
+    );
+    let mut expect = vec![0.0];
+    let (mut t, mut dt) = (0.0, 0.01);
+    while t + dt < 0.3 {
+        t += dt;
+        expect.push(t);
+        dt *= 1.5;
+    }
+    expect.push(0.3);
+    for dir in [&a, &b] {
+        let got: Vec<f64> = snapshots(dir).iter().map(|e| e.0).collect();
+        assert_eq!(
+            got.len(),
+            expect.len(),
+            "{}: {got:?} against {expect:?}",
+            dir.display()
+        );
+        for (g, e) in got.iter().zip(&expect) {
+            assert!(
+                (g - e).abs() < 1e-9,
+                "{}: {got:?} against {expect:?}",
+                dir.display()
+            );
+        }
+    }
+    assert_eq!(
+        csv_without_wall(&a.join("diagnostics.csv")),
+        csv_without_wall(&b.join("diagnostics.csv"))
+    );
+}

@@ -283,15 +283,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         write_snapshot(&mut st, &s)?;
     }
     let time = &scene.spec.time;
-    let every = scene.spec.output.every.unwrap_or(time.t_end / 40.0);
+    let output = &scene.spec.output;
     let mut next_out = if restarting && before.next_out.is_finite() && before.next_out > s.t {
         before.next_out
     } else {
-        let mut n = every;
-        while n <= s.t * (1.0 + 1e-12) {
-            n += every;
-        }
-        n
+        output.next_output_after(time.t_end, s.t * (1.0 + 1e-12))
     };
     let dt_init = time
         .dt_init
@@ -436,9 +432,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         probe_csv.row(&row)?;
         if s.t >= next_out * (1.0 - 1e-12) {
             write_snapshot(&mut st, &s)?;
-            while next_out <= s.t * (1.0 + 1e-12) {
-                next_out += every;
-            }
+            next_out = output.next_output_after(time.t_end, s.t * (1.0 + 1e-12));
             save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out)?;
             last_ckpt = Instant::now();
         } else if last_ckpt.elapsed().as_secs_f64() > scene.spec.output.checkpoint_every_s {

@@ -21,6 +21,14 @@ rule), T_95, and r at the end. Writes
                     r = a / (2 mu), b = 5.5, phi_c = 0.592, beta = 0.65, mu_c = 0.24 (solid) and
                     0.29 (dashed);
 
+  PREFIX_fig4.png   the centre-of-mass trajectories (2 Y_g - H_i)/H_i against (2 X_g - L_i)/L_i
+                    for t in [0, t_stop] (003 figure 4; X_g from the domain's left end, from
+                    diagnostics.csv), every run a thin line in its phi_i colour, the runs nearest
+                    St = 6e-2 (squares) and 6e-1 (circles) marked; the models of 003 eq. 3.1 with
+                    their geometric constants, trapezoid eta = -sqrt(xi / 3) (dashed) and
+                    triangle (1 + eta)(1 + xi) = 8/9 (solid from xi = 1/3 where they meet,
+                    dotted below, where a triangle of the column's area is taller than H_i); inset: -eta against xi, log-log;
+
 PREFIX defaults to SWEEP_DIR/sweep. --table prints one markdown row per run. Exit status 2 when
 SWEEP_DIR holds no finished run.
 """
@@ -79,7 +87,76 @@ def read_run(d: Path) -> dict | None:
         "cpu": s.get("cpu_time_s"),
         "cells": s.get("cells"),
         "completed": s.get("completed"),
+        "x0": sc["mesh"]["x"]["range"][0],
+        "h_i": h_i,
+        "l_i": l_i,
     }
+
+
+def trajectory(run: dict, root: Path) -> tuple[np.ndarray, np.ndarray]:
+    """xi = (2 X_g - L_i)/L_i, eta = (2 Y_g - H_i)/H_i from diagnostics.csv, t <= t_stop (the
+    whole run when it is not at rest), from the first row (after the first step)."""
+    path = root / run["dir"] / "diagnostics.csv"
+    with path.open() as f:
+        head = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    col = {k: i for i, k in enumerate(head)}
+    t, xg, yg = data[:, col["t"]], data[:, col["X_g"]] - run["x0"], data[:, col["Y_g"]]
+    keep = t <= run["t_stop"] if math.isfinite(run["t_stop"]) else np.ones_like(t, bool)
+    return 2.0 * xg[keep] / run["l_i"] - 1.0, 2.0 * yg[keep] / run["h_i"] - 1.0
+
+
+def com_trapezoid(xi: np.ndarray) -> np.ndarray:
+    return np.where((xi >= 0) & (xi <= 1.0 / 3.0), -np.sqrt(np.clip(xi, 0, None) / 3.0), np.nan)
+
+
+def com_triangle(xi: np.ndarray) -> np.ndarray:
+    return 8.0 / 9.0 / (1.0 + xi) - 1.0
+
+
+def fig4(groups, root: Path, prefix: Path, svg: bool):
+    fig, ax = plt.subplots(figsize=(7, 5))
+    ins = ax.inset_axes([0.55, 0.52, 0.42, 0.43])
+    xmax = 0.0
+    for phi, runs in groups.items():
+        c = colour(phi)
+        marked = {}
+        for target, marker in [(6e-2, "s"), (6e-1, "o")]:
+            best = min(runs, key=lambda r: abs(math.log(r["st"] / target)))
+            if abs(math.log(best["st"] / target)) < 0.5:
+                marked[best["dir"]] = marker
+        for r in runs:
+            try:
+                xi, eta = trajectory(r, root)
+            except (OSError, ValueError, KeyError):
+                continue
+            xmax = max(xmax, float(np.nanmax(xi)))
+            ax.plot(xi, eta, "-", color=c, lw=0.6, alpha=0.5)
+            pos = (xi > 0) & (eta < 0)
+            ins.loglog(xi[pos], -eta[pos], "-", color=c, lw=0.6, alpha=0.5)
+            if r["dir"] in marked:
+                step = max(1, len(xi) // 25)
+                lab = f"phi_i = {phi}, St = {r['st']:.2g}"
+                ax.plot(xi[::step], eta[::step], marked[r["dir"]], color=c, ms=4, label=lab)
+                ins.loglog(xi[pos][::step], -eta[pos][::step], marked[r["dir"]], color=c, ms=2)
+    grid = np.linspace(0.0, max(xmax, 0.4) * 1.05, 400)
+    ax.plot(grid, com_trapezoid(grid), "k--", lw=1, label="trapezoid, 003 eq. 3.1a")
+    tri = grid >= 1.0 / 3.0
+    ax.plot(grid[tri], com_triangle(grid[tri]), "k-", lw=1, label="triangle, 003 eq. 3.1b")
+    ax.plot(grid[~tri], com_triangle(grid[~tri]), "k:", lw=0.8)
+    lg = np.logspace(-3, math.log10(max(xmax, 0.4) * 1.05), 200)
+    ins.loglog(lg, -com_trapezoid(lg), "k--", lw=0.8)
+    ins.loglog(lg, -com_triangle(lg), "k-", lw=0.8)
+    ins.set_xlabel("xi", fontsize=7)
+    ins.set_ylabel("-eta", fontsize=7)
+    ins.tick_params(labelsize=6)
+    ax.set_xlabel("xi = (2 X_g - L_i) / L_i")
+    ax.set_ylabel("eta = (2 Y_g - H_i) / H_i")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.suptitle("003 figure 4 from jackson2d runs: centre of mass, t in [0, t_stop]")
+    fig.tight_layout()
+    save(fig, prefix.with_name(prefix.name + "_fig4"), svg)
 
 
 def model_mu(st: np.ndarray, phi_i: float, mu_c: float, h_over_d: float) -> np.ndarray:
@@ -199,6 +276,7 @@ def main(argv=None) -> int:
         return 2
     groups = by_phi(runs)
     prefix = a.out or a.sweep / "sweep"
+    fig4(groups, a.sweep, prefix, a.svg)
     fig5(groups, prefix, a.svg)
     fig12(groups, prefix, a.svg)
     if a.table:
