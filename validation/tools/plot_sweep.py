@@ -27,7 +27,10 @@ rule), T_95, and r at the end. Writes
                     St = 6e-2 (squares) and 6e-1 (circles) marked; the models of 003 eq. 3.1 with
                     their geometric constants, trapezoid eta = -sqrt(xi / 3) (dashed) and
                     triangle (1 + eta)(1 + xi) = 8/9 (solid from xi = 1/3 where they meet,
-                    dotted below, where a triangle of the column's area is taller than H_i); inset: -eta against xi, log-log;
+                    dotted below, where a triangle of the column's area is taller than H_i), the
+                    range of eta over the runs at each xi that they all reach (grey; printed:
+                    003's universal curve measured as that range);
+                    inset: -eta against xi, log-log;
 
 PREFIX defaults to SWEEP_DIR/sweep. --table prints one markdown row per run. Exit status 2 when
 SWEEP_DIR holds no finished run.
@@ -114,6 +117,32 @@ def com_triangle(xi: np.ndarray) -> np.ndarray:
     return 8.0 / 9.0 / (1.0 + xi) - 1.0
 
 
+def com_spread(groups, root: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """003's universal trajectory, measured: at each xi of a grid over the range that every
+    run's trajectory covers, the range (max - min) of eta over the runs, each run's eta taken at
+    its first passage through that xi. Returns (xi, eta_min, eta_max, runs)."""
+    tr = []
+    for runs in groups.values():
+        for r in runs:
+            try:
+                xi, eta = trajectory(r, root)
+            except (OSError, ValueError, KeyError):
+                continue
+            if len(xi) > 1:
+                # first passage: the running maximum of xi, where it rises
+                keep = np.concatenate([[True], xi[1:] > np.maximum.accumulate(xi)[:-1]])
+                tr.append((xi[keep], eta[keep]))
+    if not tr:
+        return np.array([]), np.array([]), np.array([]), 0
+    lo = max(0.02, max(x.min() for x, _ in tr))
+    hi = min(x.max() for x, _ in tr)
+    grid = np.linspace(lo, hi, 50) if hi > lo else np.array([])
+    e = np.array([np.interp(grid, x, y) for x, y in tr]) if len(grid) else np.zeros((0, 0))
+    if len(grid) == 0:
+        return grid, grid, grid, len(tr)
+    return grid, e.min(axis=0), e.max(axis=0), len(tr)
+
+
 def fig4(groups, root: Path, prefix: Path, svg: bool):
     fig, ax = plt.subplots(figsize=(7, 5))
     ins = ax.inset_axes([0.55, 0.52, 0.42, 0.43])
@@ -150,6 +179,13 @@ def fig4(groups, root: Path, prefix: Path, svg: bool):
     ins.set_xlabel("xi", fontsize=7)
     ins.set_ylabel("-eta", fontsize=7)
     ins.tick_params(labelsize=6)
+    grid_s, lo_s, hi_s, n_s = com_spread(groups, root)
+    if len(grid_s):
+        ax.fill_between(grid_s, lo_s, hi_s, color="0.6", alpha=0.4, lw=0,
+                        label=f"range over the {n_s} runs")
+        print(f"centre of mass: over xi in [{grid_s[0]:.3f}, {grid_s[-1]:.3f}] the {n_s} "
+              f"trajectories span at most {np.max(hi_s - lo_s):.4f} in eta (mean "
+              f"{np.mean(hi_s - lo_s):.4f}); eta there from {lo_s.min():.3f} to {hi_s.max():.3f}")
     ax.set_xlabel("xi = (2 X_g - L_i) / L_i")
     ax.set_ylabel("eta = (2 Y_g - H_i) / H_i")
     ax.grid(alpha=0.3)
