@@ -119,6 +119,11 @@ pub struct ArrestTracker {
     pub t_peak: f64,
     /// (t, x_f, H, h profile) at the candidate arrest time
     pub arrest: Option<(f64, f64, f64, Vec<f64>)>,
+    /// the start of the present span below `fraction` of the peak (None while above it): for
+    /// `collapse.stop_after_rest`, stricter than `arrest`, which a rise that stays below the
+    /// peak does not clear
+    #[serde(default)]
+    pub rest_since: Option<f64>,
 }
 
 impl ArrestTracker {
@@ -137,6 +142,16 @@ impl ArrestTracker {
             let hmax = h.iter().copied().fold(0.0, f64::max);
             self.arrest = Some((t, x_f, hmax, h.to_vec()));
         }
+        if self.peak > 0.0 && e < self.fraction * self.peak {
+            self.rest_since.get_or_insert(t);
+        } else {
+            self.rest_since = None;
+        }
+    }
+
+    /// How long the run has been below `fraction` of the peak without a break, at time `t`.
+    pub fn at_rest_for(&self, t: f64) -> f64 {
+        self.rest_since.map_or(0.0, |t0| t - t0)
     }
 }
 

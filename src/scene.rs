@@ -393,6 +393,10 @@ pub struct CollapseSpec {
     /// default: the largest initial phi
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub phi_deposit: Option<f64>,
+    /// stop the run, as at rest, once the grains' kinetic energy has stayed below 1 % of its
+    /// peak (the arrest rule of t_stop) for this long without a break (s); default: run to t_end
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_after_rest: Option<f64>,
 }
 
 /// A scene read from disk, with where it came from.
@@ -891,6 +895,9 @@ impl Scene {
         if let Some(c) = &s.collapse {
             pos("collapse.l_i", c.l_i, "m")?;
             pos("collapse.h_i", c.h_i, "m")?;
+            if let Some(h) = c.stop_after_rest {
+                pos("collapse.stop_after_rest", h, "s")?;
+            }
             if let Some(p) = c.phi_deposit {
                 if !(p > 0.0 && p <= 1.0) {
                     return Err(value_err(f, "collapse.phi_deposit", p, "must be in (0, 1]"));

@@ -648,6 +648,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let mut reason = String::from("t_end reached");
     let mut completed = true;
     let eps = 1e-12 * time.t_end;
+    let stop_after_rest = scene.spec.collapse.as_ref().and_then(|c| c.stop_after_rest);
     while state.t < time.t_end - eps {
         if let Some(m) = time.max_steps {
             if state.step >= m {
@@ -718,6 +719,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                 );
                 break;
             }
+        }
+        if let Some(hold) = stop_after_rest.filter(|&h| runner.arrest.at_rest_for(state.t) >= h) {
+            reason = format!(
+                "at rest: E_kin below 1 % of its peak for {:.4e} s (collapse.stop_after_rest = {hold})",
+                runner.arrest.at_rest_for(state.t)
+            );
+            break;
         }
     }
     if let Some(b) = &bar {

@@ -462,6 +462,14 @@ fn other_numerics_and_times() {
         &["output.growth=0.5"],
         &["key `output.growth` = 0.5", "must be in [1, 10]"],
     );
+    scene_case(
+        &base_scene(),
+        &["collapse.stop_after_rest=0"],
+        &[
+            "key `collapse.stop_after_rest` = 0",
+            "must be a finite number > 0 (s)",
+        ],
+    );
 }
 
 // ---- mesh files ---------------------------------------------------------------------------

@@ -287,3 +287,38 @@ fn geometric_snapshot_times_survive_a_restart() {
         csv_without_wall(&b.join("diagnostics.csv"))
     );
 }
+
+/// `collapse.stop_after_rest`: the run stops once the grains have been at rest (below 1 % of the
+/// kinetic-energy peak) for the hold time, writes its last state as a snapshot, and a
+/// `--restart` of it stops again at once.
+#[test]
+fn a_collapse_stops_after_its_rest_and_a_restart_takes_no_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rest");
+    let args = [
+        "--set",
+        "time.t_end=5",
+        "--set",
+        "output.every=0.25",
+        "--set",
+        "collapse.stop_after_rest=0.2",
+    ];
+    run_ok(&out, &args);
+    let s = summary(&out);
+    let reason = s["stop_reason"].as_str().unwrap();
+    assert!(reason.starts_with("at rest"), "{reason}");
+    let t_end = s["t_end"].as_f64().unwrap();
+    let t_stop = s["collapse"]["t_stop"].as_f64().unwrap();
+    assert!(
+        t_stop + 0.2 <= t_end + 1e-12 && t_end < 2.0,
+        "t_stop {t_stop}, t_end {t_end}"
+    );
+    let snaps = snapshots(&out);
+    assert!((snaps.last().unwrap().0 - t_end).abs() < 1e-8, "{snaps:?}"); // series.pvd: 10 digits
+    let steps = s["steps"].as_u64().unwrap();
+    run_ok(&out, &[&args[..], &["--restart"]].concat());
+    let r = summary(&out);
+    assert_eq!(r["steps"].as_u64().unwrap(), steps, "{r}");
+    assert_eq!(snapshots(&out).len(), snaps.len());
+    eprintln!("at rest: t_stop {t_stop:.4} s, stopped at {t_end:.4} s after {steps} steps");
+}

@@ -236,6 +236,14 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         ..Default::default()
     };
     let mut write_snapshot = |st: &mut TwoPhaseStepper, s: &TwoPhaseState| -> Result<()> {
+        // this state is a snapshot already (series.pvd, read back on a restart, holds 10 digits)
+        if series
+            .entries
+            .last()
+            .is_some_and(|e| (e.0 - s.t).abs() <= 1e-9 * s.t.abs())
+        {
+            return Ok(());
+        }
         if !scene.spec.output.vtk {
             return Ok(());
         }
@@ -321,6 +329,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         s.write_checkpoint(&grid, &ckpt_path, c)
     };
     let mut last_ckpt = Instant::now();
+    let stop_after_rest = scene.spec.collapse.as_ref().and_then(|c| c.stop_after_rest);
     let stop_reason;
     loop {
         if s.t >= time.t_end * (1.0 - 1e-12) {
@@ -329,6 +338,14 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         }
         if time.max_steps.is_some_and(|m| s.step >= m) {
             stop_reason = "max_steps reached".to_string();
+            break;
+        }
+        if let Some(hold) = stop_after_rest.filter(|&h| arrest.at_rest_for(s.t) >= h) {
+            stop_reason = format!(
+                "at rest: E_kin_solid below 1 % of its peak for {:.4e} s (collapse.stop_after_rest = {hold})",
+                arrest.at_rest_for(s.t)
+            );
+            write_snapshot(&mut st, &s)?;
             break;
         }
         let mut dt = st.propose_dt(&s, time.dt_max, dt_init);
