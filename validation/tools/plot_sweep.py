@@ -299,13 +299,18 @@ def table(runs: list[dict]):
         )
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def sweep_args(doc: str, argv=None) -> argparse.Namespace:
+    """The command line of the sweep tools: SWEEP_DIR [--out PREFIX] [--svg] [--table]."""
+    p = argparse.ArgumentParser(description=doc.split("\n")[0])
     p.add_argument("sweep", type=Path)
     p.add_argument("--out", type=Path)
     p.add_argument("--svg", action="store_true")
     p.add_argument("--table", action="store_true")
-    a = p.parse_args(argv)
+    return p.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    a = sweep_args(__doc__, argv)
     runs = [r for d in sorted(a.sweep.glob("run_*")) if (r := read_run(d))]
     if not runs:
         print(f"{a.sweep}: no finished run (run_*/summary.json)", file=sys.stderr)

@@ -21,7 +21,6 @@ an analysis.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -35,7 +34,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from plot_analysis import num, read_csv  # noqa: E402
-from plot_sweep import colour, read_run, save  # noqa: E402
+from plot_sweep import colour, read_run, save, sweep_args  # noqa: E402
 
 STYLES = {0.57: "-", 0.59: "--", 0.63: ":"}
 
@@ -130,12 +129,7 @@ def table(runs: list[dict]):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("sweep", type=Path)
-    p.add_argument("--out", type=Path)
-    p.add_argument("--svg", action="store_true")
-    p.add_argument("--table", action="store_true")
-    a = p.parse_args(argv)
+    a = sweep_args(__doc__, argv)
     runs = [r for d in sorted(a.sweep.glob("run_*")) if (r := read_analysis(d))]
     if not runs:
         print(f"{a.sweep}: no run with an analysis (run_*/analysis/analysis.json)", file=sys.stderr)
