@@ -175,7 +175,7 @@ def fig4(groups, root: Path, prefix: Path, svg: bool):
     ax.plot(grid[~tri], com_triangle(grid[~tri]), "k:", lw=0.8)
     lg = np.logspace(-3, math.log10(max(xmax, 0.4) * 1.05), 200)
     ins.loglog(lg, -com_trapezoid(lg), "k--", lw=0.8)
-    ins.loglog(lg, -com_triangle(lg), "k-", lw=0.8)
+    ins.loglog(lg[lg >= 1.0 / 3.0], -com_triangle(lg[lg >= 1.0 / 3.0]), "k-", lw=0.8)
     ins.set_xlabel("xi", fontsize=7)
     ins.set_ylabel("-eta", fontsize=7)
     ins.tick_params(labelsize=6)
