@@ -56,7 +56,7 @@ fn main() {
     let model = scene.two_phase_model().unwrap().unwrap();
     let grid = model.grid.clone();
     let p_top = match model.fluid_bc.top {
-        jackson2d::boundary::Wall::Outlet { pressure } => pressure,
+        jackson2d::boundary::Wall::Outlet { pressure, .. } => pressure,
         _ => 0.0,
     };
     let mut st = TwoPhaseStepper::new(model, scene.spec.numerics).unwrap();

@@ -151,6 +151,8 @@ pub fn max_courant(grid: &Grid, u: &FaceVelocity) -> f64 {
 struct TFace {
     low: Option<usize>,
     high: Option<usize>,
+    /// an outlet with a load: grains enter at the inner fraction (zero gradient), else none
+    pass: bool,
     u: f64,
     len: f64,
     dc: f64,
@@ -166,9 +168,12 @@ fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity) -> Vec<TFace>
                 || (i == 0 && bc.left.is_outlet())
                 || (i == grid.nx() && bc.right.is_outlet());
             if open {
+                let pass = (i == 0 && bc.left.load().is_some())
+                    || (i == grid.nx() && bc.right.load().is_some());
                 faces.push(TFace {
                     low,
                     high,
+                    pass,
                     u: u.x[grid.xface(i, j)],
                     len: grid.y.w(j),
                     dc: grid.x.dc(i),
@@ -184,9 +189,12 @@ fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity) -> Vec<TFace>
                 || (j == 0 && bc.bottom.is_outlet())
                 || (j == grid.ny() && bc.top.is_outlet());
             if open {
+                let pass = (j == 0 && bc.bottom.load().is_some())
+                    || (j == grid.ny() && bc.top.load().is_some());
                 faces.push(TFace {
                     low,
                     high,
+                    pass,
                     u: u.y[grid.yface(i, j)],
                     len: grid.x.w(i),
                     dc: grid.y.dc(j),
@@ -287,13 +295,14 @@ pub fn transport_fct_counted(
         .map(|c| grid.area(c % grid.nx(), c / grid.nx()))
         .collect();
     let ghost = |f: &TFace, side: Option<usize>, other: Option<usize>| -> f64 {
-        // value beyond an outlet: the inner value on outflow, none on inflow
+        // value beyond an outlet: the inner value on outflow, none on inflow (the inner value
+        // through a loaded outlet, a cut through a packing that continues beyond it)
         match side {
             Some(c) => phi[c],
             None => {
                 let inner = other.map_or(0.0, |c| phi[c]);
                 let outflow = (f.low.is_some() && f.u > 0.0) || (f.high.is_some() && f.u < 0.0);
-                if outflow { inner } else { 0.0 }
+                if outflow || f.pass { inner } else { 0.0 }
             }
         }
     };

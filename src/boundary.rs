@@ -4,12 +4,19 @@
 //! |---|---|---|---|
 //! | `NoSlip { velocity }` | 0 | = `velocity` (a moving lid or belt) | zero normal gradient |
 //! | `FreeSlip` | 0 | zero shear stress | zero normal gradient |
-//! | `Outlet { pressure }` | unknown (from continuity) | zero shear stress | `p = pressure` |
+//! | `Outlet { pressure, load }` | unknown (from continuity) | zero shear stress | `p = pressure` |
 //! | `Periodic` | wraps | wraps | wraps |
 //!
 //! An outlet is a traction-free pressure boundary: the normal face velocities on it are unknowns of
 //! the momentum solve (with a half control volume) and of the projection, where the pressure on the
 //! boundary is held at `pressure`; the shear stress there is zero. It is the "open top" of a tank.
+//!
+//! `load` (two-phase scenes, on the grains' walls only) makes the outlet a cut through a packing
+//! that continues beyond it, loaded by a normal stress: the solid pressure beyond the boundary is
+//! `load` (a surcharge; without it 0, a free surface), and the grains pass it both ways, entering
+//! at the fraction of the cell inside (zero gradient; without a load none enter). A drained
+//! porous piston on a consolidating layer, in the frame of the boundary: the Terzaghi case of
+//! validation/terzaghi.
 //! Periodic applies to the x-direction only (left and right together).
 
 use crate::error::{Error, Result};
@@ -21,8 +28,9 @@ pub enum Wall {
     NoSlip { velocity: f64 },
     /// Impermeable wall without shear stress (symmetry plane).
     FreeSlip,
-    /// Open boundary at the prescribed pressure (Pa), traction free.
-    Outlet { pressure: f64 },
+    /// Open boundary at the prescribed pressure (Pa), traction free; with `load` (Pa) the grains
+    /// pass it and feel that normal stress beyond it (two-phase only).
+    Outlet { pressure: f64, load: Option<f64> },
     /// Periodic (left and right only).
     Periodic,
 }
@@ -36,6 +44,14 @@ impl Wall {
     #[inline]
     pub fn is_wall(&self) -> bool {
         matches!(self, Wall::NoSlip { .. } | Wall::FreeSlip)
+    }
+    /// The solid pressure (Pa) beyond a loaded outlet, if the wall is one.
+    #[inline]
+    pub fn load(&self) -> Option<f64> {
+        match self {
+            Wall::Outlet { load, .. } => *load,
+            _ => None,
+        }
     }
     pub fn name(&self) -> &'static str {
         match self {
@@ -88,15 +104,24 @@ impl Boundaries {
                     )));
                 }
             }
-            if let Wall::Outlet { pressure } = w {
+            if let Wall::Outlet { pressure, load } = w {
                 if !pressure.is_finite() {
                     return Err(Error::Boundary(format!(
                         "{side:?}: outlet pressure must be finite"
                     )));
                 }
+                if load.is_some_and(|q| !(q.is_finite() && q >= 0.0)) {
+                    return Err(Error::Boundary(format!(
+                        "{side:?}: outlet load must be a finite number >= 0 (Pa)"
+                    )));
+                }
             }
         }
         Ok(())
+    }
+    /// True if some side is an outlet with a load on the grains.
+    pub fn has_load(&self) -> bool {
+        self.iter().any(|(_, w)| w.load().is_some())
     }
     pub fn periodic_x(&self) -> bool {
         self.left == Wall::Periodic

@@ -117,7 +117,7 @@ impl Model {
     /// The ambient hydrostatic pressure of the fluid, referred to the top (outlet) pressure.
     pub fn ambient(&self) -> Ambient {
         let p_top = match self.bc.top {
-            Wall::Outlet { pressure } => pressure,
+            Wall::Outlet { pressure, .. } => pressure,
             _ => 0.0,
         };
         Ambient {

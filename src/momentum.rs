@@ -575,7 +575,10 @@ mod tests {
     #[test]
     fn operator_is_symmetric_positive_for_every_form() {
         let mut bc = Boundaries::closed_box();
-        bc.top = Wall::Outlet { pressure: 0.0 };
+        bc.top = Wall::Outlet {
+            pressure: 0.0,
+            load: None,
+        };
         bc.left = Wall::FreeSlip;
         for form in [
             StressForm::FULL,

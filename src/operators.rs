@@ -122,6 +122,8 @@ pub struct FaceGeometry {
     pub high: Vec<Option<usize>>,
     /// the outlet pressure beyond a boundary unknown, if any
     pub outlet_pressure: Vec<f64>,
+    /// the solid pressure beyond a boundary unknown: the outlet's load on the grains, else 0
+    pub outlet_load: Vec<f64>,
 }
 
 impl FaceGeometry {
@@ -133,11 +135,13 @@ impl FaceGeometry {
             low: vec![None; n],
             high: vec![None; n],
             outlet_pressure: vec![0.0; n],
+            outlet_load: vec![0.0; n],
         };
         let outlet_p = |w: Wall| match w {
-            Wall::Outlet { pressure } => pressure,
+            Wall::Outlet { pressure, .. } => pressure,
             _ => 0.0,
         };
+        let load = |w: Wall| w.load().unwrap_or(0.0);
         for (d, f) in dofs.faces.iter().enumerate() {
             match *f {
                 DofFace::X { i, j } => {
@@ -147,9 +151,11 @@ impl FaceGeometry {
                     g.high[d] = grid.x.cell_above_face(i).map(|ic| grid.cell(ic, j));
                     if g.low[d].is_none() {
                         g.outlet_pressure[d] = outlet_p(bc.left);
+                        g.outlet_load[d] = load(bc.left);
                     }
                     if g.high[d].is_none() {
                         g.outlet_pressure[d] = outlet_p(bc.right);
+                        g.outlet_load[d] = load(bc.right);
                     }
                 }
                 DofFace::Y { i, j } => {
@@ -159,9 +165,11 @@ impl FaceGeometry {
                     g.high[d] = (j < grid.ny()).then(|| grid.cell(i, j));
                     if j == 0 {
                         g.outlet_pressure[d] = outlet_p(bc.bottom);
+                        g.outlet_load[d] = load(bc.bottom);
                     }
                     if j == grid.ny() {
                         g.outlet_pressure[d] = outlet_p(bc.top);
+                        g.outlet_load[d] = load(bc.top);
                     }
                 }
             }
@@ -174,6 +182,15 @@ impl FaceGeometry {
         for d in 0..self.length.len() {
             let pl = self.low[d].map_or(self.outlet_pressure[d], |c| p[c]);
             let pr = self.high[d].map_or(self.outlet_pressure[d], |c| p[c]);
+            out[d] = self.length[d] * (pr - pl);
+        }
+    }
+    /// `(G p)_d` of a solid pressure: the outlet's load beyond a boundary unknown (0 without one:
+    /// a free surface of the grains).
+    pub fn grad_solid(&self, p: &[f64], out: &mut [f64]) {
+        for d in 0..self.length.len() {
+            let pl = self.low[d].map_or(self.outlet_load[d], |c| p[c]);
+            let pr = self.high[d].map_or(self.outlet_load[d], |c| p[c]);
             out[d] = self.length[d] * (pr - pl);
         }
     }
@@ -294,7 +311,10 @@ mod tests {
 
     fn open_top() -> Boundaries {
         let mut b = Boundaries::closed_box();
-        b.top = Wall::Outlet { pressure: 0.0 };
+        b.top = Wall::Outlet {
+            pressure: 0.0,
+            load: None,
+        };
         b
     }
 

@@ -920,8 +920,10 @@ impl Scene {
                 ));
             }
         }
-        let bc = self.boundaries()?;
-        let _ = bc;
+        if s.two_phase.is_none() {
+            // the dry model's own checks (a load on the grains' walls)
+            self.model()?;
+        }
         let grid = self.grid()?;
         let _ = grid;
         // the two-phase constants, walls and probes
@@ -938,7 +940,7 @@ impl Scene {
     pub fn boundaries_of(&self, b: &BoundarySpec, tname: &str) -> Result<Boundaries> {
         let f = self.file.as_path();
         let wall = |key: &str, v: &toml::Value| -> Result<Wall> {
-            let allowed = "one of \"no_slip\", \"free_slip\", \"outlet\", \"periodic\", or a table { kind = \"no_slip\", velocity = U } / { kind = \"outlet\", pressure = p }";
+            let allowed = "one of \"no_slip\", \"free_slip\", \"outlet\", \"periodic\", or a table { kind = \"no_slip\", velocity = U } / { kind = \"outlet\", pressure = p, load = q }";
             let (kind, table) = match v {
                 toml::Value::String(s) => (s.as_str(), None),
                 toml::Value::Table(t) => match t.get("kind") {
@@ -973,7 +975,7 @@ impl Scene {
             if let Some(t) = table {
                 let ok: &[&str] = match kind {
                     "no_slip" => &["kind", "velocity"],
-                    "outlet" => &["kind", "pressure"],
+                    "outlet" => &["kind", "pressure", "load"],
                     _ => &["kind"],
                 };
                 if let Some(k) = t.keys().find(|k| !ok.contains(&k.as_str())) {
@@ -993,9 +995,25 @@ impl Scene {
                     velocity: num("velocity")?,
                 }),
                 "free_slip" => Ok(Wall::FreeSlip),
-                "outlet" => Ok(Wall::Outlet {
-                    pressure: num("pressure")?,
-                }),
+                "outlet" => {
+                    let load = match table.and_then(|t| t.get("load")) {
+                        None => None,
+                        Some(toml::Value::Float(x)) if x.is_finite() && *x >= 0.0 => Some(*x),
+                        Some(toml::Value::Integer(i)) if *i >= 0 => Some(*i as f64),
+                        Some(other) => {
+                            return Err(value_err(
+                                f,
+                                &format!("{tname}.{key}.load"),
+                                other,
+                                "must be a finite number >= 0 (Pa): the normal stress on the grains beyond the outlet",
+                            ));
+                        }
+                    };
+                    Ok(Wall::Outlet {
+                        pressure: num("pressure")?,
+                        load,
+                    })
+                }
                 "periodic" => Ok(Wall::Periodic),
                 other => Err(value_err(
                     f,
@@ -1087,8 +1105,25 @@ impl Scene {
         let grid = self.grid()?;
         let solid_bc = self.boundaries()?;
         let fluid_bc = match &tp.fluid_boundary {
-            Some(b) => self.boundaries_of(b, "two_phase.fluid_boundary")?,
-            None => solid_bc,
+            Some(b) => {
+                let fb = self.boundaries_of(b, "two_phase.fluid_boundary")?;
+                if let Some((side, _)) = fb.iter().find(|(_, w)| w.load().is_some()) {
+                    return Err(value_err(
+                        f,
+                        &format!("two_phase.fluid_boundary.{}", side_key(side)),
+                        "(load)",
+                        "a load acts on the grains: give it in [boundary], not on the fluid's walls",
+                    ));
+                }
+                fb
+            }
+            // the fluid sees the outlet, not the load on the grains
+            None => Boundaries {
+                left: without_load(solid_bc.left),
+                right: without_load(solid_bc.right),
+                bottom: without_load(solid_bc.bottom),
+                top: without_load(solid_bc.top),
+            },
         };
         let a = s.gravity.slope_deg.to_radians();
         let gravity = [s.gravity.g * a.sin(), -s.gravity.g * a.cos()];
@@ -1141,6 +1176,15 @@ impl Scene {
     /// The physics and numerics of the scene.
     pub fn model(&self) -> Result<Model> {
         let s = &self.spec;
+        let bc = self.boundaries()?;
+        if let Some((side, _)) = bc.iter().find(|(_, w)| w.load().is_some()) {
+            return Err(value_err(
+                self.file.as_path(),
+                &format!("boundary.{}.load", side_key(side)),
+                "(load)",
+                "a load on the grains needs a two-phase scene ([two_phase]); the dry model has one pressure",
+            ));
+        }
         let a = s.gravity.slope_deg.to_radians();
         let gravity = [s.gravity.g * a.sin(), -s.gravity.g * a.cos()];
         let fluid = Fluid {
@@ -1170,7 +1214,7 @@ impl Scene {
             });
         Ok(Model {
             grid: self.grid()?,
-            bc: self.boundaries()?,
+            bc,
             gravity,
             fluid,
             grains,
@@ -1431,5 +1475,27 @@ mod tests {
         let b = build_axis(&spec, 2, false, Path::new("m"), "x").unwrap();
         assert_eq!(b.n(), 16);
         assert!((b.w(9) / b.w(8) - 1.2f64.sqrt()).abs() < 1e-12);
+    }
+}
+
+/// The key of a side in a boundary table.
+fn side_key(side: crate::boundary::Side) -> &'static str {
+    use crate::boundary::Side;
+    match side {
+        Side::Left => "left",
+        Side::Right => "right",
+        Side::Bottom => "bottom",
+        Side::Top => "top",
+    }
+}
+
+/// The same wall without a load on the grains (the fluid's view of it).
+fn without_load(w: Wall) -> Wall {
+    match w {
+        Wall::Outlet { pressure, .. } => Wall::Outlet {
+            pressure,
+            load: None,
+        },
+        other => other,
     }
 }

@@ -256,7 +256,10 @@ mod tests {
         let ya = crate::grid::Axis::from_nodes(vec![0.0, 0.2, 0.3, 0.5, 0.9], false).unwrap();
         let g = Grid::new(xa, ya).unwrap();
         let mut bc = Boundaries::closed_box();
-        bc.top = Wall::Outlet { pressure: 0.0 };
+        bc.top = Wall::Outlet {
+            pressure: 0.0,
+            load: None,
+        };
         let dofs = FaceDofs::new(&g, &bc);
         let s = StrainOperator::new(&g, &bc, &dofs);
         // u = 0.3 x y-ish fields vanish on walls only approximately; test interior rates

@@ -808,6 +808,26 @@ fn two_phase_walls_of_the_phases_must_share_the_normal_condition() {
 }
 
 #[test]
+fn a_load_on_the_grains_in_the_wrong_place() {
+    // negative, on the fluid's walls, in a dry scene
+    scene_case(
+        &base_scene(),
+        &["boundary.top={kind=\"outlet\",load=-5.0}"],
+        &["key `boundary.top.load` = -5", "finite number >= 0 (Pa)"],
+    );
+    scene_case(
+        &base_scene(),
+        &["boundary.top={kind=\"outlet\",load=5.0}"],
+        &["key `boundary.top.load`", "needs a two-phase scene"],
+    );
+    two_phase_case(
+        "phi_contact = 0.5",
+        "phi_contact = 0.5\nfluid_boundary = { left = \"free_slip\", right = \"free_slip\", bottom = \"no_slip\", top = { kind = \"outlet\", load = 10.0 } }",
+        &["two_phase.fluid_boundary.top", "acts on the grains"],
+    );
+}
+
+#[test]
 fn two_phase_tilted_tank_without_periodic_sides() {
     // the settling box has walls left and right: a tank's gradient along x has no meaning there
     two_phase_case(

@@ -193,7 +193,10 @@ fn rondon_loose_column_explore() {
     let (lx, ly, ny) = (0.25, 0.08, nx * 24 / 75);
     let grid = Grid::uniform(lx, ly, nx, ny, false).unwrap();
     let mut bc = Boundaries::closed_box();
-    bc.top = Wall::Outlet { pressure: 0.0 };
+    bc.top = Wall::Outlet {
+        pressure: 0.0,
+        load: None,
+    };
     let k_p: f64 = std::env::var("K_P").map_or(1e-3, |v| v.parse().unwrap());
     let mut phys = beads(k_p, 1e-4);
     if std::env::var("CLOSURE").is_ok_and(|c| c == "tan_psi") {

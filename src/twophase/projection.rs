@@ -157,7 +157,10 @@ mod tests {
         for outlet in [false, true] {
             let mut bc = Boundaries::closed_box();
             if outlet {
-                bc.top = Wall::Outlet { pressure: 0.0 };
+                bc.top = Wall::Outlet {
+                    pressure: 0.0,
+                    load: None,
+                };
             }
             let g = Grid::uniform(1.0, 0.6, 10, 6, false).unwrap();
             let dofs = FaceDofs::new(&g, &bc);

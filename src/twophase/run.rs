@@ -135,7 +135,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         .ok_or_else(|| Error::Other("the scene has no [two_phase] table".into()))?;
     let grid = model.grid.clone();
     let p_top = match model.fluid_bc.top {
-        crate::boundary::Wall::Outlet { pressure } => pressure,
+        crate::boundary::Wall::Outlet { pressure, .. } => pressure,
         _ => 0.0,
     };
     let mut st = TwoPhaseStepper::new(model, scene.spec.numerics)?;

@@ -37,8 +37,12 @@
 //!    the closure gives one at the iterate's rate (`div v_k < T + P / lambda`), else its `p_s` and
 //!    closure are zero; a cell at `phi_max` gets `lambda = eta_max`, `T >= 0` (it cannot compact);
 //! 3. the closure as an augmented Lagrangian of its target rate: with `r = min(lambda, max(eta_s,
-//!    eta_f, r_i))` (`r_i` = 10 times the grains' inertial stiffness in the projection, `A_c /
-//!    (G^T A_vv G)_cc`, so that a packing whose p_s fell to zero is not left with `r = eta_f`)
+//!    eta_f, r_i, lambda_c))` (`r_i` = 10 times the grains' inertial stiffness in the projection, `A_c /
+//!    (G^T A_vv G)_cc`, so that a packing whose p_s fell to zero is not left with `r = eta_f`;
+//!    `lambda_c` the implicit elastic part of the critical pressure, so that a contact branch is
+//!    imposed in one pass: without it a frictionless packing on the contact branch, where `eta_s
+//!    = 0`, needed 20-40 passes and with 4 its Terzaghi consolidation was 4-98 % off,
+//!    validation/terzaghi)
 //!    and `T' = T + (P - p_s,k) / lambda` (the rate the closure gives at the iterate's
 //!    pressure; `T' = T` where `lambda` is the cap), both the predictor and the projection impose
 //!
@@ -292,7 +296,8 @@ pub struct EnergyAccount {
     pub fluid_viscous: f64,
     /// `-int int p_c div v`: the energy stored in (or released from) the critical state
     pub critical_work: f64,
-    /// work of the outlet pressure on the mixture flux leaving the domain
+    /// work of the outlet pressure on the mixture flux leaving the domain, and of an outlet's
+    /// load on the grains crossing it
     pub outlet_work: f64,
     /// work done by gravity on both phases, `int sum m g.v dt` (with the potential energy from the
     /// transported phi, the difference measures the mismatch of momentum and transport)
@@ -1069,7 +1074,7 @@ impl TwoPhaseStepper {
                     continue;
                 }
                 // the closure p_s = P - lambda (div v - T) as the augmented Lagrangian of its
-                // target rate: with r = min(lambda, max(eta_s, eta_f, r_i)) and the rate the closure
+                // target rate: with r = min(lambda, max(eta_s, eta_f, r_i, lambda_c)) and the rate the closure
                 // gives at the iterate's pressure, T' = T + (P - p_s,k) / lambda, both the
                 // predictor and the projection impose p_s = p_s,k - r (div v - T'); the passes
                 // update p_s,k, and a converged one has div v = T' (the closure itself). Where
@@ -1079,7 +1084,7 @@ impl TwoPhaseStepper {
                 // is small (a packing whose p_s fell to zero); a numerical weight, not a
                 // regularisation: the converged closure does not depend on it (finding 12)
                 let r_inertia = AL_FLOOR * self.cell_area[k] / kappa_v[k].max(f64::MIN_POSITIVE);
-                let r = c.lambda[k].min(c.eta_s[k].max(ph.eta_f).max(r_inertia));
+                let r = c.lambda[k].min(c.eta_s[k].max(ph.eta_f).max(r_inertia).max(c.lambda_c[k]));
                 // (at an end of the graph, lambda is the cap and the rate itself is imposed)
                 let t_al = if c.lambda[k] >= ph.eta_max {
                     c.target[k]
@@ -1107,7 +1112,7 @@ impl TwoPhaseStepper {
             let mut rhs = rhs_base.clone();
             self.geo.grad_p(&pf_k, &mut gp);
             let mut gpc = vec![0.0; n];
-            self.geo.grad_increment(p_eff.as_slice(), &mut gpc);
+            self.geo.grad_solid(p_eff.as_slice(), &mut gpc);
             for d in 0..n {
                 rhs[d] -= gpc[d] + phi_e[d] * gp[d];
                 rhs[n + d] -= (1.0 - phi_d[d]) * gp[d];
@@ -1302,6 +1307,8 @@ impl TwoPhaseStepper {
                 if outl != 0.0 {
                     let wflux = phi_d[d] * xv_k[d] + (1.0 - phi_d[d]) * xu_k[d];
                     pw -= outl * self.geo.outlet_pressure[d] * self.geo.length[d] * wflux;
+                    // and the load's on the grains (their phase velocity: p_s is a phase stress)
+                    pw -= outl * self.geo.outlet_load[d] * self.geo.length[d] * xv_k[d];
                 }
             }
             energy.outlet_work += dt * pw;
@@ -1339,6 +1346,13 @@ impl TwoPhaseStepper {
             for k in 0..nc {
                 w_raw += ps_raw[k] * div[k] * self.cell_area[k];
             }
+            // the power of a load beyond an outlet, -(G p_s)_d v_d of its boundary faces
+            let mut w_load = 0.0;
+            for d in 0..n {
+                let outl = self.geo.low[d].is_none() as i32 as f64
+                    - self.geo.high[d].is_none() as i32 as f64;
+                w_load += outl * self.geo.outlet_load[d] * self.geo.length[d] * xv_k[d];
+            }
             let w_visc = -(r[F_S_CELL as usize]
                 + r[F_S_NODE as usize]
                 + r[F_F_CELL as usize]
@@ -1347,7 +1361,8 @@ impl TwoPhaseStepper {
             energy.mass_kinetic += ke_mass;
             energy.pore_work += dt * w_pf;
             energy.tension_work += dt * (w_raw + wp);
-            energy.identity_residual += dt * (p_in - (w_g + w_adv + w_pf + w_raw + w_visc - pd));
+            energy.identity_residual +=
+                dt * (p_in - (w_g + w_adv + w_pf + w_raw + w_load + w_visc - pd));
         }
         let keep_prev = self.num.time_scheme == TimeScheme::Bdf2;
         let next = TwoPhaseState {
