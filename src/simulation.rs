@@ -178,7 +178,8 @@ const COLUMNS: &[&str] = &[
     "wall_s",
 ];
 
-pub(crate) fn cpu_and_rss() -> (f64, f64) {
+/// CPU seconds (user + system) of this process so far and its peak RSS (MB), from getrusage.
+pub fn cpu_and_rss() -> (f64, f64) {
     // SAFETY: getrusage writes into the struct we pass.
     unsafe {
         let mut r: libc::rusage = std::mem::zeroed();

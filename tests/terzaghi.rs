@@ -10,7 +10,10 @@
 //!
 //! * `Loaded`: a surcharge q = 50 Pa on the piston, without gravity (Terzaghi 1923);
 //! * `SelfWeight`: its own buoyant weight, gravity switched on, no surcharge (Gibson 1958, small
-//!   strain).
+//!   strain);
+//! * `Released`: compressed at t < 0 by a 50 Pa load (on the contact branch at p_s = 50 Pa) that
+//!   is taken off at t = 0: it swells, sucking fluid in (a negative excess pore pressure), no
+//!   gravity.
 //!
 //! The closure is the critical-pressure one, `div v = K_p gammadot (p_c(phi) - p_s)`, with the
 //! linear contact branch `p_c = p_contact (phi - phi_c) / (phi_max - phi)` past phi_c (slope
@@ -28,7 +31,7 @@
 //!   mixture flux  phi v + (1 - phi) u = 0                          (impermeable bottom)
 //!   fluid         0 = -(1 - phi) dp'/dy - beta (u - v) + d/dy(4/3 eta_f (1 - phi) du/dy)
 //!   total stress  p_s + p' = q + Delta rho g phi (h - y) =: W(y)   (constant in time)
-//!   closure       p_s = M e_-  ...  p_s = -M e - lambda de/dt,      M = phi_c M_c, lambda = 1/(K_p gammadot_reg)
+//!   closure       p_s = -M e - lambda de/dt,   M = phi_c M_c,   lambda = 1 / (K_p gammadot_reg)
 //! ```
 //!
 //! With `beta = 18 eta_f phi / (d^2 (1 - phi)^xi)` (Richardson-Zaki, Re_p -> 0) the first two give
@@ -51,14 +54,18 @@
 //!
 //! ```text
 //!   p'(y, t) = sum_n w_n / (1 + Lambda_n) cos(k_n y) exp(-c_n t),   Lambda_n = lambda kappa_n k_n^2,
-//!   w_n = 2 q (-1)^n / (h k_n) + 2 Delta rho g phi / (h k_n^2).
+//!   w_n = 2 q (-1)^n / (h k_n) + 2 Delta rho g phi / (h k_n^2),
 //! ```
+//!
+//! with q the change of the surcharge at t = 0 (-50 Pa for `Released`, whose modulus at phi_0 =
+//! phi_c + 2.0e-4 is that at phi_c to 0.13 %).
 //!
 //! Here `Lambda_0 = 1.6e-5` and `l^2 k_0^2 = 3e-5`; `c_v = M kappa` sets `T_v = h^2 / c_v = 0.1 s`.
 //! The I-number law keeps the rate-dependent part of `p_c` (`rho_s (gammadot d)^2 / I_eq^2`, 0.01
 //! Pa at the join with `margin = 0.05`) 4000 times below the load, and `gammadot_reg = 1` 1/s
-//! keeps `lambda` constant (the compaction's own shear rate, `2/sqrt(3) |de/dt|`, stays below
-//! 0.05 1/s after the first steps).
+//! keeps `lambda` near its constant value (the compaction's own shear rate, `2/sqrt(3) |de/dt|`,
+//! reaches a few tenths of 1/s near the drained top in the first 0.01 T_v; lambda then changes by
+//! some per cent, in a term that is 1.6e-5 of the modulus's).
 
 use jackson2d::boundary::{Boundaries, Wall};
 use jackson2d::field::CellField;
@@ -87,15 +94,31 @@ const GAMMADOT_REG: f64 = 1.0;
 enum Case {
     Loaded,
     SelfWeight,
+    Released,
 }
 
 impl Case {
-    /// (surcharge q in Pa, gravity in m/s2)
+    /// (surcharge q in Pa during the run, gravity in m/s2)
     fn load(self) -> (f64, f64) {
         match self {
             Case::Loaded => (50.0, 0.0),
             Case::SelfWeight => (0.0, G),
+            Case::Released => (0.0, 0.0),
         }
+    }
+    /// the solid pressure (Pa) the packing carries at t = 0: `Released` starts compressed by a
+    /// 50 Pa load that is taken off at t = 0 (it swells, sucking fluid in)
+    fn prestress(self) -> f64 {
+        match self {
+            Case::Released => 50.0,
+            _ => 0.0,
+        }
+    }
+    /// the initial packing: on the contact branch at the prestress,
+    /// `p_contact (phi - phi_c) / (phi_max - phi) = p0`
+    fn phi0(self) -> f64 {
+        let (p0, pc) = (self.prestress(), M / PHI_C * SPAN);
+        (p0 * (PHI_C + SPAN) + pc * PHI_C) / (pc + p0)
     }
 }
 
@@ -155,7 +178,8 @@ impl Series {
         let (q, g) = case.load();
         let kappa = ph.d.powi(2) * (1.0 - PHI_C).powi(3) / (18.0 * ph.eta_f * PHI_C);
         Self {
-            q,
+            // the change of the total stress at t = 0
+            q: q - case.prestress(),
             gw: (ph.rho_s - ph.rho_f) * g * PHI_C,
             kappa,
             ell2: 4.0 / 3.0 * ph.eta_f * PHI_C * kappa / (1.0 - PHI_C),
@@ -168,7 +192,7 @@ impl Series {
     }
     /// the total stress at the bottom, q + Delta rho g phi h (Pa): the scale of the errors
     fn w0(&self) -> f64 {
-        self.q + self.gw * H
+        self.q.abs() + self.gw * H
     }
     /// `(p'(y, t), mean of p' over the layer)`
     fn eval(&self, y: f64, t: f64) -> (f64, f64) {
@@ -233,9 +257,10 @@ fn consolidate(case: Case, n: usize, dt_frac: f64, passes: usize) -> Measured {
     };
     let model = TwoPhaseModel::new(grid.clone(), bc, fluid_bc, [0.0, -g], ph).unwrap();
     let mut st = TwoPhaseStepper::new(model, num).unwrap();
-    let phi = CellField::constant(&grid, PHI_C);
+    let phi = CellField::constant(&grid, case.phi0());
     let (pf0, _) = st.rest_pressures(&phi, 0.0);
-    let mut s = TwoPhaseState::at_rest(&grid, phi, pf0.clone(), CellField::zeros(&grid));
+    let ps0 = CellField::constant(&grid, case.prestress());
+    let mut s = TwoPhaseState::at_rest(&grid, phi, pf0.clone(), ps0);
     let series = Series::new(case);
     let (tv, w0) = (series.t_v(), series.w0());
     let vol0 = s.phi.integral(&grid);
@@ -286,44 +311,22 @@ fn consolidate(case: Case, n: usize, dt_frac: f64, passes: usize) -> Measured {
     m
 }
 
-/// CPU seconds of this process (user + system), from /proc/self/stat.
+/// CPU seconds of this process (user + system).
 fn cpu_time() -> f64 {
-    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let f: Vec<&str> = stat
-        .rsplit_once(')')
-        .map_or(vec![], |(_, r)| r.split_whitespace().collect());
-    let tick = 100.0;
-    let get = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    (get(11) + get(12)) / tick
+    jackson2d::simulation::cpu_and_rss().0
 }
 
 fn check(case: Case, m: &Measured) {
     println!("{case:?}, 16 cells, dt = 0.004 T_v: {m:?}");
-    assert!(
-        m.base < 1e-2,
-        "{case:?}: bottom pore pressure off the series by {:.2e} W",
-        m.base
-    );
-    assert!(
-        m.profile < 1e-2,
-        "{case:?}: profile off by {:.2e} W",
-        m.profile
-    );
-    assert!(
-        m.mean < 5e-3,
-        "{case:?}: mean excess off by {:.2e} W",
-        m.mean
-    );
-    assert!(
-        m.total < 1e-3,
-        "{case:?}: p_s + p' off the total stress by {:.2e} W",
-        m.total
-    );
-    assert!(
-        m.mass < 1e-13,
-        "{case:?}: grain volume off by {:.2e}",
-        m.mass
-    );
+    for (what, value, tol) in [
+        ("bottom pore pressure off the series (of W)", m.base, 1e-2),
+        ("profile off the series (of W)", m.profile, 1e-2),
+        ("mean excess off the series (of W)", m.mean, 5e-3),
+        ("p_s + p' off the total stress (of W)", m.total, 1e-3),
+        ("grain volume off (relative)", m.mass, 1e-13),
+    ] {
+        assert!(value < tol, "{case:?}: {what}: {value:.2e} >= {tol:.0e}");
+    }
     // the budget may fall (the backward-Euler elastic part of the closure dissipates), not rise
     assert!(
         m.energy < 1e-4 && m.energy > -1e-2,
@@ -345,13 +348,18 @@ fn a_layer_under_its_own_weight_consolidates_as_gibson_says() {
     );
 }
 
+#[test]
+fn a_released_layer_swells_as_terzaghi_says() {
+    check(Case::Released, &consolidate(Case::Released, 16, 0.004, 4));
+}
+
 /// The convergence tables of validation/terzaghi/README.md: in space at dt = 5e-4 T_v, in time
 /// with 32 cells, both cases.
 #[test]
 #[ignore]
 fn terzaghi_convergence() {
     let order = |a: f64, b: f64| (a / b).log2();
-    for case in [Case::Loaded, Case::SelfWeight] {
+    for case in [Case::Loaded, Case::SelfWeight, Case::Released] {
         println!("{case:?}, space (dt = 5e-4 T_v): cells | base | profile | mean | steps | CPU s");
         let runs: Vec<(usize, Measured)> = [8, 16, 32]
             .into_iter()
@@ -377,7 +385,7 @@ fn terzaghi_convergence() {
                 "{case:?}: mean error not second order in space"
             ),
             // a floor of 8e-4 W in the mean at every resolution (validation/terzaghi/README.md)
-            Case::SelfWeight => assert!(m32.mean < 2e-3 && m32.base < 2e-3),
+            Case::SelfWeight | Case::Released => assert!(m32.mean < 2e-3 && m32.base < 2e-3),
         }
         println!("{case:?}, time (32 cells): dt/T_v | base | profile | mean | steps | CPU s");
         let runs: Vec<(f64, Measured)> = [8e-3, 4e-3, 2e-3, 1e-3]
@@ -408,6 +416,7 @@ fn terzaghi_convergence() {
 fn explore() {
     let case = match std::env::var("CASE").as_deref() {
         Ok("self") => Case::SelfWeight,
+        Ok("released") => Case::Released,
         _ => Case::Loaded,
     };
     let n: usize = std::env::var("N").map_or(32, |v| v.parse().unwrap());
