@@ -72,6 +72,18 @@ pub enum Side {
     Top,
 }
 
+impl Side {
+    /// The side's key in a boundary table (`left`, `right`, `bottom`, `top`).
+    pub fn key(self) -> &'static str {
+        match self {
+            Side::Left => "left",
+            Side::Right => "right",
+            Side::Bottom => "bottom",
+            Side::Top => "top",
+        }
+    }
+}
+
 /// The four sides.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Boundaries {
@@ -118,10 +130,6 @@ impl Boundaries {
             }
         }
         Ok(())
-    }
-    /// True if some side is an outlet with a load on the grains.
-    pub fn has_load(&self) -> bool {
-        self.iter().any(|(_, w)| w.load().is_some())
     }
     pub fn periodic_x(&self) -> bool {
         self.left == Wall::Periodic

@@ -1110,7 +1110,7 @@ impl Scene {
                 if let Some((side, _)) = fb.iter().find(|(_, w)| w.load().is_some()) {
                     return Err(value_err(
                         f,
-                        &format!("two_phase.fluid_boundary.{}", side_key(side)),
+                        &format!("two_phase.fluid_boundary.{}", side.key()),
                         "(load)",
                         "a load acts on the grains: give it in [boundary], not on the fluid's walls",
                     ));
@@ -1180,7 +1180,7 @@ impl Scene {
         if let Some((side, _)) = bc.iter().find(|(_, w)| w.load().is_some()) {
             return Err(value_err(
                 self.file.as_path(),
-                &format!("boundary.{}.load", side_key(side)),
+                &format!("boundary.{}.load", side.key()),
                 "(load)",
                 "a load on the grains needs a two-phase scene ([two_phase]); the dry model has one pressure",
             ));
@@ -1475,17 +1475,6 @@ mod tests {
         let b = build_axis(&spec, 2, false, Path::new("m"), "x").unwrap();
         assert_eq!(b.n(), 16);
         assert!((b.w(9) / b.w(8) - 1.2f64.sqrt()).abs() < 1e-12);
-    }
-}
-
-/// The key of a side in a boundary table.
-fn side_key(side: crate::boundary::Side) -> &'static str {
-    use crate::boundary::Side;
-    match side {
-        Side::Left => "left",
-        Side::Right => "right",
-        Side::Bottom => "bottom",
-        Side::Top => "top",
     }
 }
 
