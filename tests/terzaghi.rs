@@ -410,18 +410,3 @@ fn terzaghi_convergence() {
         );
     }
 }
-
-#[test]
-#[ignore]
-fn explore() {
-    let case = match std::env::var("CASE").as_deref() {
-        Ok("self") => Case::SelfWeight,
-        Ok("released") => Case::Released,
-        _ => Case::Loaded,
-    };
-    let n: usize = std::env::var("N").map_or(32, |v| v.parse().unwrap());
-    let dtf: f64 = std::env::var("DTF").map_or(0.002, |v| v.parse().unwrap());
-    let passes: usize = std::env::var("PASSES").map_or(20, |v| v.parse().unwrap());
-    let m = consolidate(case, n, dtf, passes);
-    println!("{case:?} N {n} dt/T_v {dtf} passes {passes}: {m:?}");
-}
