@@ -2,6 +2,9 @@
 //!
 //! * [`poiseuille`]: plane Poiseuille flow between walls at y = 0 and y = h driven by a body
 //!   force per unit volume `f`: `u = f y (h - y) / (2 eta)`.
+//! * [`poiseuille_slip`]: the same flow with Navier slip, `u = l_0 u'` at y = 0 and
+//!   `u = -l_1 u'` at y = h (slip lengths `l_0`, `l_1`):
+//!   `u = f (-y^2 + A y + l_0 A) / (2 eta)`, `A = h (h + 2 l_1) / (h + l_0 + l_1)`.
 //! * [`couette_startup`]: a plate at y = h set moving at U at t = 0 over a fluid at rest with a
 //!   fixed wall at y = 0 (kinematic viscosity nu):
 //!   `u = U y/h - (2U/pi) sum_n (-1)^{n+1}/n sin(n pi y/h) exp(-nu n^2 pi^2 t/h^2)`.
@@ -18,6 +21,12 @@
 /// Plane Poiseuille velocity.
 pub fn poiseuille(y: f64, h: f64, f: f64, eta: f64) -> f64 {
     f * y * (h - y) / (2.0 * eta)
+}
+
+/// Plane Poiseuille velocity with Navier slip lengths `l0` (at y = 0) and `l1` (at y = h).
+pub fn poiseuille_slip(y: f64, h: f64, f: f64, eta: f64, l0: f64, l1: f64) -> f64 {
+    let a = h * (h + 2.0 * l1) / (h + l0 + l1);
+    f * (-y * y + a * y + l0 * a) / (2.0 * eta)
 }
 
 /// Start-up Couette velocity (series summed until the terms are below 1e-16 U).

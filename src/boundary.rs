@@ -4,6 +4,8 @@
 //! |---|---|---|---|
 //! | `NoSlip { velocity }` | 0 | = `velocity` (a moving lid or belt) | zero normal gradient |
 //! | `FreeSlip` | 0 | zero shear stress | zero normal gradient |
+//! | `Navier { slip_length }` | 0 | slip: `tau = eta u_w / slip_length` | zero normal gradient |
+//! | `Coulomb { friction, slip_reg }` | 0 | slip: `tau = friction p u_w / sqrt(u_w^2 + slip_reg^2)` | zero normal gradient |
 //! | `Outlet { pressure, load }` | unknown (from continuity) | zero shear stress | `p = pressure` |
 //! | `Periodic` | wraps | wraps | wraps |
 //!
@@ -18,6 +20,13 @@
 //! porous piston on a consolidating layer, in the frame of the boundary: the Terzaghi case of
 //! validation/terzaghi.
 //! Periodic applies to the x-direction only (left and right together).
+//!
+//! The two friction walls (Navier slip, Coulomb friction: Bouchut et al. 2016, source 000) let the
+//! tangential velocity at the wall `u_w` differ from the wall's (0): the shear stress there is a
+//! friction law of the slip, `tau = k(u_w) u_w`. Navier's `k = eta / slip_length` (000's `k_b`
+//! for a phase of viscosity `eta`); Coulomb's `k = friction p / sqrt(u_w^2 + slip_reg^2)`, `p` the
+//! normal stress of the grains on the wall and `slip_reg` the regularisation of `v / |v|`.
+//! [`crate::wall_friction`] eliminates `u_w` node by node.
 
 use crate::error::{Error, Result};
 
@@ -28,6 +37,15 @@ pub enum Wall {
     NoSlip { velocity: f64 },
     /// Impermeable wall without shear stress (symmetry plane).
     FreeSlip,
+    /// Impermeable wall with Navier slip: shear stress `eta u_w / slip_length` (m; 0 is no-slip).
+    Navier { slip_length: f64 },
+    /// Impermeable wall with regularised Coulomb friction on the grains: shear stress
+    /// `friction p u_w / sqrt(u_w^2 + slip_reg^2)` (`slip_reg` in m/s; `None`: the scene's
+    /// `gammadot_reg` times the half cell at the wall).
+    Coulomb {
+        friction: f64,
+        slip_reg: Option<f64>,
+    },
     /// Open boundary at the prescribed pressure (Pa), traction free; with `load` (Pa) the grains
     /// pass it and feel that normal stress beyond it (two-phase only).
     Outlet { pressure: f64, load: Option<f64> },
@@ -40,10 +58,29 @@ impl Wall {
     pub fn is_outlet(&self) -> bool {
         matches!(self, Wall::Outlet { .. })
     }
-    /// True for an impermeable wall (no-slip or free-slip).
+    /// True for an impermeable wall (no-slip, free-slip, Navier or Coulomb).
     #[inline]
     pub fn is_wall(&self) -> bool {
-        matches!(self, Wall::NoSlip { .. } | Wall::FreeSlip)
+        matches!(
+            self,
+            Wall::NoSlip { .. } | Wall::FreeSlip | Wall::Navier { .. } | Wall::Coulomb { .. }
+        )
+    }
+    /// True for a wall with a friction law on the slip (Navier or Coulomb).
+    #[inline]
+    pub fn is_friction(&self) -> bool {
+        matches!(self, Wall::Navier { .. } | Wall::Coulomb { .. })
+    }
+    /// The tangential velocity the strain rows take at the wall: the wall's own for no-slip, 0
+    /// for a friction wall (whose slip [`crate::wall_friction`] then eliminates), none where the
+    /// shear stress is zero.
+    #[inline]
+    pub fn tangential_velocity(&self) -> Option<f64> {
+        match self {
+            Wall::NoSlip { velocity } => Some(*velocity),
+            Wall::Navier { .. } | Wall::Coulomb { .. } => Some(0.0),
+            _ => None,
+        }
     }
     /// The solid pressure (Pa) beyond a loaded outlet, if the wall is one.
     #[inline]
@@ -57,6 +94,8 @@ impl Wall {
         match self {
             Wall::NoSlip { .. } => "no_slip",
             Wall::FreeSlip => "free_slip",
+            Wall::Navier { .. } => "navier",
+            Wall::Coulomb { .. } => "coulomb",
             Wall::Outlet { .. } => "outlet",
             Wall::Periodic => "periodic",
         }
@@ -116,6 +155,25 @@ impl Boundaries {
                     )));
                 }
             }
+            if let Wall::Navier { slip_length } = w {
+                if !(slip_length.is_finite() && slip_length >= 0.0) {
+                    return Err(Error::Boundary(format!(
+                        "{side:?}: slip_length must be a finite number >= 0 (m)"
+                    )));
+                }
+            }
+            if let Wall::Coulomb { friction, slip_reg } = w {
+                if !(friction.is_finite() && friction >= 0.0) {
+                    return Err(Error::Boundary(format!(
+                        "{side:?}: friction must be a finite number >= 0"
+                    )));
+                }
+                if slip_reg.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
+                    return Err(Error::Boundary(format!(
+                        "{side:?}: slip_reg must be a finite number > 0 (m/s)"
+                    )));
+                }
+            }
             if let Wall::Outlet { pressure, load } = w {
                 if !pressure.is_finite() {
                     return Err(Error::Boundary(format!(
@@ -154,6 +212,10 @@ impl Boundaries {
     /// True when some side is an outlet (the pressure level is then fixed by it).
     pub fn has_outlet(&self) -> bool {
         self.iter().any(|(_, w)| w.is_outlet())
+    }
+    /// True when some side is a friction wall (Navier or Coulomb).
+    pub fn has_friction(&self) -> bool {
+        self.iter().any(|(_, w)| w.is_friction())
     }
     /// The lid-driven cavity and closed tanks: walls everywhere.
     pub fn closed_box() -> Self {

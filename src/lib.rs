@@ -21,6 +21,7 @@ pub mod strain;
 pub mod sweep;
 pub mod timestepper;
 pub mod twophase;
+pub mod wall_friction;
 pub mod writers;
 
 /// Use `threads` worker threads (0: all cores) for rayon and faer; returns the number set. The

@@ -1037,6 +1037,21 @@ impl SpdSolver {
             self.stats.add(&info);
             return Ok(info);
         }
+        // a right-hand side near the end of the exponent range (the pressure increment of a flow
+        // that has all but stopped changing: 1e-150 and falling) makes CG's inner products
+        // underflow to 0, which faer reports as a non-positive operator; the system is solved
+        // scaled by a power of two, which is exact (measured on the Navier-slip channel,
+        // validation/wall_friction: step 57 failed at t = 17.8 before)
+        let bmax = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if bmax.is_finite() && !(1e-100..=1e100).contains(&bmax) {
+            let e = (bmax.log2().floor() as i32).clamp(-1000, 1000);
+            let s = 2f64.powi(-e);
+            let bs: Vec<f64> = b.iter().map(|v| v * s).collect();
+            x.iter_mut().for_each(|v| *v *= s);
+            let out = self.solve(a, &bs, x);
+            x.iter_mut().for_each(|v| *v /= s);
+            return out;
+        }
         if !x.iter().all(|v| v.is_finite()) {
             x.iter_mut().for_each(|v| *v = 0.0);
         }

@@ -82,14 +82,16 @@ pub struct TermSet {
 
 impl TermSet {
     /// The stress terms of one phase whose unknowns start at `shift`: `2 eta D` (or `2 eta D'`) and
-    /// optionally `lambda tr(D) I`, weighed by the fields `[cell viscosity, node viscosity, bulk]`.
+    /// optionally `lambda tr(D) I`, weighed by the fields `[cell viscosity, node viscosity, bulk,
+    /// node viscosity on the friction walls]` (the last a field of its own so that the walls'
+    /// dissipation can be told from the bulk's; it may be the node field itself).
     pub fn push_stress(
         &mut self,
         grid: &Grid,
         strain: &StrainOperator,
         form: StressForm,
         shift: u32,
-        fields: [u8; 3],
+        fields: [u8; 4],
     ) {
         let terms = &mut self.terms;
         let mut push = |row: Row, field: u8, index: usize, weight: f64| {
@@ -132,7 +134,12 @@ impl TermSet {
             for i in 0..grid.nfx() {
                 let n = grid.node(i, j);
                 if let Some(r) = strain.dxy[n] {
-                    push(r, fields[1], n, 4.0 * grid.node_area(i, j));
+                    let field = if strain.friction[n] {
+                        fields[3]
+                    } else {
+                        fields[1]
+                    };
+                    push(r, field, n, 4.0 * grid.node_area(i, j));
                 }
             }
         }
@@ -212,7 +219,7 @@ impl ViscousOperator {
             strain,
             form,
             0,
-            [FIELD_ETA_CELL, FIELD_ETA_NODE, FIELD_BULK],
+            [FIELD_ETA_CELL, FIELD_ETA_NODE, FIELD_BULK, FIELD_ETA_NODE],
         );
         Self::from_terms(dofs.n(), set, form, split)
     }

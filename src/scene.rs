@@ -940,7 +940,7 @@ impl Scene {
     pub fn boundaries_of(&self, b: &BoundarySpec, tname: &str) -> Result<Boundaries> {
         let f = self.file.as_path();
         let wall = |key: &str, v: &toml::Value| -> Result<Wall> {
-            let allowed = "one of \"no_slip\", \"free_slip\", \"outlet\", \"periodic\", or a table { kind = \"no_slip\", velocity = U } / { kind = \"outlet\", pressure = p, load = q }";
+            let allowed = "one of \"no_slip\", \"free_slip\", \"outlet\", \"periodic\", or a table { kind = \"no_slip\", velocity = U } / { kind = \"outlet\", pressure = p, load = q } / { kind = \"navier\", slip_length = l } / { kind = \"coulomb\", friction = mu_w, slip_reg = u_r }";
             let (kind, table) = match v {
                 toml::Value::String(s) => (s.as_str(), None),
                 toml::Value::Table(t) => match t.get("kind") {
@@ -967,7 +967,12 @@ impl Scene {
                         other,
                         &format!(
                             "must be a finite number ({})",
-                            if name == "velocity" { "m/s" } else { "Pa" }
+                            match name {
+                                "velocity" | "slip_reg" => "m/s",
+                                "slip_length" => "m",
+                                "friction" => "a friction coefficient",
+                                _ => "Pa",
+                            }
                         ),
                     )),
                 }
@@ -976,6 +981,8 @@ impl Scene {
                 let ok: &[&str] = match kind {
                     "no_slip" => &["kind", "velocity"],
                     "outlet" => &["kind", "pressure", "load"],
+                    "navier" => &["kind", "slip_length"],
+                    "coulomb" => &["kind", "friction", "slip_reg"],
                     _ => &["kind"],
                 };
                 if let Some(k) = t.keys().find(|k| !ok.contains(&k.as_str())) {
@@ -995,6 +1002,61 @@ impl Scene {
                     velocity: num("velocity")?,
                 }),
                 "free_slip" => Ok(Wall::FreeSlip),
+                "navier" | "coulomb" => {
+                    let need = if kind == "navier" {
+                        "slip_length"
+                    } else {
+                        "friction"
+                    };
+                    let what = if kind == "navier" {
+                        "a finite number >= 0 (m): the slip length, shear stress eta u_w / slip_length"
+                    } else {
+                        "a finite number >= 0: the wall friction coefficient tan(delta), shear stress friction p_s at sliding"
+                    };
+                    let nonneg = |name: &str, what: &str| -> Result<Option<f64>> {
+                        match table.and_then(|t| t.get(name)) {
+                            None => Ok(None),
+                            Some(toml::Value::Float(x)) if x.is_finite() && *x >= 0.0 => {
+                                Ok(Some(*x))
+                            }
+                            Some(toml::Value::Integer(i)) if *i >= 0 => Ok(Some(*i as f64)),
+                            Some(other) => Err(value_err(
+                                f,
+                                &format!("{tname}.{key}.{name}"),
+                                other,
+                                &format!("must be {what}"),
+                            )),
+                        }
+                    };
+                    let Some(x) = nonneg(need, what)? else {
+                        return Err(value_err(
+                            f,
+                            &format!("{tname}.{key}.{need}"),
+                            "(missing)",
+                            &format!("a `{kind}` wall needs `{need}`: {what}"),
+                        ));
+                    };
+                    if kind == "navier" {
+                        Ok(Wall::Navier { slip_length: x })
+                    } else {
+                        let slip_reg = nonneg(
+                            "slip_reg",
+                            "a finite number > 0 (m/s): the slip velocity that regularises v/|v|",
+                        )?;
+                        if slip_reg == Some(0.0) {
+                            return Err(value_err(
+                                f,
+                                &format!("{tname}.{key}.slip_reg"),
+                                0.0,
+                                "must be a finite number > 0 (m/s): the slip velocity that regularises v/|v| (omit it for gammadot_reg times the half cell)",
+                            ));
+                        }
+                        Ok(Wall::Coulomb {
+                            friction: x,
+                            slip_reg,
+                        })
+                    }
+                }
                 "outlet" => {
                     let load = match table.and_then(|t| t.get("load")) {
                         None => None,
@@ -1115,9 +1177,19 @@ impl Scene {
                         "a load acts on the grains: give it in [boundary], not on the fluid's walls",
                     ));
                 }
+                if let Some((side, _)) = fb.iter().find(|(_, w)| matches!(w, Wall::Coulomb { .. }))
+                {
+                    return Err(value_err(
+                        f,
+                        &format!("two_phase.fluid_boundary.{}", side.key()),
+                        "\"coulomb\"",
+                        "Coulomb friction is a law of the grains' walls ([boundary]); the fluid's walls are \"no_slip\", \"free_slip\", \"navier\" or \"outlet\"",
+                    ));
+                }
                 fb
             }
-            // the fluid sees the outlet, not the load on the grains
+            // the fluid sees the outlet, not the load on the grains, and a no-slip wall where the
+            // grains have a Coulomb one (a rough wall for the fluid)
             None => Boundaries {
                 left: without_load(solid_bc.left),
                 right: without_load(solid_bc.right),
@@ -1479,12 +1551,15 @@ mod tests {
 }
 
 /// The same wall without a load on the grains (the fluid's view of it).
+/// The fluid's wall where the scene gives only the grains' one: an outlet without the grains'
+/// load, no-slip where the grains have Coulomb friction.
 fn without_load(w: Wall) -> Wall {
     match w {
         Wall::Outlet { pressure, .. } => Wall::Outlet {
             pressure,
             load: None,
         },
+        Wall::Coulomb { .. } => Wall::NoSlip { velocity: 0.0 },
         other => other,
     }
 }

@@ -10,7 +10,11 @@
 //! with `dxc_i`, `dyc_j` the distances between the centres on either side of the node. On a
 //! no-slip wall the tangential velocity is the wall's and the one-sided difference spans half a
 //! cell (`(u(i,0) - U_wall) / (dy_0/2)`); on a free-slip wall or an outlet the shear rate is zero
-//! (no row); a node where two walls meet carries no unknown and has no row.
+//! (no row); a node where two walls meet carries no unknown and has no row. On a friction wall
+//! (Navier, Coulomb) the node takes the no-slip row of a wall at rest, `u(i,0) / (dy_0/2)`: the
+//! rate across the half cell if the grains did not slip; [`crate::wall_friction`] eliminates the
+//! slip `u_w` into the node's viscosity, and the true rate, `(u(i,0) - u_w) / (dy_0/2)`, is the
+//! row's value times the node's scale `1 - u_w / u(i,0)` ([`StrainOperator::shear_rate_scaled`]).
 //!
 //! Every rate is a *row*: a short linear combination of velocity unknowns plus a constant (from a
 //! moving wall). The momentum operator is built from these rows as `sum_k w_k r_k r_k^T`
@@ -112,6 +116,8 @@ pub struct StrainOperator {
     pub dyy: Vec<Row>,
     /// D_xy per node, `None` where it is zero by the boundary condition
     pub dxy: Vec<Option<Row>>,
+    /// the nodes on a friction wall (Navier, Coulomb), whose rows are those of a wall at rest
+    pub friction: Vec<bool>,
 }
 
 impl StrainOperator {
@@ -134,10 +140,8 @@ impl StrainOperator {
             }
         }
         let mut dxy = vec![None; grid.n_nodes()];
-        let tangential = |w: Wall| match w {
-            Wall::NoSlip { velocity } => Some(velocity),
-            _ => None,
-        };
+        let mut friction = vec![false; grid.n_nodes()];
+        let tangential = |w: Wall| w.tangential_velocity();
         for j in 0..=ny {
             for i in 0..grid.nfx() {
                 let on_left = !grid.x.periodic() && i == 0;
@@ -154,6 +158,7 @@ impl StrainOperator {
                     // a node on the bottom or top boundary: du/dy one-sided to the wall velocity
                     let wall = if on_bottom { bc.bottom } else { bc.top };
                     let Some(uw) = tangential(wall) else { continue };
+                    friction[grid.node(i, j)] = wall.is_friction();
                     let (jc, sign) = if on_bottom { (0, 1.0) } else { (ny - 1, -1.0) };
                     let h = 0.5 * grid.y.w(jc);
                     // du/dy = sign * (u_inner - U_wall) / h
@@ -163,6 +168,7 @@ impl StrainOperator {
                 } else if x_edge {
                     let wall = if on_left { bc.left } else { bc.right };
                     let Some(vw) = tangential(wall) else { continue };
+                    friction[grid.node(i, j)] = wall.is_friction();
                     let (ic, sign) = if on_left { (0, 1.0) } else { (nx - 1, -1.0) };
                     let h = 0.5 * grid.x.w(ic);
                     r.push(dofs.ydof[grid.yface(ic, j)], 0.5 * sign / h, 0.0);
@@ -183,7 +189,12 @@ impl StrainOperator {
                 dxy[grid.node(i, j)] = Some(r);
             }
         }
-        Self { dxx, dyy, dxy }
+        Self {
+            dxx,
+            dyy,
+            dxy,
+            friction,
+        }
     }
 
     /// The rates for the unknowns `x`: (D_xx, D_yy) at cells, D_xy at nodes.
@@ -204,7 +215,16 @@ impl StrainOperator {
     /// (out-of-plane rate zero), with `D_xy^2` the mean of the cell's four corners.
     /// Simple shear `u = g y` gives `gammadot = g`.
     pub fn shear_rate(&self, grid: &Grid, x: &[f64]) -> CellField {
-        let (dxx, dyy, dxy) = self.rates(grid, x);
+        self.shear_rate_scaled(grid, x, &[])
+    }
+
+    /// [`Self::shear_rate`] with the rates of some nodes multiplied by a factor, `(node, factor)`:
+    /// the friction walls' `1 - u_w / u` ([`crate::wall_friction::WallFriction::rate_scale`]).
+    pub fn shear_rate_scaled(&self, grid: &Grid, x: &[f64], scale: &[(usize, f64)]) -> CellField {
+        let (dxx, dyy, mut dxy) = self.rates(grid, x);
+        for &(n, f) in scale {
+            dxy[n] *= f;
+        }
         let mut sq = NodeField::zeros(grid);
         for k in 0..sq.len() {
             sq[k] = dxy[k] * dxy[k];

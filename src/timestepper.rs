@@ -38,6 +38,7 @@ use crate::physics::mixture::{Ambient, RheologyFields, evaluate};
 use crate::pressure::{self, PressureOperator};
 use crate::state::{Previous, State};
 use crate::strain::StrainOperator;
+use crate::wall_friction::{self, WallFriction};
 
 /// What one accepted step did.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -193,6 +194,11 @@ pub struct Stepper {
     g_dof: Vec<f64>,
     pub rheo: RheologyFields,
     pub gammadot: CellField,
+    /// the friction walls (Navier, Coulomb) of the mixture, if any
+    pub walls: WallFriction,
+    /// the grains' weight per volume along the normal of a bottom wall, `(rho_s - rho_f) g_y`
+    /// (the Coulomb walls' normal stress)
+    wall_weight: f64,
     /// the rejected attempts since the caller last drained this list
     pub rejections: Vec<Rejection>,
 }
@@ -221,6 +227,14 @@ impl Stepper {
             .collect();
         let ambient = model.ambient();
         let phi_max = model.grains.map_or(1.0, |g| g.phi_max);
+        let walls = WallFriction::new(
+            g,
+            &model.bc,
+            &dofs,
+            model.grains.map_or(0.0, |gr| gr.reg.gammadot_reg),
+        );
+        let wall_weight =
+            model.grains.map_or(0.0, |gr| gr.rho_s - model.fluid.rho) * -model.gravity[1];
         let mut mom_solver = SpdSolver::new("momentum", num.momentum_solver);
         let mut p_solver = SpdSolver::new("pressure", num.pressure_solver);
         // the x- and y-velocity unknowns (numbered in that order) as the diagonal blocks of the
@@ -247,6 +261,8 @@ impl Stepper {
             p_solver,
             rheo: RheologyFields::new(g),
             gammadot: CellField::zeros(g),
+            walls,
+            wall_weight,
             dofs,
             geo,
             strain,
@@ -273,7 +289,9 @@ impl Stepper {
 
     fn update_rheology(&mut self, phi: &CellField, x: &[f64], p: &CellField) {
         let g = &self.model.grid;
-        self.gammadot = self.strain.shear_rate(g, x);
+        self.gammadot = self
+            .strain
+            .shear_rate_scaled(g, x, &self.walls.rate_scale());
         evaluate(
             g,
             &self.model.fluid,
@@ -395,7 +413,18 @@ impl Stepper {
         for it in 0..self.num.picard_max_iters.max(1) {
             self.update_rheology(&phi, &x_k, &p_k);
             let eta_c = &self.rheo.eta;
-            let eta_n = interp_c2n(g, eta_c);
+            let mut eta_n = interp_c2n(g, eta_c);
+            if !self.walls.is_empty() {
+                // the grains' normal stress on the wall, p_s - 2 eta D_nn (the stress 2 eta D)
+                let (dxx, dyy, _) = self.strain.rates(g, &x_k);
+                let (p_s, w_n) = (self.rheo.p_s.as_slice(), self.wall_weight);
+                let sigma = |c: usize, side| {
+                    p_s[c] - 2.0 * eta_c[c] * wall_friction::normal_rate(side, dxx[c], dyy[c])
+                };
+                self.walls.apply(&x_k, 0, &mut eta_n, |wn| {
+                    WallFriction::normal_stress(wn, sigma, phi.as_slice(), w_n)
+                });
+            }
             self.visc.assemble(&m_dt, eta_c, &eta_n, None, theta);
             let mut rhs = rhs_base.clone();
             self.visc

@@ -836,3 +836,52 @@ fn two_phase_tilted_tank_without_periodic_sides() {
         &["two_phase.tilted_tank", "periodic"],
     );
 }
+
+#[test]
+fn friction_walls_with_bad_parameters() {
+    // a missing, a negative or a mistyped friction law parameter, an unknown key, a zero
+    // regularisation
+    scene_case(
+        &base_scene(),
+        &["boundary.bottom={kind=\"coulomb\"}"],
+        &["key `boundary.bottom.friction`", "needs `friction`"],
+    );
+    scene_case(
+        &base_scene(),
+        &["boundary.bottom={kind=\"coulomb\",friction=-0.2}"],
+        &[
+            "key `boundary.bottom.friction` = -0.2",
+            "finite number >= 0",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["boundary.bottom={kind=\"coulomb\",friction=0.3,slip_reg=0.0}"],
+        &["key `boundary.bottom.slip_reg`", "> 0 (m/s)"],
+    );
+    scene_case(
+        &base_scene(),
+        &["boundary.bottom={kind=\"navier\",slip_length=\"long\"}"],
+        &["key `boundary.bottom.slip_length` = \"long\"", ">= 0 (m)"],
+    );
+    scene_case(
+        &base_scene(),
+        &["boundary.bottom={kind=\"navier\",slip_length=0.1,friction=0.3}"],
+        &[
+            "key `boundary.bottom.friction`",
+            "allowed: kind, slip_length",
+        ],
+    );
+}
+
+#[test]
+fn coulomb_friction_on_the_fluids_walls() {
+    two_phase_case(
+        "phi_contact = 0.5",
+        "phi_contact = 0.5\nfluid_boundary = { left = \"no_slip\", right = \"no_slip\", bottom = { kind = \"coulomb\", friction = 0.3 }, top = \"outlet\" }",
+        &[
+            "two_phase.fluid_boundary.bottom",
+            "law of the grains' walls",
+        ],
+    );
+}

@@ -150,7 +150,6 @@
 use super::projection::TwoFieldProjection;
 use super::{Closure, TwoPhaseModel};
 use crate::advection::{max_courant, momentum_advection_of_phase, transport_fct_counted};
-use crate::boundary::Wall;
 use crate::error::{Error, Result};
 use crate::field::{CellField, FaceVelocity, NodeField};
 use crate::linsolve::{SolveInfo, SpdSolver};
@@ -163,6 +162,7 @@ use crate::strain::StrainOperator;
 use crate::timestepper::{
     Attempt, Reject, Rejection, advance_with_retries, bdf2_coefficients, next_dt,
 };
+use crate::wall_friction::{self, WallFriction};
 
 /// The coefficient fields of the coupled operator, in the slice passed to its assembly.
 const F_S_CELL: u8 = 0;
@@ -172,6 +172,10 @@ const F_F_CELL: u8 = 3;
 const F_F_NODE: u8 = 4;
 const F_F_BULK: u8 = 5;
 const F_DRAG: u8 = 6;
+/// the node viscosities on the friction walls (the node fields themselves, with the walls' series
+/// viscosity: [`crate::wall_friction`]), fields of their own for the walls' dissipation
+const F_S_WALL: u8 = 7;
+const F_F_WALL: u8 = 8;
 
 /// Width of the band below phi_max where a packing counts as full.
 const PHI_MAX_BAND: f64 = 1e-6;
@@ -296,6 +300,10 @@ pub struct EnergyAccount {
     pub solid_bulk: f64,
     pub drag: f64,
     pub fluid_viscous: f64,
+    /// the friction walls' (Navier, Coulomb) dissipation, both phases, with that of the half
+    /// cell between the wall and its first tangential unknown ([`crate::wall_friction`])
+    #[serde(default)]
+    pub wall_friction: f64,
     /// `-int int p_c div v`: the energy stored in (or released from) the critical state
     pub critical_work: f64,
     /// work of the outlet pressure on the mixture flux leaving the domain, and of an outlet's
@@ -326,7 +334,7 @@ pub struct EnergyAccount {
 
 impl EnergyAccount {
     pub fn total_dissipated(&self) -> f64 {
-        self.solid_shear + self.solid_bulk + self.drag + self.fluid_viscous
+        self.solid_shear + self.solid_bulk + self.drag + self.fluid_viscous + self.wall_friction
     }
 }
 
@@ -421,6 +429,8 @@ pub struct CellCoefficients {
     pub eta_base: NodeField,
     /// the solid pressure that holds a resting layer's grains above its centre (Pa; explicit)
     pub p_hold: CellField,
+    /// the friction walls' nodes and their series viscosity (Pa s; [`crate::wall_friction`])
+    pub wall_eta: Vec<(usize, f64)>,
 }
 
 impl CellCoefficients {
@@ -441,12 +451,22 @@ impl CellCoefficients {
             p_c: z,
             contact: vec![false; g.ncells()],
             eta_base: NodeField::zeros(g),
+            wall_eta: Vec::new(),
         }
     }
 
     /// The solid shear viscosity at the nodes: the cells' mean plus the resting layers' base
-    /// friction.
+    /// friction, and on a friction wall the series viscosity of the half cell and the wall.
     pub fn node_viscosity(&self, g: &crate::grid::Grid) -> NodeField {
+        let mut n = self.bulk_node_viscosity(g);
+        for &(node, eta) in &self.wall_eta {
+            n[node] = eta;
+        }
+        n
+    }
+
+    /// [`Self::node_viscosity`] without the friction walls.
+    fn bulk_node_viscosity(&self, g: &crate::grid::Grid) -> NodeField {
         let mut n = interp_c2n(g, &self.eta_s);
         for (a, b) in n.as_mut_slice().iter_mut().zip(self.eta_base.as_slice()) {
             *a += b;
@@ -481,6 +501,9 @@ pub struct TwoPhaseStepper {
     pot_ref: [f64; 2],
     /// the rejected attempts since the caller last drained this list
     pub rejections: Vec<Rejection>,
+    /// the friction walls (Navier, Coulomb) of the grains and of the fluid (Navier only)
+    pub walls_s: WallFriction,
+    pub walls_f: WallFriction,
 }
 
 impl TwoPhaseStepper {
@@ -494,6 +517,13 @@ impl TwoPhaseStepper {
             ));
         }
         let geo = FaceGeometry::new(g, &model.solid_bc, &dofs);
+        let walls_s = WallFriction::new(g, &model.solid_bc, &dofs, model.phys.gammadot_reg);
+        let walls_f = WallFriction::new(g, &model.fluid_bc, &dofs, model.phys.gammadot_reg);
+        if walls_f.nonlinear() {
+            return Err(Error::Other(
+                "walls: Coulomb friction is a law of the grains' walls, not of the fluid's".into(),
+            ));
+        }
         let strain_s = StrainOperator::new(g, &model.solid_bc, &dofs);
         let strain_f = StrainOperator::new(g, &model.fluid_bc, &dofs);
         let n = dofs.n();
@@ -506,7 +536,7 @@ impl TwoPhaseStepper {
                 bulk: true,
             },
             0,
-            [F_S_CELL, F_S_NODE, F_S_BULK],
+            [F_S_CELL, F_S_NODE, F_S_BULK, F_S_WALL],
         );
         set.push_stress(
             g,
@@ -516,7 +546,7 @@ impl TwoPhaseStepper {
                 bulk: false,
             },
             n as u32,
-            [F_F_CELL, F_F_NODE, F_F_BULK],
+            [F_F_CELL, F_F_NODE, F_F_BULK, F_F_WALL],
         );
         for d in 0..n {
             set.push_pair(d, d + n, F_DRAG, d, geo.volume[d]);
@@ -585,6 +615,8 @@ impl TwoPhaseStepper {
             model,
             num,
             rejections: Vec::new(),
+            walls_s,
+            walls_f,
         })
     }
 
@@ -718,7 +750,9 @@ impl TwoPhaseStepper {
     ) {
         let g = &self.model.grid;
         let ph = &self.model.phys;
-        let gd = self.strain_s.shear_rate(g, xv);
+        let gd = self
+            .strain_s
+            .shear_rate_scaled(g, xv, &self.walls_s.rate_scale());
         let div = self.div_cells(xv);
         let c = &mut self.coef;
         let k_dil = ph.rheology.dilatancy.map_or(0.0, |d| d.k_dil);
@@ -793,6 +827,42 @@ impl TwoPhaseStepper {
             }
         }
         self.resting_layers(phi, xv);
+        self.friction_walls(phi, xv, p_s);
+    }
+
+    /// The series viscosity of the grains' friction walls for the iterate `xv` (its tangential
+    /// velocity) and the normal stress of the grains on the wall: a contact cell's `p_s` carried
+    /// down its lower half by the buoyant weight, a resting layer's `p_layer` (the weight of its
+    /// grains) ([`crate::wall_friction`]).
+    fn friction_walls(&mut self, phi: &CellField, xv: &[f64], p_s: &CellField) {
+        if self.walls_s.is_empty() {
+            return;
+        }
+        let g = &self.model.grid;
+        let ph = &self.model.phys;
+        let c = &mut self.coef;
+        let w_n = (ph.rho_s - ph.rho_f) * -self.model.gravity[1];
+        // per cell the stress that `normal_stress` carries to the wall (it adds w_n phi h, the
+        // lower half's weight, where the stress is positive): in contact the normal stress
+        // p_s - 2 eta_s D'_nn (the grains' stress is deviatoric, the bulk part is in p_s), in a
+        // resting layer half its weight (p_layer is the weight of its whole cell)
+        let (dxx, dyy, _) = self.strain_s.rates(g, xv);
+        let sigma = |k: usize, side| {
+            if c.contact[k] {
+                let t = (dxx[k] + dyy[k]) / 3.0;
+                let d_nn = wall_friction::normal_rate(side, dxx[k], dyy[k]) - t;
+                p_s[k] - 2.0 * c.eta_s[k] * d_nn
+            } else {
+                0.5 * c.p_layer[k]
+            }
+        };
+        let mut n = c.bulk_node_viscosity(g);
+        self.walls_s.apply(xv, 0, &mut n, |wn| {
+            WallFriction::normal_stress(wn, sigma, phi.as_slice(), w_n)
+        });
+        c.wall_eta.clear();
+        c.wall_eta
+            .extend(self.walls_s.nodes.iter().map(|wn| (wn.node, n[wn.node])));
     }
 
     /// The resting layers of an iterate (the contact flags set): a cell below `phi_contact` that
@@ -830,7 +900,7 @@ impl TwoPhaseStepper {
             return;
         }
         let nx = g.nx();
-        let on_wall = matches!(self.model.solid_bc.bottom, Wall::NoSlip { .. });
+        let on_wall = self.model.solid_bc.bottom.tangential_velocity().is_some();
         let mut any = false;
         for k in 0..phi.len() {
             let j = k / nx;
@@ -861,7 +931,10 @@ impl TwoPhaseStepper {
         if !any {
             return;
         }
-        let (_, _, dxy) = self.strain_s.rates(g, xv);
+        let (_, _, mut dxy) = self.strain_s.rates(g, xv);
+        for (node, f) in self.walls_s.rate_scale() {
+            dxy[node] *= f;
+        }
         for j in 0..g.ny() {
             for i in 0..g.nfx() {
                 let cells = [g.x.cell_below_face(i), g.x.cell_above_face(i)];
@@ -1006,7 +1079,9 @@ impl TwoPhaseStepper {
         for k in 0..nc {
             eta_fc[k] = ph.eta_f * ph.fluid_stress.eta_eff_ratio(phi[k]) * (1.0 - phi[k]);
         }
-        let eta_fn = interp_c2n(g, &eta_fc);
+        let mut eta_fn = interp_c2n(g, &eta_fc);
+        // a Navier wall's series viscosity (linear: the old velocity only records the slip)
+        self.walls_f.apply(&xu_n, 0, &mut eta_fn, |_| 0.0);
 
         let mut report = TwoPhaseReport {
             dt,
@@ -1102,7 +1177,7 @@ impl TwoPhaseStepper {
                 p_eff[k] = ps_k[k] + r * t_al;
             }
             let eta_sn = c.node_viscosity(g);
-            let fields: [&[f64]; 7] = [
+            let fields: [&[f64]; 9] = [
                 c.eta_s.as_slice(),
                 eta_sn.as_slice(),
                 lam_pred.as_slice(),
@@ -1110,6 +1185,8 @@ impl TwoPhaseStepper {
                 eta_fn.as_slice(),
                 &[],
                 &beta,
+                eta_sn.as_slice(),
+                eta_fn.as_slice(),
             ];
             self.op.assemble_fields(&mass_dt, &fields, 1.0);
             // the pore pressure of the iterate (p_f^n on the first pass): later passes converge
@@ -1263,7 +1340,7 @@ impl TwoPhaseStepper {
             let eta_sn = c.node_viscosity(g);
             // the solid pressure's work is taken from p_s itself below, not from the bulk term,
             // and the drag's from the accepted slip
-            let fields: [&[f64]; 7] = [
+            let fields: [&[f64]; 9] = [
                 c.eta_s.as_slice(),
                 eta_sn.as_slice(),
                 &[],
@@ -1271,6 +1348,8 @@ impl TwoPhaseStepper {
                 eta_fn.as_slice(),
                 &[],
                 &[],
+                eta_sn.as_slice(),
+                eta_fn.as_slice(),
             ];
             // the power of the viscous forces the step applied (those of the predictor's
             // velocity) on the accepted velocity
@@ -1278,6 +1357,7 @@ impl TwoPhaseStepper {
             let r = self.op.work_by_field(&x, &x_star, &fields);
             energy.solid_shear += dt * (r[F_S_CELL as usize] + r[F_S_NODE as usize]);
             energy.fluid_viscous += dt * (r[F_F_CELL as usize] + r[F_F_NODE as usize]);
+            energy.wall_friction += dt * (r[F_S_WALL as usize] + r[F_F_WALL as usize]);
             // the drag is in the projection's correction too (the 2x2 elimination per face):
             // the force it applied is that of the accepted slip, b (u - v), so its power is
             // b (u - v)^2, not the predictor's x^T B x* (measured: the two differ by under 1 %
@@ -1361,7 +1441,9 @@ impl TwoPhaseStepper {
             let w_visc = -(r[F_S_CELL as usize]
                 + r[F_S_NODE as usize]
                 + r[F_F_CELL as usize]
-                + r[F_F_NODE as usize]);
+                + r[F_F_NODE as usize]
+                + r[F_S_WALL as usize]
+                + r[F_F_WALL as usize]);
             energy.advection_work += dt * w_adv;
             energy.mass_kinetic += ke_mass;
             energy.pore_work += dt * w_pf;

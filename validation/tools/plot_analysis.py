@@ -243,9 +243,10 @@ def fig_energy(a: Analysis):
         ep = num(d["E_pot_mixture"])
         ax.plot(t, ek, label="kinetic (both phases)")
         ax.plot(t, ep - ep[0], label="potential - initial")
-        for col in ["D_solid_shear", "D_solid_bulk", "D_drag", "D_fluid_viscous", "W_critical",
-                    "W_outlet"]:
-            ax.plot(t, num(d[col]), lw=1, label=col.replace("_", " ") + " (time integral)")
+        for col in ["D_solid_shear", "D_solid_bulk", "D_drag", "D_fluid_viscous",
+                    "D_wall_friction", "W_critical", "W_outlet"]:
+            if col in d:  # D_wall_friction: runs since 2026-12-18
+                ax.plot(t, num(d[col]), lw=1, label=col.replace("_", " ") + " (time integral)")
         eb = num(d["E_budget"])
         ax.plot(t, eb - eb[0], "k", lw=1.5, label="budget - initial (should not rise)")
     else:

@@ -1,0 +1,178 @@
+//! Friction walls (src/wall_friction.rs), each against an exact solution:
+//!
+//! * Navier slip: plane Poiseuille with slip lengths 0.1 (bottom) and 0.25 (top),
+//!   validation/wall_friction/poiseuille_navier.toml: the error against
+//!   `analytic::poiseuille_slip` and its observed order on 8-64 cells;
+//! * Coulomb friction, dry: a granular layer on a slope below its own friction angle
+//!   (validation/wall_friction/coulomb_plug.toml) slides as a plug at
+//!   `g (sin - mu_w cos)` when the wall's friction is lower than the slope, and stays (creeping at
+//!   the regularisation's rate) when it is higher;
+//! * Coulomb friction, two-phase: an immersed packed layer on a Coulomb bed
+//!   (validation/wall_friction/coulomb_layer.toml), the fluid's walls free of stress: the mixture's
+//!   momentum grows at the rate the grains' buoyant weight and the wall friction give,
+//!   `(rho_s - rho_f) g V_s (sin - mu_w cos)`, whatever the drag; above the slope it stays.
+
+mod common;
+use common::{Series, load_and_run, orders, run_scene, table};
+use jackson2d::analytic;
+use jackson2d::twophase::stepper::TwoPhaseState;
+
+#[test]
+fn navier_poiseuille_converges_at_second_order() {
+    let (l0, l1) = (0.1, 0.25);
+    let mut cells = Vec::new();
+    let mut errs = Vec::new();
+    for k in [1usize, 2, 4, 8] {
+        let r = run_scene(
+            "validation/wall_friction/poiseuille_navier.toml",
+            &[&format!("mesh.refine_y={k}")],
+        );
+        let g = &r.scene.spec.gravity;
+        let f = r.scene.spec.fluid.rho * g.g * g.slope_deg.to_radians().sin();
+        let eta = r.scene.spec.fluid.eta;
+        cells.push(r.grid.ny());
+        errs.push(
+            (0..r.grid.ny())
+                .map(|j| {
+                    let y = r.grid.y.c(j);
+                    (r.state.u.x.at(0, j) - analytic::poiseuille_slip(y, 1.0, f, eta, l0, l1)).abs()
+                })
+                .fold(0.0, f64::max),
+        );
+    }
+    let t = table(
+        "Poiseuille with Navier slip (l = 0.1, 0.25): max |u - u_exact|",
+        &cells,
+        &errs,
+    );
+    println!("{t}");
+    let p = orders(&errs);
+    assert!(
+        p.iter().all(|&o| o > 1.8) && errs[errs.len() - 1] < 1e-4,
+        "{t}"
+    );
+}
+
+/// The layer's mean downslope velocity over its column and the spread (max - min) of it.
+fn plug_velocity(r: &common::Run) -> (f64, f64) {
+    let u: Vec<f64> = (0..r.grid.ny()).map(|j| r.state.u.x.at(0, j)).collect();
+    let mean = u.iter().sum::<f64>() / u.len() as f64;
+    let (lo, hi) = u
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+    (mean, hi - lo)
+}
+
+#[test]
+fn dry_layer_slides_as_a_plug_on_a_coulomb_bed_below_the_slope() {
+    let mu_w = 0.2;
+    let r = run_scene(
+        "validation/wall_friction/coulomb_plug.toml",
+        &[&format!(
+            "boundary.bottom={{ kind = \"coulomb\", friction = {mu_w} }}"
+        )],
+    );
+    let th = r.scene.spec.gravity.slope_deg.to_radians();
+    let g = r.scene.spec.gravity.g;
+    let a = g * (th.sin() - mu_w * th.cos());
+    let t = r.state.t;
+    let (v, spread) = plug_velocity(&r);
+    let err = (v - a * t).abs() / (a * t);
+    println!(
+        "Coulomb plug, mu_w = {mu_w}: v = {v:.6} at t = {t}, exact a t = {:.6} (error {:.2e}); \
+         shear across the layer {spread:.2e}; {} steps",
+        a * t,
+        err,
+        r.summary.steps
+    );
+    assert!(err < 1e-4, "plug velocity {v} against {}", a * t);
+    // a plug: the layer does not shear (its creep under the regularisation only)
+    assert!(spread < 1e-3 * v, "spread {spread} of {v}");
+}
+
+#[test]
+fn dry_layer_stays_on_a_coulomb_bed_above_the_slope() {
+    let mu_w = 0.4;
+    let r = run_scene(
+        "validation/wall_friction/coulomb_plug.toml",
+        &[&format!(
+            "boundary.bottom={{ kind = \"coulomb\", friction = {mu_w} }}"
+        )],
+    );
+    let th = r.scene.spec.gravity.slope_deg.to_radians();
+    let a = r.scene.spec.gravity.g * (th.sin() - 0.2 * th.cos());
+    let (v, _) = plug_velocity(&r);
+    let base = r.state.u.x.at(0, 0);
+    // the regularised creep: the layer shears at gammadot_reg t / sqrt(1 - t^2), t = tan / mu_s,
+    // over its height, its base slips at slip_reg t_w / sqrt(1 - t_w^2), t_w = tan / mu_w
+    println!(
+        "Coulomb bed mu_w = {mu_w} above the slope: mean velocity {v:.3e}, base {base:.3e} \
+         (the sliding case reaches {:.3e})",
+        a * r.state.t
+    );
+    assert!(v.abs() < 1e-3 * a * r.state.t, "mean velocity {v}");
+    assert!(base.abs() < 1e-5, "base velocity {base}");
+}
+
+const LAYER: &str = "validation/wall_friction/coulomb_layer.toml";
+
+/// The immersed layer on a Coulomb bed of friction `mu_w`: (the mixture's downslope momentum
+/// per unit depth at the end, its exact value, the grains' mean velocity, the run's summary).
+fn immersed_layer(mu_w: f64) -> (f64, f64, f64, jackson2d::simulation::Summary) {
+    let ov = vec![
+        format!("boundary.bottom={{ kind = \"coulomb\", friction = {mu_w} }}"),
+        "output.vtk=false".to_string(),
+    ];
+    let (scene, s, dir) = load_and_run(LAYER, ov);
+    assert!(s.completed, "{}", s.stop_reason);
+    assert!(
+        s.max_mass_error < 1e-12,
+        "grain volume {:.2e}",
+        s.max_mass_error
+    );
+    let model = scene.two_phase_model().unwrap().unwrap();
+    let (st, _) =
+        TwoPhaseState::read_checkpoint(&model.grid, &dir.path().join("checkpoint.bin")).unwrap();
+    let g = &model.grid;
+    let ph = &model.phys;
+    // a column periodic in x: every x-face of a row has the row's phi
+    let (mut p, mut vs, mut grains) = (0.0, 0.0, 0.0);
+    for j in 0..g.ny() {
+        for i in 0..g.nx() {
+            let phi = st.phi[g.cell(i, j)];
+            let vol = g.area(i, j);
+            let (v, u) = (st.v.x[g.xface(i, j)], st.u.x[g.xface(i, j)]);
+            p += (ph.rho_s * phi * v + ph.rho_f * (1.0 - phi) * u) * vol;
+            vs += phi * v * vol;
+            grains += phi * vol;
+        }
+    }
+    let th = scene.spec.gravity.slope_deg.to_radians();
+    let rate = (ph.rho_s - ph.rho_f) * scene.spec.gravity.g * grains * (th.sin() - mu_w * th.cos());
+    let diag = Series::read(&dir.path().join("diagnostics.csv"));
+    let rise = diag
+        .col("E_budget_work")
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(0.0f64, f64::max);
+    assert!(
+        rise <= 1e-12,
+        "the energy budget rose by {rise:.3e} J/m in a step"
+    );
+    (p, rate * st.t, vs / grains, s)
+}
+
+#[test]
+fn immersed_layer_slides_on_a_coulomb_bed_at_the_rate_of_its_buoyant_weight() {
+    let (p, exact, v, s) = immersed_layer(0.3);
+    let err = (p - exact).abs() / exact;
+    println!(
+        "immersed layer, mu_w = 0.3 at 25 deg: momentum {p:.6e} against {exact:.6e} kg/s \
+         (error {err:.2e}); grains at {v:.4e} m/s; {} steps",
+        s.steps
+    );
+    assert!(err < 2e-3, "momentum {p:.6e} against {exact:.6e}");
+    let (p, _, v, _) = immersed_layer(0.6);
+    println!("mu_w = 0.6: momentum {p:.3e} kg/s, grains at {v:.3e} m/s");
+    assert!(v.abs() < 1e-6, "the layer should stay: {v:.3e} m/s");
+}
