@@ -1140,6 +1140,58 @@ impl Scene {
         Grid::new(x, y).map_err(|e| value_err(f, "mesh", "(table)", &e.to_string()))
     }
 
+    /// What the scene allows but probably does not mean, one sentence each (printed by `jackson2d
+    /// run` and `check`, kept in summary.json): a packing in contact whose friction the dilatancy
+    /// clip makes vanish at the start, a Coulomb wall whose lagged friction one Picard pass leaves
+    /// behind. An invalid scene gives none (its errors come from the loaders).
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        let f = self.file.display();
+        if let Ok(bc) = self.boundaries() {
+            if let Some((side, _)) = bc
+                .iter()
+                .find(|(_, x)| matches!(x, Wall::Coulomb { .. }))
+                .filter(|_| self.spec.numerics.picard_max_iters < 4)
+            {
+                w.push(format!(
+                    "{f}: boundary.{} is a Coulomb wall and numerics.picard_max_iters = {}: the \
+                     wall's friction is lagged by a pass, so a plug released from rest lags (0.4 % \
+                     with one pass, validation/wall_friction); take 10 or more",
+                    side.key(),
+                    self.spec.numerics.picard_max_iters
+                ));
+            }
+        }
+        if let Ok(Some(m)) = self.two_phase_model() {
+            let ph = &m.phys;
+            if let Some(dl) = ph.rheology.dilatancy {
+                let mu_0 = ph.rheology.friction.mu_eq(0.0);
+                let phi_j = ph.rheology.packing.phi_eq(0.0);
+                let clip = dl.tan_psi_max.unwrap_or(f64::INFINITY);
+                let phi = self.initial_phi(&m.grid);
+                let loosest = phi
+                    .as_slice()
+                    .iter()
+                    .copied()
+                    .filter(|&p| p >= ph.phi_contact)
+                    .fold(f64::INFINITY, f64::min);
+                let tan_psi = (dl.k_dil * (loosest - phi_j)).max(-clip);
+                if loosest.is_finite() && mu_0 + tan_psi <= 0.0 {
+                    w.push(format!(
+                        "{f}: the initial packing at phi = {loosest} is frictionless at rest: \
+                         tan psi = k_dil (phi - phi_eq(0)) = {tan_psi:.3} (two_phase.rheology.\
+                         dilatancy: k_dil = {}, tan_psi_max = {}) against mu_eq(0) = {mu_0}, and \
+                         the friction mu_eq + tan psi is clamped at 0 until the packing compacts; \
+                         a tan_psi_max below mu_eq(0) keeps a loose packing some friction",
+                        dl.k_dil,
+                        dl.tan_psi_max.map_or("none".into(), |x| x.to_string()),
+                    ));
+                }
+            }
+        }
+        w
+    }
+
     /// The two-phase model of a scene with `[two_phase]` (None without). Every constant is
     /// checked; an error names the key as it is written in the scene (`two_phase.closure.k_p`).
     pub fn two_phase_model(&self) -> Result<Option<crate::twophase::TwoPhaseModel>> {

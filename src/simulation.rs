@@ -98,6 +98,9 @@ pub struct Summary {
     pub max_ill_posed_fraction: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub collapse: Option<CollapseSummary>,
+    /// the scene's warnings ([`crate::scene::Scene::warnings`])
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 impl Summary {
@@ -620,6 +623,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             ny: grid.ny(),
             phi_min: f64::INFINITY,
             phi_max: f64::NEG_INFINITY,
+            warnings: scene.warnings(),
             ..Default::default()
         },
         picard_total: 0,

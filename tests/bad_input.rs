@@ -885,3 +885,63 @@ fn coulomb_friction_on_the_fluids_walls() {
         ],
     );
 }
+
+/// Scenes that are valid but probably not meant: a warning names the file, the keys and the fix
+/// (printed by `run` and `check`, kept in summary.json).
+#[test]
+fn warnings_for_a_frictionless_start_and_a_lagged_coulomb_wall() {
+    use jackson2d::scene::Scene;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let load = |scene: &str, set: &[&str]| {
+        let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        Scene::load(&root.join(scene), &set).unwrap().warnings()
+    };
+    // the loose Pailha layer with the Rondon calibration's K_dil = 40: tan psi clipped at -0.4
+    // against mu_1 = 0.32 (validation/pailha/README.md)
+    let w = load(
+        "validation/pailha/loose.toml",
+        &["two_phase.rheology.dilatancy.k_dil=40"],
+    );
+    assert_eq!(w.len(), 1, "{w:?}");
+    for needle in [
+        "loose.toml",
+        "phi = 0.562",
+        "frictionless",
+        "tan_psi_max = 0.4",
+        "mu_eq(0) = 0.32",
+    ] {
+        assert!(w[0].contains(needle), "{needle:?} not in {}", w[0]);
+    }
+    assert!(load("validation/pailha/loose.toml", &[]).is_empty());
+    let w = load(
+        "validation/wall_friction/coulomb_plug.toml",
+        &["numerics.picard_max_iters=1"],
+    );
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains("boundary.bottom is a Coulomb wall") && w[0].contains("picard_max_iters = 1")
+    );
+    assert!(load("validation/wall_friction/coulomb_plug.toml", &[]).is_empty());
+    // and the run keeps them
+    let c = Case::new(
+        &std::fs::read_to_string(root.join("validation/wall_friction/coulomb_plug.toml"))
+            .unwrap()
+            .replace("../../meshes/channel.toml", "mesh.toml")
+            .replace("picard_max_iters = 30", "picard_max_iters = 1")
+            .replace("t_end = 2.0", "t_end = 0.05"),
+        &std::fs::read_to_string(root.join("meshes/channel.toml")).unwrap(),
+    );
+    let out = c.dir.path().join("out");
+    let r = c.run_into(&out, &[]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("warning:") && r.stderr.contains("Coulomb wall"),
+        "{}",
+        r.stderr
+    );
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(
+        summary.contains("\"warnings\"") && summary.contains("Coulomb wall"),
+        "{summary}"
+    );
+}

@@ -204,6 +204,9 @@ fn main() -> ExitCode {
         } => {
             jackson2d::set_threads(threads);
             Scene::load(&scene, &set).and_then(|s| {
+                for w in s.warnings() {
+                    eprintln!("warning: {w}");
+                }
                 let progress = match progress {
                     ProgressArg::Auto => Progress::Auto,
                     ProgressArg::Lines => Progress::Lines,
@@ -245,6 +248,9 @@ fn main() -> ExitCode {
         }
         Command::Check { scene, set } => Scene::load(&scene, &set).and_then(|s| {
             let g = s.grid()?;
+            for w in s.warnings() {
+                eprintln!("warning: {w}");
+            }
             print!("{}", s.resolved_toml());
             eprintln!(
                 "grid: {} x {} = {} cells, x in [{}, {}], y in [{}, {}], smallest cell {:.4e}",

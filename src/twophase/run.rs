@@ -247,6 +247,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         max_momentum_residual: before.max_momentum_residual,
         max_pressure_residual: before.max_pressure_residual,
         grain_outflow: rho_s * before.outflow_vol,
+        warnings: scene.warnings(),
         ..Default::default()
     };
     let mut write_snapshot = |st: &mut TwoPhaseStepper, s: &TwoPhaseState| -> Result<()> {
