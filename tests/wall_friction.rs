@@ -3,6 +3,7 @@
 //! * Navier slip: plane Poiseuille with slip lengths 0.1 (bottom) and 0.25 (top),
 //!   validation/wall_friction/poiseuille_navier.toml: the error against
 //!   `analytic::poiseuille_slip` and its observed order on 8-64 cells;
+//!   the same channel run by the two-phase solver without grains (the fluid's walls);
 //! * Coulomb friction, dry: a granular layer on a slope below its own friction angle
 //!   (validation/wall_friction/coulomb_plug.toml) slides as a plug at
 //!   `g (sin - mu_w cos)` when the wall's friction is lower than the slope, and stays (creeping at
@@ -42,6 +43,52 @@ fn navier_poiseuille_converges_at_second_order() {
     }
     let t = table(
         "Poiseuille with Navier slip (l = 0.1, 0.25): max |u - u_exact|",
+        &cells,
+        &errs,
+    );
+    println!("{t}");
+    let p = orders(&errs);
+    assert!(
+        p.iter().all(|&o| o > 1.8) && errs[errs.len() - 1] < 1e-4,
+        "{t}"
+    );
+}
+
+/// The same channel run by the two-phase solver without grains: the fluid's Navier walls.
+#[test]
+fn two_phase_fluid_navier_poiseuille_converges_at_second_order() {
+    let (l0, l1) = (0.1, 0.25);
+    let mut cells = Vec::new();
+    let mut errs = Vec::new();
+    for k in [1usize, 2, 4, 8] {
+        let ov = vec![
+            format!("mesh.y.cells={}", 8 * k),
+            "output.vtk=false".to_string(),
+        ];
+        let (scene, s, dir) = load_and_run(
+            "validation/wall_friction/poiseuille_navier_twophase.toml",
+            ov,
+        );
+        assert!(s.completed, "{}", s.stop_reason);
+        let model = scene.two_phase_model().unwrap().unwrap();
+        let (st, _) =
+            TwoPhaseState::read_checkpoint(&model.grid, &dir.path().join("checkpoint.bin"))
+                .unwrap();
+        let g = &model.grid;
+        let sp = &scene.spec;
+        let f = sp.fluid.rho * sp.gravity.g * sp.gravity.slope_deg.to_radians().sin();
+        cells.push(g.ny());
+        errs.push(
+            (0..g.ny())
+                .map(|j| {
+                    let exact = analytic::poiseuille_slip(g.y.c(j), 1.0, f, sp.fluid.eta, l0, l1);
+                    (st.u.x[g.xface(0, j)] - exact).abs()
+                })
+                .fold(0.0, f64::max),
+        );
+    }
+    let t = table(
+        "two-phase solver, fluid only, Navier slip (l = 0.1, 0.25): max |u - u_exact|",
         &cells,
         &errs,
     );
