@@ -13,7 +13,7 @@ use crate::operators::velocity_c;
 use crate::scene::{InitialPressure, Scene};
 use crate::state::State;
 use crate::timestepper::{StepReport, Stepper};
-use crate::writers::csv::CsvSeries;
+use crate::writers::csv::{CsvSeries, walls_csv};
 use crate::writers::vtk::{CellArray, write_vtu};
 use crate::writers::{PvdSeries, atomic_write};
 use std::io::IsTerminal;
@@ -320,6 +320,8 @@ struct Runner<'a> {
     snaps: Snapshots,
     csv: CsvSeries,
     rejected_csv: CsvSeries,
+    /// `walls.csv` and the time of its last rows (scenes with a friction wall)
+    walls_csv: Option<(CsvSeries, f64)>,
     mass0: f64,
     outflow_mass: f64,
     collapse: Option<(f64, f64, f64, f64)>, // l_i, h_i, d, phi_dep
@@ -365,6 +367,13 @@ impl Runner<'_> {
     }
 
     fn write_snapshot(&mut self, state: &State) -> Result<()> {
+        if let Some((csv, last)) = self.walls_csv.as_mut().filter(|(_, t)| *t != state.t) {
+            self.stepper.evaluate_fields(state);
+            self.stepper
+                .walls
+                .write_rows(&self.stepper.model.grid, state.t, csv)?;
+            *last = state.t;
+        }
         if !self.scene.spec.output.vtk {
             return Ok(());
         }
@@ -594,6 +603,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         )
     };
     let next_index = series.entries.len();
+    let stepper_walls_empty = stepper.walls.is_empty();
     let mut runner = Runner {
         scene,
         stepper,
@@ -606,6 +616,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         csv,
         rejected_csv: CsvSeries::rejections(
             &out.join("rejections.csv"),
+            restarting.then_some(state.t),
+        )?,
+        walls_csv: walls_csv(
+            &out.join("walls.csv"),
+            !stepper_walls_empty,
             restarting.then_some(state.t),
         )?,
         mass0,

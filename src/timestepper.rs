@@ -29,6 +29,7 @@
 
 use crate::advection::{max_courant, momentum_advection, transport_fct};
 use crate::error::{Error, Result};
+use crate::field::NodeField;
 use crate::field::{CellField, FaceVelocity};
 use crate::linsolve::{SolveInfo, SpdSolver};
 use crate::model::{Model, Numerics, TimeScheme, ViscousCoupling};
@@ -281,10 +282,37 @@ impl Stepper {
         self.phi_max
     }
 
-    /// Shear rate and rheology of a state (for output and diagnostics).
+    /// Shear rate and rheology of a state (for output and diagnostics), and its friction walls'
+    /// slip and stresses.
     pub fn evaluate_fields(&mut self, state: &State) {
         let x = self.dofs.gather(&self.model.grid, &state.u);
         self.update_rheology(&state.phi, &x, &state.p);
+        if !self.walls.is_empty() {
+            // record the walls at this state without touching the iterate's rate factors
+            let scale = self.walls.saved_scale();
+            self.node_viscosity(&state.phi, &x);
+            self.walls.restore_scale(scale);
+        }
+    }
+
+    /// The node viscosity of the rheology's cell viscosities, with the friction walls' series
+    /// viscosity for the velocity `x` (whose slip and stresses they record).
+    fn node_viscosity(&mut self, phi: &CellField, x: &[f64]) -> NodeField {
+        let g = &self.model.grid;
+        let eta_c = &self.rheo.eta;
+        let mut eta_n = interp_c2n(g, eta_c);
+        if !self.walls.is_empty() {
+            // the grains' normal stress on the wall, p_s - 2 eta D_nn (the stress 2 eta D)
+            let (dxx, dyy, _) = self.strain.rates(g, x);
+            let (p_s, w_n) = (self.rheo.p_s.as_slice(), self.wall_weight);
+            let sigma = |c: usize, side| {
+                p_s[c] - 2.0 * eta_c[c] * wall_friction::normal_rate(side, dxx[c], dyy[c])
+            };
+            self.walls.apply(x, 0, &mut eta_n, |wn| {
+                WallFriction::normal_stress(wn, sigma, phi.as_slice(), w_n)
+            });
+        }
+        eta_n
     }
 
     fn update_rheology(&mut self, phi: &CellField, x: &[f64], p: &CellField) {
@@ -412,19 +440,8 @@ impl Stepper {
         let mut last_dp = state.dp.as_slice().to_vec();
         for it in 0..self.num.picard_max_iters.max(1) {
             self.update_rheology(&phi, &x_k, &p_k);
+            let eta_n = self.node_viscosity(&phi, &x_k);
             let eta_c = &self.rheo.eta;
-            let mut eta_n = interp_c2n(g, eta_c);
-            if !self.walls.is_empty() {
-                // the grains' normal stress on the wall, p_s - 2 eta D_nn (the stress 2 eta D)
-                let (dxx, dyy, _) = self.strain.rates(g, &x_k);
-                let (p_s, w_n) = (self.rheo.p_s.as_slice(), self.wall_weight);
-                let sigma = |c: usize, side| {
-                    p_s[c] - 2.0 * eta_c[c] * wall_friction::normal_rate(side, dxx[c], dyy[c])
-                };
-                self.walls.apply(&x_k, 0, &mut eta_n, |wn| {
-                    WallFriction::normal_stress(wn, sigma, phi.as_slice(), w_n)
-                });
-            }
             self.visc.assemble(&m_dt, eta_c, &eta_n, None, theta);
             let mut rhs = rhs_base.clone();
             self.visc

@@ -80,7 +80,23 @@ pub struct WallFriction {
     /// last [`Self::apply`]
     pub slip: Vec<f64>,
     pub stress: Vec<f64>,
+    /// per node: the tangential velocity next to the wall and the normal stress (Coulomb walls;
+    /// 0 on Navier walls) of the last [`Self::apply`]
+    pub u1: Vec<f64>,
+    pub normal: Vec<f64>,
 }
+
+/// The header of `walls.csv`: one row per friction node at every output time.
+pub const WALL_COLUMNS: &[&str] = &[
+    "t",
+    "x",
+    "y",
+    "u_1",
+    "slip",
+    "shear_stress",
+    "normal_stress",
+    "side",
+];
 
 impl WallFriction {
     /// The friction nodes of `bc` (none without a Navier or Coulomb wall); `gammadot_reg` sets
@@ -150,6 +166,8 @@ impl WallFriction {
             scale: vec![1.0; n],
             slip: vec![0.0; n],
             stress: vec![0.0; n],
+            u1: vec![0.0; n],
+            normal: vec![0.0; n],
         }
     }
 
@@ -162,6 +180,17 @@ impl WallFriction {
         self.nodes
             .iter()
             .any(|n| matches!(n.law, Law::Coulomb { .. }))
+    }
+
+    /// The rate factors that the next iterate will use: an output that evaluates the walls at
+    /// a state (and so overwrites them) puts them back with [`Self::restore_scale`], so that a
+    /// run does not depend on how often it writes.
+    pub fn saved_scale(&self) -> Vec<f64> {
+        self.scale.clone()
+    }
+    pub fn restore_scale(&mut self, scale: Vec<f64>) {
+        debug_assert_eq!(scale.len(), self.scale.len());
+        self.scale = scale;
     }
 
     /// The factors of the friction nodes' shear rates, for
@@ -197,7 +226,37 @@ impl WallFriction {
             self.scale[k] = if eta > 0.0 { eta_w / eta } else { 1.0 };
             self.slip[k] = slip;
             self.stress[k] = eta_w * u1 / wn.h;
+            self.u1[k] = u1;
+            self.normal[k] = p;
         }
+    }
+
+    /// Rows of `walls.csv` ([`WALL_COLUMNS`]) at time `t`: the node's position, the tangential
+    /// velocity next to the wall, the slip, the shear stress and the normal stress of the last
+    /// [`Self::apply`], and the side.
+    pub fn write_rows(
+        &self,
+        grid: &Grid,
+        t: f64,
+        csv: &mut crate::writers::csv::CsvSeries,
+    ) -> crate::error::Result<()> {
+        for (k, wn) in self.nodes.iter().enumerate() {
+            let (i, j) = (wn.node % (grid.nfx()), wn.node / grid.nfx());
+            let (x, y) = (grid.x.node(i), grid.y.node(j));
+            csv.row_text(
+                &[
+                    t,
+                    x,
+                    y,
+                    self.u1[k],
+                    self.slip[k],
+                    self.stress[k],
+                    self.normal[k],
+                ],
+                wn.side.key(),
+            )?;
+        }
+        Ok(())
     }
 
     /// The normal stress of the grains on a wall node (Pa, compressive positive): the mean over

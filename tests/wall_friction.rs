@@ -100,6 +100,18 @@ fn two_phase_fluid_navier_poiseuille_converges_at_second_order() {
     );
 }
 
+/// The rows of walls.csv at the last output time: (slip, shear stress, normal stress) per node.
+fn last_wall_rows(dir: &std::path::Path) -> Vec<(f64, f64, f64)> {
+    let w = Series::read(&dir.join("walls.csv"));
+    let t = w.col("t");
+    let t_last = t[t.len() - 1];
+    let (slip, tau, p) = (w.col("slip"), w.col("shear_stress"), w.col("normal_stress"));
+    (0..t.len())
+        .filter(|&k| t[k] == t_last)
+        .map(|k| (slip[k], tau[k], p[k]))
+        .collect()
+}
+
 /// The layer's mean downslope velocity over its column and the spread (max - min) of it.
 fn plug_velocity(r: &common::Run) -> (f64, f64) {
     let u: Vec<f64> = (0..r.grid.ny()).map(|j| r.state.u.x.at(0, j)).collect();
@@ -133,6 +145,17 @@ fn dry_layer_slides_as_a_plug_on_a_coulomb_bed_below_the_slope() {
         r.summary.steps
     );
     assert!(err < 1e-4, "plug velocity {v} against {}", a * t);
+    // walls.csv: the bed slides at the plug's velocity under tau = mu_w p, p the layer's weight
+    let rows = last_wall_rows(r.dir.path());
+    let weight = r.scene.spec.grains.as_ref().unwrap().rho_s * g * th.cos() * 1.0;
+    for (slip, tau, p) in rows {
+        assert!((slip - v).abs() < 1e-3 * v, "slip {slip} against {v}");
+        assert!((tau / p - mu_w).abs() < 1e-6, "tau / p = {}", tau / p);
+        assert!(
+            (p - weight).abs() < 1e-3 * weight,
+            "normal stress {p} against {weight}"
+        );
+    }
     // a plug: the layer does not shear (its creep under the regularisation only)
     assert!(spread < 1e-3 * v, "spread {spread} of {v}");
 }
@@ -165,7 +188,16 @@ const LAYER: &str = "validation/wall_friction/coulomb_layer.toml";
 
 /// The immersed layer on a Coulomb bed of friction `mu_w`: (the mixture's downslope momentum
 /// per unit depth at the end, its exact value, the grains' mean velocity, the run's summary).
-fn immersed_layer(mu_w: f64) -> (f64, f64, f64, jackson2d::simulation::Summary) {
+fn immersed_layer(
+    mu_w: f64,
+) -> (
+    f64,
+    f64,
+    f64,
+    jackson2d::simulation::Summary,
+    tempfile::TempDir,
+    f64,
+) {
     let ov = vec![
         format!("boundary.bottom={{ kind = \"coulomb\", friction = {mu_w} }}"),
         "output.vtk=false".to_string(),
@@ -206,12 +238,15 @@ fn immersed_layer(mu_w: f64) -> (f64, f64, f64, jackson2d::simulation::Summary) 
         rise <= 1e-12,
         "the energy budget rose by {rise:.3e} J/m in a step"
     );
-    (p, rate * st.t, vs / grains, s)
+    // the buoyant weight of the layer per unit bed length, the normal stress on the bed
+    let width = g.x.length();
+    let weight = (ph.rho_s - ph.rho_f) * scene.spec.gravity.g * th.cos() * grains / width;
+    (p, rate * st.t, vs / grains, s, dir, weight)
 }
 
 #[test]
 fn immersed_layer_slides_on_a_coulomb_bed_at_the_rate_of_its_buoyant_weight() {
-    let (p, exact, v, s) = immersed_layer(0.3);
+    let (p, exact, v, s, dir, weight) = immersed_layer(0.3);
     let err = (p - exact).abs() / exact;
     println!(
         "immersed layer, mu_w = 0.3 at 25 deg: momentum {p:.6e} against {exact:.6e} kg/s \
@@ -219,7 +254,16 @@ fn immersed_layer_slides_on_a_coulomb_bed_at_the_rate_of_its_buoyant_weight() {
         s.steps
     );
     assert!(err < 2e-3, "momentum {p:.6e} against {exact:.6e}");
-    let (p, _, v, _) = immersed_layer(0.6);
+    // walls.csv: the bed carries mu_w times the layer's buoyant weight
+    for (slip, tau, pn) in last_wall_rows(dir.path()) {
+        assert!((slip - v).abs() < 1e-2 * v, "slip {slip} against {v}");
+        assert!((tau / pn - 0.3).abs() < 1e-4, "tau / p = {}", tau / pn);
+        assert!(
+            (pn - weight).abs() < 2e-3 * weight,
+            "normal stress {pn} against {weight}"
+        );
+    }
+    let (p, _, v, ..) = immersed_layer(0.6);
     println!("mu_w = 0.6: momentum {p:.3e} kg/s, grains at {v:.3e} m/s");
     assert!(v.abs() < 1e-6, "the layer should stay: {v:.3e} m/s");
 }

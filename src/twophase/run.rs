@@ -37,7 +37,7 @@ use crate::simulation::{
     RunOptions, Summary, collapse_summary, cpu_and_rss, front_series, nan_if_null,
 };
 use crate::writers::checkpoint;
-use crate::writers::csv::CsvSeries;
+use crate::writers::csv::{CsvSeries, walls_csv};
 use crate::writers::vtk::{CellArray, write_vtu};
 use crate::writers::{PvdSeries, atomic_write};
 use std::time::Instant;
@@ -250,7 +250,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         warnings: scene.warnings(),
         ..Default::default()
     };
-    let mut write_snapshot = |st: &mut TwoPhaseStepper, s: &TwoPhaseState| -> Result<()> {
+    let mut walls = walls_csv(
+        &out.join("walls.csv"),
+        !st.walls_s.is_empty(),
+        restarting.then_some(s.t),
+    )?;
+    let mut write_snapshot_at = |st: &mut TwoPhaseStepper, s: &TwoPhaseState| -> Result<()> {
         // this state is a snapshot already (series.pvd, read back on a restart, holds 10 digits)
         if series
             .entries
@@ -259,10 +264,16 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         {
             return Ok(());
         }
+        let xv = st.dofs.gather(&grid, &s.v);
+        if let Some((csv, last)) = walls.as_mut().filter(|(_, t)| *t != s.t) {
+            // the grains' friction walls at this state (coefficients() eliminates their slip)
+            st.coefficients(&s.phi, &xv, &s.p_s, 0.0);
+            st.walls_s.write_rows(&grid, s.t, csv)?;
+            *last = s.t;
+        }
         if !scene.spec.output.vtk {
             return Ok(());
         }
-        let xv = st.dofs.gather(&grid, &s.v);
         st.coefficients(&s.phi, &xv, &s.p_s, 0.0);
         let (vx, vy) = velocity_c(&grid, &s.v);
         let (ux, uy) = velocity_c(&grid, &s.u);
@@ -301,6 +312,15 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         series.write(&out.join("series.pvd"))?;
         snap += 1;
         Ok(())
+    };
+    // the snapshot evaluates the coefficients (and the friction walls) at the state: the walls'
+    // rate factors of the iterate are put back after it, so that a run does not depend on how
+    // often it writes
+    let mut write_snapshot = |st: &mut TwoPhaseStepper, s: &TwoPhaseState| -> Result<()> {
+        let scale = st.walls_s.saved_scale();
+        let r = write_snapshot_at(st, s);
+        st.walls_s.restore_scale(scale);
+        r
     };
     if !restarting {
         write_snapshot(&mut st, &s)?;

@@ -116,6 +116,24 @@ impl CsvSeries {
     }
 }
 
+/// `walls.csv` of a run with friction walls ([`crate::wall_friction::WALL_COLUMNS`]): created, or
+/// on a restart at `t` resumed; `None` without friction walls.
+pub fn walls_csv(
+    path: &Path,
+    any: bool,
+    restart_t: Option<f64>,
+) -> Result<Option<(CsvSeries, f64)>> {
+    if !any {
+        return Ok(None);
+    }
+    let cols = crate::wall_friction::WALL_COLUMNS;
+    let csv = match restart_t {
+        Some(t) if path.is_file() => CsvSeries::resume(path, cols, t)?,
+        _ => CsvSeries::create(path, cols)?,
+    };
+    Ok(Some((csv, restart_t.unwrap_or(f64::NAN))))
+}
+
 /// Append one CSV value: whole numbers (steps, iterations, flags) as integers, the rest in the
 /// shortest representation that reads back to the same f64 (`NaN`, `inf` as Rust writes them).
 pub fn push_value(line: &mut String, v: f64) {
