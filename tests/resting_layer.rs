@@ -14,7 +14,7 @@
 
 mod common;
 
-use common::{Series, load_and_run};
+use common::{Series, run_two_phase_state};
 use jackson2d::scene::Scene;
 use jackson2d::twophase::TwoPhaseModel;
 use jackson2d::twophase::stepper::{TwoPhaseState, TwoPhaseStepper};
@@ -29,22 +29,14 @@ struct Layer {
 }
 
 fn run(slope_deg: f64, layers: bool) -> Layer {
-    let ov = vec![
-        format!("gravity.slope_deg={slope_deg}"),
-        format!("two_phase.layer_friction={layers}"),
-        format!("two_phase.layer_faces={layers}"),
-        "output.vtk=false".to_string(),
-    ];
-    let (scene, s, dir) = load_and_run(SCENE, ov);
-    assert!(s.completed, "{}", s.stop_reason);
-    assert!(
-        s.max_mass_error < 1e-12,
-        "grain volume {:.2e}",
-        s.max_mass_error
+    let (scene, model, state, _, dir) = run_two_phase_state(
+        SCENE,
+        &[
+            &format!("gravity.slope_deg={slope_deg}"),
+            &format!("two_phase.layer_friction={layers}"),
+            &format!("two_phase.layer_faces={layers}"),
+        ],
     );
-    let model = scene.two_phase_model().unwrap().unwrap();
-    let (state, _) =
-        TwoPhaseState::read_checkpoint(&model.grid, &dir.path().join("checkpoint.bin")).unwrap();
     let diag = Series::read(&dir.path().join("diagnostics.csv"));
     Layer {
         scene,

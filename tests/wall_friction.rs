@@ -14,35 +14,28 @@
 //!   `(rho_s - rho_f) g V_s (sin - mu_w cos)`, whatever the drag; above the slope it stays.
 
 mod common;
-use common::{Series, load_and_run, orders, run_scene, table};
+use common::{Series, orders, run_scene, run_two_phase_state, table};
 use jackson2d::analytic;
-use jackson2d::twophase::stepper::TwoPhaseState;
 
-#[test]
-fn navier_poiseuille_converges_at_second_order() {
+/// The Navier channel's error table over 8-64 cells: `run(k)` gives the cell-centre heights and
+/// x-velocities of the column at refinement `k`; every order above 1.8, the last error below 1e-4.
+fn navier_study(title: &str, run: impl Fn(usize) -> Vec<(f64, f64)>) {
     let (l0, l1) = (0.1, 0.25);
+    // f = rho g sin(30 deg) = 1 and eta = 1 in both scenes
+    let exact = |y: f64| analytic::poiseuille_slip(y, 1.0, 1.0, 1.0, l0, l1);
     let mut cells = Vec::new();
     let mut errs = Vec::new();
     for k in [1usize, 2, 4, 8] {
-        let r = run_scene(
-            "validation/wall_friction/poiseuille_navier.toml",
-            &[&format!("mesh.refine_y={k}")],
-        );
-        let g = &r.scene.spec.gravity;
-        let f = r.scene.spec.fluid.rho * g.g * g.slope_deg.to_radians().sin();
-        let eta = r.scene.spec.fluid.eta;
-        cells.push(r.grid.ny());
+        let col = run(k);
+        cells.push(col.len());
         errs.push(
-            (0..r.grid.ny())
-                .map(|j| {
-                    let y = r.grid.y.c(j);
-                    (r.state.u.x.at(0, j) - analytic::poiseuille_slip(y, 1.0, f, eta, l0, l1)).abs()
-                })
+            col.iter()
+                .map(|&(y, u)| (u - exact(y)).abs())
                 .fold(0.0, f64::max),
         );
     }
     let t = table(
-        "Poiseuille with Navier slip (l = 0.1, 0.25): max |u - u_exact|",
+        &format!("{title}, Navier slip (l = {l0}, {l1}): max |u - u_exact|"),
         &cells,
         &errs,
     );
@@ -54,50 +47,38 @@ fn navier_poiseuille_converges_at_second_order() {
     );
 }
 
+#[test]
+fn navier_poiseuille_converges_at_second_order() {
+    navier_study("Poiseuille", |k| {
+        let r = run_scene(
+            "validation/wall_friction/poiseuille_navier.toml",
+            &[&format!("mesh.refine_y={k}")],
+        );
+        let sp = &r.scene.spec;
+        let f = sp.fluid.rho * sp.gravity.g * sp.gravity.slope_deg.to_radians().sin();
+        assert!((f - 1.0).abs() < 1e-12 && sp.fluid.eta == 1.0);
+        (0..r.grid.ny())
+            .map(|j| (r.grid.y.c(j), r.state.u.x.at(0, j)))
+            .collect()
+    });
+}
+
 /// The same channel run by the two-phase solver without grains: the fluid's Navier walls.
 #[test]
 fn two_phase_fluid_navier_poiseuille_converges_at_second_order() {
-    let (l0, l1) = (0.1, 0.25);
-    let mut cells = Vec::new();
-    let mut errs = Vec::new();
-    for k in [1usize, 2, 4, 8] {
-        let ov = vec![
-            format!("mesh.y.cells={}", 8 * k),
-            "output.vtk=false".to_string(),
-        ];
-        let (scene, s, dir) = load_and_run(
+    navier_study("two-phase solver, fluid only", |k| {
+        let (scene, model, st, ..) = run_two_phase_state(
             "validation/wall_friction/poiseuille_navier_twophase.toml",
-            ov,
+            &[&format!("mesh.y.cells={}", 8 * k)],
         );
-        assert!(s.completed, "{}", s.stop_reason);
-        let model = scene.two_phase_model().unwrap().unwrap();
-        let (st, _) =
-            TwoPhaseState::read_checkpoint(&model.grid, &dir.path().join("checkpoint.bin"))
-                .unwrap();
-        let g = &model.grid;
         let sp = &scene.spec;
         let f = sp.fluid.rho * sp.gravity.g * sp.gravity.slope_deg.to_radians().sin();
-        cells.push(g.ny());
-        errs.push(
-            (0..g.ny())
-                .map(|j| {
-                    let exact = analytic::poiseuille_slip(g.y.c(j), 1.0, f, sp.fluid.eta, l0, l1);
-                    (st.u.x[g.xface(0, j)] - exact).abs()
-                })
-                .fold(0.0, f64::max),
-        );
-    }
-    let t = table(
-        "two-phase solver, fluid only, Navier slip (l = 0.1, 0.25): max |u - u_exact|",
-        &cells,
-        &errs,
-    );
-    println!("{t}");
-    let p = orders(&errs);
-    assert!(
-        p.iter().all(|&o| o > 1.8) && errs[errs.len() - 1] < 1e-4,
-        "{t}"
-    );
+        assert!((f - 1.0).abs() < 1e-12 && sp.fluid.eta == 1.0);
+        let g = &model.grid;
+        (0..g.ny())
+            .map(|j| (g.y.c(j), st.u.x[g.xface(0, j)]))
+            .collect()
+    });
 }
 
 /// The rows of walls.csv at the last output time: (slip, shear stress, normal stress) per node.
@@ -198,20 +179,12 @@ fn immersed_layer(
     tempfile::TempDir,
     f64,
 ) {
-    let ov = vec![
-        format!("boundary.bottom={{ kind = \"coulomb\", friction = {mu_w} }}"),
-        "output.vtk=false".to_string(),
-    ];
-    let (scene, s, dir) = load_and_run(LAYER, ov);
-    assert!(s.completed, "{}", s.stop_reason);
-    assert!(
-        s.max_mass_error < 1e-12,
-        "grain volume {:.2e}",
-        s.max_mass_error
+    let (scene, model, st, s, dir) = run_two_phase_state(
+        LAYER,
+        &[&format!(
+            "boundary.bottom={{ kind = \"coulomb\", friction = {mu_w} }}"
+        )],
     );
-    let model = scene.two_phase_model().unwrap().unwrap();
-    let (st, _) =
-        TwoPhaseState::read_checkpoint(&model.grid, &dir.path().join("checkpoint.bin")).unwrap();
     let g = &model.grid;
     let ph = &model.phys;
     // a column periodic in x: every x-face of a row has the row's phi

@@ -105,6 +105,28 @@ pub fn run_two_phase_scene_in(
     (scene, s, dir)
 }
 
+/// [`run_two_phase_scene_in`] with the final state read back from the run's checkpoint: (the
+/// scene, its model, the state, the summary, the run directory).
+pub fn run_two_phase_state(
+    scene: &str,
+    overrides: &[&str],
+) -> (
+    Scene,
+    jackson2d::twophase::TwoPhaseModel,
+    jackson2d::twophase::stepper::TwoPhaseState,
+    Summary,
+    tempfile::TempDir,
+) {
+    let (scene, s, dir) = run_two_phase_scene_in(scene, overrides);
+    let model = scene.two_phase_model().unwrap().unwrap();
+    let (state, _) = jackson2d::twophase::stepper::TwoPhaseState::read_checkpoint(
+        &model.grid,
+        &dir.path().join("checkpoint.bin"),
+    )
+    .unwrap();
+    (scene, model, state, s, dir)
+}
+
 /// Grain mass to round-off, 0 <= phi <= phi_max, no NaN, every solve below its tolerance.
 pub fn assert_invariants(r: &Run) {
     let s = &r.summary;
