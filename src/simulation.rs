@@ -234,6 +234,9 @@ struct Carry {
     /// the next output time (accumulated, so that a restart lands on the same times)
     #[serde(default, deserialize_with = "nan_if_null")]
     next_out: f64,
+    /// the friction walls' rate factors of the last iterate (a restart goes on with them)
+    #[serde(default)]
+    wall_scale: Vec<f64>,
 }
 
 /// The front series of a collapse summary rebuilt from the rows of a diagnostics.csv with the
@@ -358,6 +361,7 @@ impl Runner<'_> {
             wall_s: self.before.wall_s + self.t0.elapsed().as_secs_f64(),
             arrest: self.arrest.clone(),
             next_out: self.next_out,
+            wall_scale: self.stepper.walls.saved_scale(),
         }
     }
 
@@ -545,7 +549,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         .map_err(|e| Error::output(&out, format!("cannot create the output directory: {e}")))?;
     let model = scene.model()?;
     let grid = model.grid.clone();
-    let stepper = Stepper::new(model, scene.spec.numerics);
+    let mut stepper = Stepper::new(model, scene.spec.numerics);
     let ckpt_path = out.join("checkpoint.bin");
     let mut state;
     let restarting = opts.restart;
@@ -555,6 +559,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         state = s;
         if let Ok(c) = serde_json::from_value::<Carry>(carry) {
             before = c;
+        }
+        if before.wall_scale.len() == stepper.walls.nodes.len() {
+            stepper.walls.restore_scale(before.wall_scale.clone());
         }
     } else {
         let phi = scene.initial_phi(&grid);

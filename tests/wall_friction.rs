@@ -240,3 +240,46 @@ fn immersed_layer_slides_on_a_coulomb_bed_at_the_rate_of_its_buoyant_weight() {
     println!("mu_w = 0.6: momentum {p:.3e} kg/s, grains at {v:.3e} m/s");
     assert!(v.abs() < 1e-6, "the layer should stay: {v:.3e} m/s");
 }
+
+/// A run with a Coulomb bed stopped and restarted goes on bit for bit as the uninterrupted one:
+/// the wall's rate factors of the last iterate travel in the checkpoint (without them 15 of 70
+/// rows of diagnostics.csv differed after the restart). Direct solves, as tests/restart_twophase.rs.
+#[test]
+fn a_restart_on_a_coulomb_bed_is_bitwise() {
+    let bin = env!("CARGO_BIN_EXE_jackson2d");
+    let dir = tempfile::tempdir().unwrap();
+    let run = |out: &std::path::Path, extra: &[&str]| {
+        let o = std::process::Command::new(bin)
+            .arg("run")
+            .arg(common::repo(LAYER))
+            .arg("--out")
+            .arg(out)
+            .args(["--progress", "quiet"])
+            .args([
+                "--set",
+                "numerics.momentum_solver.precond=\"direct\"",
+                "--set",
+                "numerics.pressure_solver.precond=\"direct\"",
+                "--set",
+                "output.every=0.01",
+                "--set",
+                "output.vtk=false",
+            ])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run(&a, &[]);
+    run(&b, &["--set", "time.t_end=0.02"]);
+    run(&b, &["--restart"]);
+    for f in ["diagnostics.csv", "probes.csv", "walls.csv"] {
+        let (x, y) = (
+            common::csv_without_wall(&a.join(f)),
+            common::csv_without_wall(&b.join(f)),
+        );
+        assert_eq!(x.len(), y.len(), "{f}");
+        assert!(x == y, "{f} differs after the restart");
+    }
+}

@@ -123,6 +123,9 @@ struct Carry {
     /// the next output time (accumulated, so that a restart lands on the same times)
     #[serde(deserialize_with = "nan_if_null")]
     next_out: f64,
+    /// the grains' friction walls' rate factors of the last iterate (a restart goes on with them)
+    #[serde(default)]
+    wall_scale: Vec<f64>,
 }
 
 /// Run a scene with `[two_phase]`; with `opts.restart`, continue the run in `opts.out_dir` from
@@ -178,6 +181,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         (TwoPhaseState::at_rest(&grid, phi0.clone(), p_f, p_s), c)
     };
     let mut arrest = before.arrest.clone();
+    if restarting && before.wall_scale.len() == st.walls_s.nodes.len() {
+        st.walls_s.restore_scale(before.wall_scale.clone());
+    }
     let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
     atomic_write(
         &out.join("scene.resolved.toml"),
@@ -359,6 +365,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             cpu_s: before.cpu_s + cpu_and_rss().0 - cpu0,
             wall_s: before.wall_s + t0.elapsed().as_secs_f64(),
             next_out,
+            wall_scale: st.walls_s.saved_scale(),
         };
         let c = serde_json::to_value(c).unwrap_or(serde_json::Value::Null);
         s.write_checkpoint(&grid, &ckpt_path, c)
