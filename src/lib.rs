@@ -1,6 +1,7 @@
 //! jackson2d: a 2D Eulerian solver for dense granular flows (the dry mu(I) one-velocity limit of
 //! Jackson's two-phase equations) on a staggered grid. Layout and data flow: ARCHITECTURE.md.
 pub mod advection;
+pub mod amg;
 pub mod analysis;
 pub mod analytic;
 pub mod boundary;

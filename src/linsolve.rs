@@ -21,6 +21,13 @@
 //!   Measured on the real operators (see `benches/step.rs` and the README), this is the fastest
 //!   option by one to two orders of magnitude at the viscosity contrasts of granular flows
 //!   (1e5 and more), where Jacobi and IC(0) need hundreds to thousands of iterations.
+//! * `Amg`: smoothed-aggregation algebraic multigrid ([`crate::amg`]), one symmetric V-cycle
+//!   per iteration of a CG of this module's own (faer's CG calls a dense product whose kernel
+//!   keeps a 64 MiB per-thread buffer, which the multigrid path exists to avoid); the hierarchy
+//!   is kept and refreshed by the same amortised rule on counted work. The near-null space of
+//!   the operator ([`crate::amg::NearNull`]: translations and rotation of each phase for the
+//!   momentum, the two pressures' constants for the two-field projection) is set by the caller.
+//!   Memory linear in the unknowns; measured against `Cholesky` in validation/benchmarks.
 //! * `Ic0`: incomplete Cholesky with zero fill (an ILU(0) of the symmetric matrix).
 //! * `Jacobi`: the inverse diagonal.
 //! * `Direct`: factorise at every solve (then CG converges in one or two iterations).
@@ -31,6 +38,7 @@
 //! tolerance (CG's recursive residual can read 1e-10 when the true one is 5e-6); if it is not, CG
 //! is restarted from the current iterate.
 
+use crate::amg::{Amg, AmgParams, Csr, NearNull};
 use crate::error::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -296,7 +304,25 @@ pub enum Precond {
     Ic0,
     /// Inverse diagonal.
     Jacobi,
+    /// Smoothed-aggregation algebraic multigrid, one symmetric V-cycle per iteration
+    /// ([`crate::amg`]); the hierarchy is reused over solves like `cholesky`'s factor. Memory and
+    /// work linear in the unknowns.
+    Amg,
 }
+
+impl Precond {
+    /// A preconditioner kept over solves by the amortised refresh rule.
+    fn reusable(self) -> bool {
+        matches!(
+            self,
+            Precond::Cholesky | Precond::BlockCholesky | Precond::Amg
+        )
+    }
+}
+
+/// The speed of the multigrid set-up (sparse products: indirect, allocating) per counted
+/// multiply-add over that of a V-cycle; provisional until measured on the real operators.
+const AMG_SETUP_SPEED_RATIO: f64 = 1.0;
 
 /// Parameters of one family of solves.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -316,6 +342,8 @@ pub struct SolverParams {
     pub cost_cutoff: bool,
     /// the sparse Cholesky kernel: "auto" (faer's flop-ratio rule), "supernodal" or "simplicial"
     pub factorisation: Factorisation,
+    /// with `amg`: the hierarchy's parameters
+    pub amg: AmgParams,
 }
 
 /// Which sparse Cholesky kernel faer uses.
@@ -351,6 +379,7 @@ impl Default for SolverParams {
             refactor_iters: 40,
             cost_cutoff: true,
             factorisation: Factorisation::Supernodal,
+            amg: AmgParams::default(),
         }
     }
 }
@@ -759,6 +788,7 @@ impl FaerPrecond<f64> for Ic0 {}
 enum PrecondState {
     None,
     Chol(CholFactor),
+    Amg(Amg),
     Ic0(Ic0),
     Jacobi(Jacobi),
 }
@@ -775,6 +805,9 @@ pub struct SpdSolver {
     coords: Option<Vec<[f64; 2]>>,
     /// diagonal blocks (contiguous ranges) factorised separately with `block_cholesky`
     blocks: Vec<(usize, usize)>,
+    /// the near-null space of the operator and the nodes of its unknowns, for `amg` (empty:
+    /// every unknown a node, the constant vector)
+    near_null: NearNull,
     /// (work, solves) since the last factorisation, for the amortised refresh (work in the
     /// units of [`factor_work`])
     cycle: (f64, u64),
@@ -800,6 +833,7 @@ impl SpdSolver {
             stale: true,
             coords: None,
             blocks: Vec::new(),
+            near_null: NearNull::default(),
             cycle: (0.0, 1),
             solves_done: 0,
             direct_until: 0,
@@ -825,11 +859,27 @@ impl SpdSolver {
         self.stale = true;
     }
 
-    /// Number of stored values of the Cholesky factor(s) (0 before the first factorisation).
+    /// The near-null space and the nodes of the unknowns, for the `amg` preconditioner.
+    pub fn set_near_null(&mut self, near_null: NearNull) {
+        self.near_null = near_null;
+        self.stale = true;
+    }
+
+    /// Number of stored values of the Cholesky factor(s), or of the multigrid hierarchy (0
+    /// before the first factorisation).
     pub fn factor_nnz(&self) -> usize {
         match &self.precond {
             PrecondState::Chol(f) => f.nnz(),
+            PrecondState::Amg(m) => m.stored(),
             _ => 0,
+        }
+    }
+
+    /// The multigrid hierarchy's depth and operator complexity (with `amg`, after a solve).
+    pub fn amg_shape(&self) -> Option<(usize, f64)> {
+        match &self.precond {
+            PrecondState::Amg(m) => Some((m.depth(), m.complexity())),
+            _ => None,
         }
     }
 
@@ -931,6 +981,21 @@ impl SpdSolver {
                 self.precond = PrecondState::Chol(CholFactor { n: a.n(), blocks });
             }
             Precond::Ic0 => self.precond = PrecondState::Ic0(Ic0::new(a)?),
+            Precond::Amg => {
+                // the old hierarchy is dropped before the new one is built
+                self.precond = PrecondState::None;
+                let csr = Csr::from_symmetric_csc(a.n(), &a.col_ptr, &a.row_idx, &a.values);
+                let m = Amg::new(csr, &self.near_null, &self.params.amg).map_err(|e| match e {
+                    Error::Solve { message, .. } => Error::Solve {
+                        system: self.name,
+                        message: format!("multigrid set-up: {message}"),
+                    },
+                    e => e,
+                })?;
+                self.factor_w = m.setup_work() / AMG_SETUP_SPEED_RATIO;
+                self.iter_w = m.cycle_work() + (a.nnz() + 5 * a.n()) as f64;
+                self.precond = PrecondState::Amg(m);
+            }
             Precond::Jacobi => {
                 let d = a.diagonal();
                 if d.iter().any(|&x| x <= 0.0) {
@@ -980,6 +1045,25 @@ impl SpdSolver {
             PrecondState::Chol(f) => run!(f),
             PrecondState::Ic0(f) => run!(f),
             PrecondState::Jacobi(f) => run!(f),
+            PrecondState::Amg(m) => {
+                let view = crate::amg::CsrView {
+                    ptr: &a.col_ptr,
+                    idx: &a.row_idx,
+                    val: &a.values,
+                };
+                crate::amg::pcg(view, m, b, x, tol, max_iters).map_err(|e| match e {
+                    crate::amg::PcgFailure::NoConvergence => CgError::NoConvergence {
+                        abs_residual: f64::NAN,
+                        rel_residual: f64::NAN,
+                    },
+                    crate::amg::PcgFailure::Breakdown("operator") => {
+                        CgError::NonPositiveDefiniteOperator
+                    }
+                    crate::amg::PcgFailure::Breakdown(_) => {
+                        CgError::NonPositiveDefinitePreconditioner
+                    }
+                })
+            }
             PrecondState::None => unreachable!("preconditioner built before CG"),
         }
     }
@@ -1074,11 +1158,7 @@ impl SpdSolver {
             // a reused factor gets at most `refactor_iters` iterations: past that, refactorising
             // and solving again is cheaper than iterating on (measured: a stale factor at a
             // moving pile surface can need 800 iterations, each one a pair of triangular solves)
-            let reused = !refreshed
-                && matches!(
-                    self.params.precond,
-                    Precond::Cholesky | Precond::BlockCholesky
-                );
+            let reused = !refreshed && self.params.precond.reusable();
             let cap = if reused {
                 // iterations that cost as much as a factorisation (at least 4)
                 let even = if self.params.cost_cutoff && self.iter_w > 0.0 {
@@ -1154,10 +1234,7 @@ impl SpdSolver {
         info.solve_seconds += t0.elapsed().as_secs_f64() - refactor_in_loop;
         // the work of this solve's iterations
         let solve_w = info.iterations as f64 * self.iter_w;
-        if matches!(
-            self.params.precond,
-            Precond::Cholesky | Precond::BlockCholesky
-        ) {
+        if self.params.precond.reusable() {
             self.solves_done += 1;
             // amortised refresh: the cost per solve since the last factorisation, (F + S) / n, is
             // smallest when the factor is refreshed as soon as one solve costs more than that mean
@@ -1301,6 +1378,7 @@ mod tests {
             Precond::Ic0,
             Precond::Jacobi,
             Precond::BlockCholesky,
+            Precond::Amg,
         ] {
             let mut s = SpdSolver::new(
                 "test",

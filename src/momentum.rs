@@ -579,6 +579,82 @@ mod tests {
         }
     }
 
+    /// The multigrid preconditioner on the viscous operator of a plug (viscosity `c` times
+    /// that around it in a disc, a mass term 1e-4 of the viscous one) in a box with an open top,
+    /// loaded by gravity and a torque. At a contrast of 100 the CG iterations are bounded and do
+    /// not grow with the grid; at 1e4 and 1e8 the solve still reaches the direct factor's
+    /// solution, but in 100-800 iterations (printed; validation/benchmarks/README.md, the
+    /// multigrid finding): why `amg` is an option and `cholesky` the default.
+    #[test]
+    fn multigrid_on_a_stiff_plug_matches_the_direct_solve() {
+        use crate::linsolve::{Precond, SolverParams, SpdSolver};
+        let mut bc = Boundaries::closed_box();
+        bc.top = Wall::Outlet {
+            pressure: 0.0,
+            load: None,
+        };
+        for contrast in [1e2, 1e4, 1e8] {
+            let mut table = Vec::new();
+            for n in [32, 64, 128] {
+                let (g, dofs, s) = setup(n, bc, false);
+                let mut op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL, None);
+                let eta_c = CellField::from_fn(&g, |x, y| {
+                    if (x - 0.5).powi(2) + (y - 0.4).powi(2) < 0.09 {
+                        contrast
+                    } else {
+                        1.0
+                    }
+                });
+                let eta_n = crate::operators::interp_c2n(&g, &eta_c);
+                let h = 1.0 / n as f64;
+                let m: Vec<f64> = vec![1e-4 * h * h; dofs.n()];
+                op.assemble(&m, &eta_c, &eta_n, None, 1.0);
+                let rhs: Vec<f64> = dofs
+                    .faces
+                    .iter()
+                    .map(|f| match *f {
+                        DofFace::X { j, .. } => h * h * (g.y.c(j) - 0.4),
+                        DofFace::Y { i, .. } => -h * h * (1.0 + g.x.c(i) - 0.5),
+                    })
+                    .collect();
+                let solve = |precond| {
+                    let mut solver = SpdSolver::new(
+                        "plug",
+                        SolverParams {
+                            precond,
+                            rel_tol: 1e-10,
+                            ..Default::default()
+                        },
+                    );
+                    solver.set_near_null(dofs.near_null(&g, 1));
+                    let mut x = vec![0.0; dofs.n()];
+                    let info = solver.solve(&op.matrix, &rhs, &mut x).unwrap();
+                    (x, info.iterations, solver.amg_shape())
+                };
+                let (xd, _, _) = solve(Precond::Direct);
+                let (xa, it, shape) = solve(Precond::Amg);
+                let scale = xd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let err = xa
+                    .iter()
+                    .zip(&xd)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+                    / scale;
+                eprintln!(
+                    "plug contrast {contrast:.0e}, {n}^2: {it} iterations, (depth, complexity) {shape:?}, difference {err:.1e}"
+                );
+                assert!(
+                    err < 1e-6,
+                    "contrast {contrast:e}, {n}^2: relative difference {err:e} to the direct solve"
+                );
+                table.push(it);
+            }
+            if contrast <= 1e2 {
+                assert!(table.iter().all(|&it| it <= 30), "iterations {table:?}");
+                assert!(table[2] <= table[0] + 5, "iterations grow: {table:?}");
+            }
+        }
+    }
+
     #[test]
     fn operator_is_symmetric_positive_for_every_form() {
         let mut bc = Boundaries::closed_box();

@@ -38,6 +38,37 @@ pub struct FaceDofs {
 }
 
 impl FaceDofs {
+    /// The near-null space of a viscous operator on these unknowns for the multigrid
+    /// ([`crate::amg::NearNull::velocity`]), for `phases` copies of them numbered one after the
+    /// other (the grains' then the fluid's velocities): each unknown belongs to the node of its
+    /// cell and phase (a face on the high boundary to the last cell), phases coarsened apart.
+    pub fn near_null(&self, grid: &Grid, phases: usize) -> crate::amg::NearNull {
+        let (nx, ny) = (grid.nx(), grid.ny());
+        let nc = (nx * ny) as u32;
+        let mut cell = Vec::with_capacity(phases * self.n());
+        let mut pos = Vec::with_capacity(phases * self.n());
+        let mut comp = Vec::with_capacity(phases * self.n());
+        for ph in 0..phases as u32 {
+            for f in &self.faces {
+                let (c, p, k) = match *f {
+                    DofFace::X { i, j } => {
+                        (j * nx + i.min(nx - 1), [grid.x.node(i), grid.y.c(j)], 0)
+                    }
+                    DofFace::Y { i, j } => {
+                        (j.min(ny - 1) * nx + i, [grid.x.c(i), grid.y.node(j)], 1)
+                    }
+                };
+                cell.push(c as u32 + ph * nc);
+                pos.push(p);
+                comp.push(k);
+            }
+        }
+        let labels = (0..phases as u8)
+            .flat_map(|ph| std::iter::repeat_n(ph, nc as usize))
+            .collect();
+        crate::amg::NearNull::velocity(cell, labels, &pos, &comp)
+    }
+
     pub fn new(grid: &Grid, bc: &Boundaries) -> Self {
         let (nx, ny, nfx) = (grid.nx(), grid.ny(), grid.nfx());
         let mut xdof = vec![NO_DOF; grid.n_xfaces()];

@@ -1408,6 +1408,19 @@ fn check_solver(f: &Path, key: &str, p: &SolverParams) -> Result<()> {
     if p.max_iters == 0 {
         return Err(value_err(f, &format!("{key}.max_iters"), 0, "must be >= 1"));
     }
+    if let Some((k, allowed)) = p.amg.invalid() {
+        let v = match k {
+            "strength" => p.amg.strength.to_string(),
+            "sweeps" => p.amg.sweeps.to_string(),
+            _ => p.amg.max_coarse.to_string(),
+        };
+        return Err(value_err(
+            f,
+            &format!("{key}.amg.{k}"),
+            v,
+            &format!("must be {allowed}"),
+        ));
+    }
     Ok(())
 }
 

@@ -241,6 +241,7 @@ impl Stepper {
         // the x- and y-velocity unknowns (numbered in that order) as the diagonal blocks of the
         // block-Cholesky preconditioner
         mom_solver.set_blocks(vec![(0, nxd), (nxd, dofs.n())]);
+        mom_solver.set_near_null(dofs.near_null(g, 1));
         if num.nested_dissection {
             mom_solver.set_coordinates(
                 dofs.faces

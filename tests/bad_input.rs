@@ -443,6 +443,22 @@ fn other_numerics_and_times() {
     );
     scene_case(
         &base_scene(),
+        &["numerics.momentum_solver.amg.sweeps=0"],
+        &[
+            "key `numerics.momentum_solver.amg.sweeps` = 0",
+            "must be an integer in [1, 16]",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["numerics.pressure_solver.amg.strength=1.5"],
+        &[
+            "key `numerics.pressure_solver.amg.strength` = 1.5",
+            "must be a number in [0, 1)",
+        ],
+    );
+    scene_case(
+        &base_scene(),
         &["numerics.pressure_solver.rel_tol=2"],
         &[
             "key `numerics.pressure_solver.rel_tol` = 2",

@@ -598,9 +598,13 @@ impl TwoPhaseStepper {
                 g.y.node(g.ny()),
             ),
         ];
+        let mut mom_solver = SpdSolver::new("two-phase momentum", num.momentum_solver);
+        mom_solver.set_near_null(dofs.near_null(g, 2));
+        let mut p_solver = SpdSolver::new("pore pressure", num.pressure_solver);
+        p_solver.set_near_null(crate::amg::NearNull::interleaved(g.ncells(), 2));
         Ok(Self {
-            mom_solver: SpdSolver::new("two-phase momentum", num.momentum_solver),
-            p_solver: SpdSolver::new("pore pressure", num.pressure_solver),
+            mom_solver,
+            p_solver,
             coef: CellCoefficients::new(g),
             dofs,
             geo,

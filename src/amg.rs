@@ -1,0 +1,1117 @@
+//! Smoothed-aggregation algebraic multigrid (Vanek, Mandel & Brezina 1996) as a preconditioner
+//! of conjugate gradients ([`crate::linsolve`], `precond = "amg"`): a solve whose memory and
+//! work grow linearly with the unknowns, where a sparse Cholesky factor of the 2D operators grows
+//! as `N log N` in memory and `N^1.5` in work.
+//!
+//! Set-up, level `l` with matrix `A` (SPD, `n` unknowns, each with a label: the velocity
+//! component and phase of a momentum unknown, so that the x- and y-velocities or the two phases
+//! are coarsened apart, the "unknown approach" of systems AMG):
+//!
+//! ```text
+//!   strong(i, j)  <=>  label_i = label_j  and  |a_ij| >= theta sqrt(a_ii a_jj)
+//!   aggregates:   1. every unknown whose strong neighbours are all free starts an aggregate
+//!                    with them;  2. a free unknown joins the aggregate of its strongest
+//!                    aggregated neighbour;  3. the rest form aggregates with their free strong
+//!                    neighbours.  An unknown without strong neighbours (a row dominated by its
+//!                    diagonal: the mass of a face in the ambient fluid) stays out of the coarse
+//!                    space: the smoother alone resolves it.
+//!   T:            T_ia = 1 / sqrt(|a|) for i in aggregate a (the constants, the near-null space
+//!                 of a viscous or a diffusion operator, per label)
+//!   A_F:          the strong entries of A, the weak ones added to the diagonal (row sums kept)
+//!   P = (I - omega D_F^-1 A_F) T,  omega = 4 / (3 rho(D_F^-1 A_F))  (rho by power iteration)
+//!   A_c = P^T A P  (symmetrised to round-off)
+//! ```
+//!
+//! until at most `max_coarse` unknowns are left (dense Cholesky there) or the coarsening stalls.
+//! The preconditioner is one V-cycle: `sweeps` forward Gauss-Seidel sweeps before the coarse
+//! correction and as many backward sweeps after it, so that the cycle is a symmetric positive
+//! definite operator and CG stays CG. Gauss-Seidel is invariant under a diagonal scaling of the
+//! system, which matters at viscosity contrasts of many decades.
+//!
+//! The work counts ([`Amg::setup_work`], [`Amg::cycle_work`], multiply-adds) drive the same
+//! deterministic reuse policy as the Cholesky factor: a hierarchy is kept over time steps while
+//! CG converges fast with it.
+
+use crate::error::{Error, Result};
+
+/// Parameters of the smoothed-aggregation hierarchy.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AmgParams {
+    /// strength threshold theta of the aggregation, in [0, 1)
+    pub strength: f64,
+    /// Gauss-Seidel sweeps before (forward) and after (backward) the coarse correction, >= 1
+    pub sweeps: usize,
+    /// the coarsest level is solved by a dense Cholesky factor once it has at most this many
+    /// unknowns
+    pub max_coarse: usize,
+}
+
+impl Default for AmgParams {
+    fn default() -> Self {
+        Self {
+            strength: 0.08,
+            sweeps: 2,
+            max_coarse: 400,
+        }
+    }
+}
+
+impl AmgParams {
+    /// The first parameter out of range, as `(key, what is allowed)`.
+    pub fn invalid(&self) -> Option<(&'static str, &'static str)> {
+        if !(self.strength >= 0.0 && self.strength < 1.0) {
+            Some(("strength", "a number in [0, 1)"))
+        } else if self.sweeps == 0 || self.sweeps > 16 {
+            Some(("sweeps", "an integer in [1, 16]"))
+        } else if self.max_coarse == 0 || self.max_coarse > 5000 {
+            Some(("max_coarse", "an integer in [1, 5000]"))
+        } else {
+            None
+        }
+    }
+}
+
+/// A borrowed square matrix in compressed rows (`usize` indices: the operator of
+/// [`crate::linsolve::SpdMatrix`], symmetric, so its compressed columns are its rows).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CsrView<'a> {
+    pub(crate) ptr: &'a [usize],
+    pub(crate) idx: &'a [usize],
+    pub(crate) val: &'a [f64],
+}
+
+/// The operations a level's smoother and residual need, on owned and borrowed matrices.
+trait Rows {
+    fn n(&self) -> usize;
+    /// `sum_j a_ij x_j`
+    fn dot_row(&self, i: usize, x: &[f64]) -> f64;
+}
+
+impl Rows for Csr {
+    fn n(&self) -> usize {
+        self.nrows
+    }
+    #[inline]
+    fn dot_row(&self, i: usize, x: &[f64]) -> f64 {
+        let (c, v) = self.row(i);
+        c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum()
+    }
+}
+
+impl CsrView<'_> {
+    /// The diagonal entry of row `i` (0 if not stored).
+    fn diag(&self, i: usize) -> f64 {
+        let r = self.ptr[i]..self.ptr[i + 1];
+        self.idx[r.clone()]
+            .iter()
+            .position(|&j| j == i)
+            .map_or(0.0, |k| self.val[self.ptr[i] + k])
+    }
+}
+
+impl Rows for CsrView<'_> {
+    fn n(&self) -> usize {
+        self.ptr.len() - 1
+    }
+    #[inline]
+    fn dot_row(&self, i: usize, x: &[f64]) -> f64 {
+        let r = self.ptr[i]..self.ptr[i + 1];
+        self.idx[r.clone()]
+            .iter()
+            .zip(&self.val[r])
+            .map(|(&j, &a)| a * x[j])
+            .sum()
+    }
+}
+
+/// Compressed sparse rows with `u32` column indices.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Csr {
+    nrows: usize,
+    ncols: usize,
+    ptr: Vec<usize>,
+    idx: Vec<u32>,
+    val: Vec<f64>,
+}
+
+impl Csr {
+    /// From a compressed-column symmetric matrix (its transpose is itself).
+    pub(crate) fn from_symmetric_csc(
+        n: usize,
+        col_ptr: &[usize],
+        row_idx: &[usize],
+        values: &[f64],
+    ) -> Self {
+        Self {
+            nrows: n,
+            ncols: n,
+            ptr: col_ptr.to_vec(),
+            idx: row_idx.iter().map(|&r| r as u32).collect(),
+            val: values.to_vec(),
+        }
+    }
+
+    fn nnz(&self) -> usize {
+        self.val.len()
+    }
+
+    #[inline]
+    fn row(&self, i: usize) -> (&[u32], &[f64]) {
+        let r = self.ptr[i]..self.ptr[i + 1];
+        (&self.idx[r.clone()], &self.val[r])
+    }
+
+    /// `y = A x` (`acc`: add instead of replace, with factor `alpha`).
+    fn apply(&self, x: &[f64], y: &mut [f64], alpha: f64, acc: bool) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let (c, v) = self.row(i);
+            let s: f64 = c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum();
+            if acc {
+                *yi += alpha * s;
+            } else {
+                *yi = alpha * s;
+            }
+        }
+    }
+
+    fn transpose(&self) -> Csr {
+        let mut count = vec![0usize; self.ncols + 1];
+        for &j in &self.idx {
+            count[j as usize + 1] += 1;
+        }
+        for j in 0..self.ncols {
+            count[j + 1] += count[j];
+        }
+        let mut fill = count.clone();
+        let mut idx = vec![0u32; self.nnz()];
+        let mut val = vec![0.0; self.nnz()];
+        for i in 0..self.nrows {
+            let (c, v) = self.row(i);
+            for (&j, &a) in c.iter().zip(v) {
+                let p = &mut fill[j as usize];
+                idx[*p] = i as u32;
+                val[*p] = a;
+                *p += 1;
+            }
+        }
+        Csr {
+            nrows: self.ncols,
+            ncols: self.nrows,
+            ptr: count,
+            idx,
+            val,
+        }
+    }
+
+    /// `A B` by rows (Gustavson), with the multiply-adds added to `work`.
+    fn matmul(&self, b: &Csr, work: &mut f64) -> Csr {
+        assert_eq!(self.ncols, b.nrows);
+        let mut marker = vec![usize::MAX; b.ncols];
+        let mut acc = vec![0.0; b.ncols];
+        let mut ptr = Vec::with_capacity(self.nrows + 1);
+        let mut idx: Vec<u32> = Vec::new();
+        let mut val = Vec::new();
+        ptr.push(0);
+        let mut ops = 0usize;
+        for i in 0..self.nrows {
+            let start = idx.len();
+            let (ca, va) = self.row(i);
+            for (&k, &aik) in ca.iter().zip(va) {
+                let (cb, vb) = b.row(k as usize);
+                ops += cb.len();
+                for (&j, &bkj) in cb.iter().zip(vb) {
+                    let j = j as usize;
+                    if marker[j] != i {
+                        marker[j] = i;
+                        idx.push(j as u32);
+                        acc[j] = aik * bkj;
+                    } else {
+                        acc[j] += aik * bkj;
+                    }
+                }
+            }
+            idx[start..].sort_unstable();
+            val.extend(idx[start..].iter().map(|&j| acc[j as usize]));
+            ptr.push(idx.len());
+        }
+        *work += ops as f64;
+        idx.shrink_to_fit();
+        val.shrink_to_fit();
+        Csr {
+            nrows: self.nrows,
+            ncols: b.ncols,
+            ptr,
+            idx,
+            val,
+        }
+    }
+
+    /// `(A + A^T) / 2` of a structurally symmetric square matrix, in place.
+    fn symmetrise(&mut self) {
+        let t = self.transpose();
+        debug_assert_eq!(t.idx, self.idx);
+        for (a, b) in self.val.iter_mut().zip(&t.val) {
+            *a = 0.5 * (*a + b);
+        }
+    }
+
+    fn diagonal(&self) -> Vec<f64> {
+        (0..self.nrows)
+            .map(|i| {
+                let (c, v) = self.row(i);
+                c.iter()
+                    .zip(v)
+                    .find(|(j, _)| **j as usize == i)
+                    .map_or(0.0, |(_, &a)| a)
+            })
+            .collect()
+    }
+}
+
+/// One level of the hierarchy: its matrix (empty on the finest level, whose matrix is the
+/// operator itself, passed to every cycle), the inverse of its diagonal, and the prolongation to
+/// it from the next coarser level with its transpose.
+#[derive(Debug)]
+struct Level {
+    a: Csr,
+    inv_diag: Vec<f64>,
+    p: Csr,
+}
+
+#[derive(Debug)]
+enum Coarsest {
+    /// lower Cholesky factor, dense, row-major
+    Dense { n: usize, l: Vec<f64> },
+    /// the coarsening stalled above `max_coarse`: symmetric Gauss-Seidel sweeps
+    Smooth { a: Csr, inv_diag: Vec<f64> },
+}
+
+/// The multigrid hierarchy of one matrix.
+#[derive(Debug)]
+pub struct Amg {
+    /// stored values of the finest matrix (the operator's, not stored here)
+    fine_nnz: usize,
+    levels: Vec<Level>,
+    coarsest: Coarsest,
+    sweeps: usize,
+    setup_work: f64,
+}
+
+/// What the coarsening needs to know of the finest level's unknowns: the node of each unknown
+/// (the unknowns of one node are aggregated together: the velocity components of one cell and
+/// phase), a label per node (its phase; nodes of different labels are not aggregated together)
+/// and `m` candidate vectors of the near-null space (row-major, `m` per unknown: for a viscous
+/// operator the two translations and the rotation `(-y, x)`, the zero-energy modes of a rigid
+/// plug; for a diffusion operator the constant).
+#[derive(Clone, Debug, Default)]
+pub struct NearNull {
+    pub node: Vec<u32>,
+    pub node_label: Vec<u8>,
+    pub candidates: Vec<f64>,
+    pub m: usize,
+}
+
+impl NearNull {
+    /// Every unknown its own node, with the constant vector; `labels` per unknown (empty: one).
+    pub fn scalar(n: usize, labels: &[u8]) -> Self {
+        Self {
+            node: (0..n as u32).collect(),
+            node_label: if labels.is_empty() {
+                vec![0; n]
+            } else {
+                labels.to_vec()
+            },
+            candidates: vec![1.0; n],
+            m: 1,
+        }
+    }
+
+    /// `k` fields interleaved per cell (unknown `k c + f` is field `f` of cell `c`): each cell a
+    /// node, the candidates the constants of each field (the pore and solid pressures of the
+    /// two-field projection).
+    pub fn interleaved(ncells: usize, k: usize) -> Self {
+        let mut candidates = vec![0.0; ncells * k * k];
+        for d in 0..ncells * k {
+            candidates[d * k + d % k] = 1.0;
+        }
+        Self {
+            node: (0..ncells * k).map(|d| (d / k) as u32).collect(),
+            node_label: vec![0; ncells],
+            candidates,
+            m: k,
+        }
+    }
+
+    /// The velocity unknowns of a MAC grid: `cell[d]` the node (cell, and phase) of unknown `d`,
+    /// `pos[d]` its position and `comp[d]` its component (0: x, 1: y); the candidates are the
+    /// translations and the rotation about the origin (`(-y, x)`).
+    pub fn velocity(cell: Vec<u32>, node_label: Vec<u8>, pos: &[[f64; 2]], comp: &[u8]) -> Self {
+        let mut candidates = Vec::with_capacity(3 * pos.len());
+        for (p, &c) in pos.iter().zip(comp) {
+            if c == 0 {
+                candidates.extend_from_slice(&[1.0, 0.0, -p[1]]);
+            } else {
+                candidates.extend_from_slice(&[0.0, 1.0, p[0]]);
+            }
+        }
+        Self {
+            node: cell,
+            node_label,
+            candidates,
+            m: 3,
+        }
+    }
+}
+
+/// The strong node graph: nodes `u != v` of one label are strongly connected when some unknown
+/// pair `(i in u, j in v)` has `|a_ij| >= theta sqrt(a_ii a_jj)`; the weight of the edge is the
+/// largest such ratio. CSR pattern (sorted) and weights.
+fn node_graph(
+    a: &Csr,
+    diag: &[f64],
+    node: &[u32],
+    node_label: &[u8],
+    theta: f64,
+) -> (Vec<usize>, Vec<u32>, Vec<f64>) {
+    let nn = node_label.len();
+    let (dptr, dofs) = members(node, nn);
+    let mut marker = vec![usize::MAX; nn];
+    let mut wloc = vec![0.0f64; nn];
+    let mut ptr = Vec::with_capacity(nn + 1);
+    let mut idx: Vec<u32> = Vec::new();
+    let mut w = Vec::new();
+    ptr.push(0);
+    for u in 0..nn {
+        let start = idx.len();
+        for &i in &dofs[dptr[u]..dptr[u + 1]] {
+            let i = i as usize;
+            let (c, v) = a.row(i);
+            for (&j, &aij) in c.iter().zip(v) {
+                let j = j as usize;
+                let nv = node[j] as usize;
+                if nv == u || node_label[nv] != node_label[u] || aij == 0.0 {
+                    continue;
+                }
+                let r = aij.abs() / (diag[i] * diag[j]).sqrt();
+                if r < theta {
+                    continue;
+                }
+                if marker[nv] != u {
+                    marker[nv] = u;
+                    idx.push(nv as u32);
+                    wloc[nv] = r;
+                } else {
+                    wloc[nv] = wloc[nv].max(r);
+                }
+            }
+        }
+        idx[start..].sort_unstable();
+        w.extend(idx[start..].iter().map(|&v| wloc[v as usize]));
+        ptr.push(idx.len());
+    }
+    (ptr, idx, w)
+}
+
+/// The members of every group: `(ptr, list)` with the members of group `g` at
+/// `list[ptr[g]..ptr[g + 1]]`, in increasing order (groups `>= ngroups` are left out).
+fn members(group: &[u32], ngroups: usize) -> (Vec<usize>, Vec<u32>) {
+    let mut ptr = vec![0usize; ngroups + 1];
+    for &g in group {
+        if (g as usize) < ngroups {
+            ptr[g as usize + 1] += 1;
+        }
+    }
+    for g in 0..ngroups {
+        ptr[g + 1] += ptr[g];
+    }
+    let mut fill = ptr.clone();
+    let mut list = vec![0u32; ptr[ngroups]];
+    for (i, &g) in group.iter().enumerate() {
+        if (g as usize) < ngroups {
+            list[fill[g as usize]] = i as u32;
+            fill[g as usize] += 1;
+        }
+    }
+    (ptr, list)
+}
+
+const FREE: u32 = u32::MAX;
+const OUT: u32 = u32::MAX - 1;
+
+/// Aggregates of the strong node graph: `agg[u]` is the aggregate of node `u`, or `OUT` for a
+/// node without strong neighbours. Returns the number of aggregates.
+fn aggregate(sptr: &[usize], sidx: &[u32], sw: &[f64], agg: &mut [u32]) -> usize {
+    let n = agg.len();
+    agg.iter_mut().for_each(|g| *g = FREE);
+    let nb = |i: usize| &sidx[sptr[i]..sptr[i + 1]];
+    let mut count = 0u32;
+    for i in 0..n {
+        if nb(i).is_empty() {
+            agg[i] = OUT;
+        }
+    }
+    // 1: nodes whose strong neighbourhood is all free
+    for i in 0..n {
+        if agg[i] != FREE || nb(i).iter().any(|&j| agg[j as usize] != FREE) {
+            continue;
+        }
+        agg[i] = count;
+        for &j in nb(i) {
+            agg[j as usize] = count;
+        }
+        count += 1;
+    }
+    // 2: join the aggregate of the strongest aggregated neighbour (decided on the first pass's
+    // aggregates, so that the result does not depend on the order within the pass)
+    let first = agg.to_vec();
+    for i in 0..n {
+        if first[i] != FREE {
+            continue;
+        }
+        let mut best = (0.0f64, FREE);
+        for (k, &j) in nb(i).iter().enumerate() {
+            let g = first[j as usize];
+            if g < OUT && sw[sptr[i] + k] > best.0 {
+                best = (sw[sptr[i] + k], g);
+            }
+        }
+        if best.1 != FREE {
+            agg[i] = best.1;
+        }
+    }
+    // 3: what is left forms aggregates with its free strong neighbours
+    for i in 0..n {
+        if agg[i] != FREE {
+            continue;
+        }
+        agg[i] = count;
+        for &j in nb(i) {
+            if agg[j as usize] == FREE {
+                agg[j as usize] = count;
+            }
+        }
+        count += 1;
+    }
+    count as usize
+}
+
+/// Largest eigenvalue of `D^-1 A` (similar to the symmetric `D^-1/2 A D^-1/2`), by power
+/// iteration from a fixed start, times a small safety factor.
+fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
+    let n = a.nrows;
+    let s: Vec<f64> = inv_diag.iter().map(|d| d.sqrt()).collect();
+    // deterministic, not aligned with the constants
+    let mut x: Vec<f64> = (0..n)
+        .map(|i| 1.0 + 0.5 * (((i * 7919) % 101) as f64 / 101.0 - 0.5))
+        .collect();
+    let mut y = vec![0.0; n];
+    let mut lambda = 1.0;
+    for _ in 0..15 {
+        let nx = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if nx == 0.0 {
+            break;
+        }
+        x.iter_mut().for_each(|v| *v /= nx);
+        let xs: Vec<f64> = x.iter().zip(&s).map(|(a, b)| a * b).collect();
+        a.apply(&xs, &mut y, 1.0, false);
+        y.iter_mut().zip(&s).for_each(|(v, b)| *v *= b);
+        lambda = x.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
+        std::mem::swap(&mut x, &mut y);
+    }
+    1.05 * lambda.max(f64::MIN_POSITIVE)
+}
+
+/// The tentative prolongator: per aggregate, the thin QR factorisation `B_agg = Q R` of the
+/// candidates restricted to its unknowns (modified Gram-Schmidt, twice; a candidate that is
+/// dependent on the others inside the aggregate, e.g. a rotation on an aggregate of one
+/// component, is dropped); `Q` gives the aggregate's columns of `T`, `R` the coarse candidates.
+/// Returns `T`, the coarse unknowns' aggregates and the coarse candidates (`m` per unknown).
+fn tentative(dof_agg: &[u32], nagg: usize, b: &[f64], m: usize) -> (Csr, Vec<u32>, Vec<f64>) {
+    let n = dof_agg.len();
+    let (aptr, adofs) = members(dof_agg, nagg);
+    // the entries of T by aggregate: (fine row, coarse column, value)
+    let mut entries: Vec<(u32, u32, f64)> = Vec::new();
+    let mut coarse_agg = Vec::new();
+    let mut coarse_b = Vec::new();
+    for g in 0..nagg {
+        let rows = &adofs[aptr[g]..aptr[g + 1]];
+        let k = rows.len();
+        let mut q: Vec<Vec<f64>> = Vec::with_capacity(m);
+        let mut r = vec![vec![0.0; m]; m];
+        for c in 0..m {
+            let mut v: Vec<f64> = rows.iter().map(|&i| b[i as usize * m + c]).collect();
+            let norm0 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            for _ in 0..2 {
+                for (qi, qv) in q.iter().enumerate() {
+                    let d: f64 = qv.iter().zip(&v).map(|(a, b)| a * b).sum();
+                    r[qi][c] += d;
+                    v.iter_mut().zip(qv).for_each(|(x, y)| *x -= d * y);
+                }
+            }
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm > 1e-10 * norm0 && norm > 0.0 {
+                r[q.len()][c] = norm;
+                v.iter_mut().for_each(|x| *x /= norm);
+                q.push(v);
+            }
+        }
+        let first = coarse_agg.len() as u32;
+        for (qi, qv) in q.iter().enumerate() {
+            for (t, &i) in rows.iter().enumerate() {
+                if qv[t] != 0.0 {
+                    entries.push((i, first + qi as u32, qv[t]));
+                }
+            }
+            coarse_agg.push(g as u32);
+            coarse_b.extend_from_slice(&r[qi]);
+        }
+        debug_assert!(k >= q.len());
+    }
+    let nc = coarse_agg.len();
+    entries.sort_unstable_by_key(|e| (e.0, e.1));
+    let mut ptr = vec![0usize; n + 1];
+    for e in &entries {
+        ptr[e.0 as usize + 1] += 1;
+    }
+    for i in 0..n {
+        ptr[i + 1] += ptr[i];
+    }
+    let t = Csr {
+        nrows: n,
+        ncols: nc,
+        ptr,
+        idx: entries.iter().map(|e| e.1).collect(),
+        val: entries.iter().map(|e| e.2).collect(),
+    };
+    (t, coarse_agg, coarse_b)
+}
+
+/// The smoothed prolongator `P = (I - omega D^-1 A) T`, `omega = 4 / (3 rho(D^-1 A))`.
+fn smooth_prolongator(a: &Csr, inv_diag: &[f64], t: &Csr, work: &mut f64) -> Csr {
+    let n = a.nrows;
+    let omega = 4.0 / 3.0 / spectral_radius(a, inv_diag);
+    *work += 15.0 * a.nnz() as f64;
+    let mut at = a.matmul(t, work);
+    for i in 0..n {
+        let s = -omega * inv_diag[i];
+        let r = at.ptr[i]..at.ptr[i + 1];
+        for v in &mut at.val[r.clone()] {
+            *v *= s;
+        }
+        let (tc, tv) = t.row(i);
+        for (&g, &tg) in tc.iter().zip(tv) {
+            // T's pattern is inside (A T)'s: A has its diagonal
+            let p = at.idx[r.clone()]
+                .binary_search(&g)
+                .expect("the tentative prolongator inside A T");
+            at.val[at.ptr[i] + p] += tg;
+        }
+    }
+    at
+}
+
+/// Dense lower Cholesky factor (row-major) of a symmetric matrix; a matrix that is positive
+/// definite only to round-off gets a relative shift of its diagonal.
+fn dense_cholesky(a: &Csr) -> Option<Vec<f64>> {
+    let n = a.nrows;
+    let mut m = vec![0.0; n * n];
+    for i in 0..n {
+        let (c, v) = a.row(i);
+        for (&j, &x) in c.iter().zip(v) {
+            m[i * n + j as usize] = x;
+        }
+    }
+    let dmax = (0..n).map(|i| m[i * n + i]).fold(0.0f64, f64::max);
+    for shift in [0.0, 1e-14, 1e-10] {
+        let mut l = m.clone();
+        let mut ok = true;
+        for j in 0..n {
+            let mut d = l[j * n + j] + shift * dmax;
+            for k in 0..j {
+                d -= l[j * n + k] * l[j * n + k];
+            }
+            if !(d > 0.0) {
+                ok = false;
+                break;
+            }
+            let d = d.sqrt();
+            l[j * n + j] = d;
+            for i in j + 1..n {
+                let mut s = l[i * n + j];
+                for k in 0..j {
+                    s -= l[i * n + k] * l[j * n + k];
+                }
+                l[i * n + j] = s / d;
+            }
+        }
+        if ok {
+            for i in 0..n {
+                for j in i + 1..n {
+                    l[i * n + j] = 0.0;
+                }
+            }
+            return Some(l);
+        }
+    }
+    None
+}
+
+fn gauss_seidel<A: Rows>(a: &A, inv_diag: &[f64], b: &[f64], x: &mut [f64], forward: bool) {
+    let n = a.n();
+    let mut step = |i: usize| {
+        let s = b[i] - a.dot_row(i, x);
+        x[i] += s * inv_diag[i];
+    };
+    if forward {
+        (0..n).for_each(&mut step);
+    } else {
+        (0..n).rev().for_each(&mut step);
+    }
+}
+
+impl Amg {
+    /// The hierarchy of the symmetric matrix `a0` with the near-null space `nn` of its
+    /// unknowns (empty `nn.node`: [`NearNull::scalar`] with one label).
+    pub(crate) fn new(a0: Csr, nn: &NearNull, params: &AmgParams) -> Result<Self> {
+        let n = a0.nrows;
+        let scalar;
+        let nn = if nn.node.is_empty() {
+            scalar = NearNull::scalar(n, &[]);
+            &scalar
+        } else {
+            nn
+        };
+        assert_eq!(nn.node.len(), n);
+        assert_eq!(nn.candidates.len(), n * nn.m);
+        let m = nn.m;
+        let fine_nnz = a0.nnz();
+        let mut node = nn.node.clone();
+        let mut node_label = nn.node_label.clone();
+        let mut b = nn.candidates.clone();
+        let mut work = 0.0;
+        let mut levels = Vec::new();
+        let mut a = a0;
+        let coarsest = loop {
+            let diag = a.diagonal();
+            if let Some(i) = diag.iter().position(|&d| !(d > 0.0)) {
+                return Err(Error::Solve {
+                    system: "amg",
+                    message: format!(
+                        "non-positive diagonal {:e} at row {i} of level {}",
+                        diag[i],
+                        levels.len()
+                    ),
+                });
+            }
+            let inv_diag: Vec<f64> = diag.iter().map(|d| 1.0 / d).collect();
+            if a.nrows <= params.max_coarse {
+                work += (a.nrows as f64).powi(3) / 3.0;
+                match dense_cholesky(&a) {
+                    Some(l) => break Coarsest::Dense { n: a.nrows, l },
+                    None => break Coarsest::Smooth { a, inv_diag },
+                }
+            }
+            let (sptr, sidx, sw) = node_graph(&a, &diag, &node, &node_label, params.strength);
+            let mut agg = vec![0u32; node_label.len()];
+            let nagg = aggregate(&sptr, &sidx, &sw, &mut agg);
+            drop((sptr, sidx, sw));
+            let dof_agg: Vec<u32> = node.iter().map(|&u| agg[u as usize]).collect();
+            let (t, coarse_agg, coarse_b) = tentative(&dof_agg, nagg, &b, m);
+            let nc = coarse_agg.len();
+            if nc == 0 || nc as f64 > 0.85 * a.nrows as f64 || levels.len() >= 24 {
+                break Coarsest::Smooth { a, inv_diag };
+            }
+            let p = smooth_prolongator(&a, &inv_diag, &t, &mut work);
+            drop(t);
+            let ap = a.matmul(&p, &mut work);
+            let mut ac = p.transpose().matmul(&ap, &mut work);
+            drop(ap);
+            ac.symmetrise();
+            let mut coarse_label = vec![0u8; nagg];
+            for (u, &g) in agg.iter().enumerate() {
+                if (g as usize) < nagg {
+                    coarse_label[g as usize] = node_label[u];
+                }
+            }
+            node = coarse_agg;
+            node_label = coarse_label;
+            b = coarse_b;
+            let fine = std::mem::replace(&mut a, ac);
+            levels.push(Level {
+                // the finest matrix is the operator itself, passed to every cycle
+                a: if levels.is_empty() {
+                    Csr::default()
+                } else {
+                    fine
+                },
+                inv_diag,
+                p,
+            });
+        };
+        Ok(Self {
+            fine_nnz,
+            levels,
+            coarsest,
+            sweeps: params.sweeps,
+            setup_work: work,
+        })
+    }
+
+    /// Multiply-adds of the set-up (products, power iterations, the dense factor).
+    pub fn setup_work(&self) -> f64 {
+        self.setup_work
+    }
+
+    fn level_nnz(&self, k: usize) -> usize {
+        if k == 0 {
+            self.fine_nnz
+        } else {
+            self.levels[k].a.nnz()
+        }
+    }
+
+    /// Multiply-adds of one V-cycle.
+    pub fn cycle_work(&self) -> f64 {
+        let mut w = 0.0;
+        for (k, l) in self.levels.iter().enumerate() {
+            // 2 sweeps of `sweeps` Gauss-Seidel, one residual, restriction and prolongation
+            w += ((2 * self.sweeps + 1) * self.level_nnz(k) + 2 * l.p.nnz()) as f64;
+        }
+        w + match &self.coarsest {
+            Coarsest::Dense { n, .. } => (n * n) as f64,
+            Coarsest::Smooth { a, .. } => (2 * self.sweeps * a.nnz()) as f64,
+        }
+    }
+
+    /// Stored values of the hierarchy (the coarse matrices and the prolongators).
+    pub fn stored(&self) -> usize {
+        let lv: usize = self.levels.iter().map(|l| l.a.nnz() + l.p.nnz()).sum();
+        lv + match &self.coarsest {
+            Coarsest::Dense { n, .. } => n * n,
+            Coarsest::Smooth { a, .. } => a.nnz(),
+        }
+    }
+
+    /// Number of levels, the coarsest included.
+    pub fn depth(&self) -> usize {
+        self.levels.len() + 1
+    }
+
+    /// Operator complexity: stored matrix entries of all levels over those of the finest.
+    pub fn complexity(&self) -> f64 {
+        let fine = self.fine_nnz.max(1) as f64;
+        let all: usize = (0..self.levels.len())
+            .map(|k| self.level_nnz(k))
+            .sum::<usize>()
+            + match &self.coarsest {
+                Coarsest::Dense { n, .. } => n * (n + 1) / 2,
+                Coarsest::Smooth { a, .. } => a.nnz(),
+            };
+        all as f64 / fine
+    }
+
+    fn coarsest_solve(&self, b: &[f64], x: &mut [f64]) {
+        match &self.coarsest {
+            Coarsest::Dense { n, l } => {
+                let n = *n;
+                for i in 0..n {
+                    let mut s = b[i];
+                    for k in 0..i {
+                        s -= l[i * n + k] * x[k];
+                    }
+                    x[i] = s / l[i * n + i];
+                }
+                for i in (0..n).rev() {
+                    let mut s = x[i];
+                    for k in i + 1..n {
+                        s -= l[k * n + i] * x[k];
+                    }
+                    x[i] = s / l[i * n + i];
+                }
+            }
+            Coarsest::Smooth { a, inv_diag } => {
+                x.iter_mut().for_each(|v| *v = 0.0);
+                for _ in 0..self.sweeps {
+                    gauss_seidel(a, inv_diag, b, x, true);
+                }
+                for _ in 0..self.sweeps {
+                    gauss_seidel(a, inv_diag, b, x, false);
+                }
+            }
+        }
+    }
+
+    fn cycle(&self, a0: CsrView<'_>, level: usize, b: &[f64], x: &mut [f64]) {
+        if level == self.levels.len() {
+            self.coarsest_solve(b, x);
+        } else if level == 0 {
+            self.smooth_and_correct(&a0, a0, level, b, x);
+        } else {
+            self.smooth_and_correct(&self.levels[level].a, a0, level, b, x);
+        }
+    }
+
+    fn smooth_and_correct<A: Rows>(
+        &self,
+        a: &A,
+        a0: CsrView<'_>,
+        level: usize,
+        b: &[f64],
+        x: &mut [f64],
+    ) {
+        let lv = &self.levels[level];
+        x.iter_mut().for_each(|v| *v = 0.0);
+        for _ in 0..self.sweeps {
+            gauss_seidel(a, &lv.inv_diag, b, x, true);
+        }
+        let r: Vec<f64> = (0..a.n()).map(|i| b[i] - a.dot_row(i, x)).collect();
+        let nc = lv.p.ncols;
+        let mut bc = vec![0.0; nc];
+        // restriction by P^T, a scatter over P's rows (P^T is not stored)
+        for (i, &ri) in r.iter().enumerate() {
+            let (c, v) = lv.p.row(i);
+            for (&g, &pv) in c.iter().zip(v) {
+                bc[g as usize] += pv * ri;
+            }
+        }
+        drop(r);
+        let mut xc = vec![0.0; nc];
+        self.cycle(a0, level + 1, &bc, &mut xc);
+        lv.p.apply(&xc, x, 1.0, true);
+        for _ in 0..self.sweeps {
+            gauss_seidel(a, &lv.inv_diag, b, x, false);
+        }
+    }
+
+    /// One V-cycle applied to `b`, on the hierarchy of the operator `a0` (the matrix it was
+    /// built from, or one with the same pattern: a reused hierarchy smooths with the current
+    /// operator).
+    pub(crate) fn apply_to(&self, a0: CsrView<'_>, b: &[f64], x: &mut [f64]) {
+        if self.levels.is_empty() {
+            self.coarsest_solve(b, x);
+        } else {
+            self.cycle(a0, 0, b, x);
+        }
+    }
+}
+
+/// Why [`pcg`] stopped without converging.
+#[derive(Debug)]
+pub(crate) enum PcgFailure {
+    /// the iteration budget ran out
+    NoConvergence,
+    /// `p^T A p <= 0` or `r^T M r <= 0`: the operator or the preconditioner is not positive
+    /// definite (to round-off)
+    Breakdown(&'static str),
+}
+
+/// Conjugate gradients preconditioned by one V-cycle of `m` on `A x = b` from the initial `x`,
+/// to `||r|| <= tol ||b||` (the recursive residual; the caller checks the true one). Returns the
+/// iterations.
+pub(crate) fn pcg(
+    a: CsrView<'_>,
+    m: &Amg,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    max_iters: usize,
+) -> std::result::Result<usize, PcgFailure> {
+    let n = b.len();
+    let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
+    let mut r: Vec<f64> = (0..n).map(|i| b[i] - a.dot_row(i, x)).collect();
+    let bn = dot(b, b).sqrt();
+    if dot(&r, &r).sqrt() <= tol * bn {
+        return Ok(0);
+    }
+    // a V-cycle whose coarse levels lost their definiteness to round-off (Galerkin products at
+    // viscosity contrasts of twelve decades) can give r^T M r <= 0: the step then restarts
+    // along the Jacobi-preconditioned residual (a steepest-descent step, beta = 0), at most
+    // `MAX_RESTARTS` times
+    const MAX_RESTARTS: usize = 8;
+    let mut restarts = 0;
+    let precondition =
+        |r: &[f64], z: &mut [f64], restarts: &mut usize| -> std::result::Result<f64, PcgFailure> {
+            m.apply_to(a, r, z);
+            let rz = dot(r, z);
+            if rz > 0.0 {
+                return Ok(rz);
+            }
+            *restarts += 1;
+            if *restarts > MAX_RESTARTS {
+                return Err(PcgFailure::Breakdown("preconditioner"));
+            }
+            for (i, zi) in z.iter_mut().enumerate() {
+                let d = a.diag(i);
+                *zi = if d > 0.0 { r[i] / d } else { r[i] };
+            }
+            Ok(-dot(r, z))
+        };
+    let mut z = vec![0.0; n];
+    // a negative value marks a restart
+    let mut rz = precondition(&r, &mut z, &mut restarts)?.abs();
+    let mut p = z.clone();
+    let mut q = vec![0.0; n];
+    for it in 1..=max_iters {
+        for (i, qi) in q.iter_mut().enumerate() {
+            *qi = a.dot_row(i, &p);
+        }
+        let pq = dot(&p, &q);
+        if !(pq > 0.0) {
+            return Err(PcgFailure::Breakdown("operator"));
+        }
+        let alpha = rz / pq;
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * q[i];
+        }
+        if dot(&r, &r).sqrt() <= tol * bn {
+            return Ok(it);
+        }
+        let rz1 = precondition(&r, &mut z, &mut restarts)?;
+        let beta = if rz1 > 0.0 { rz1 / rz } else { 0.0 };
+        rz = rz1.abs();
+        if !(rz > 0.0) {
+            return Err(PcgFailure::Breakdown("preconditioner"));
+        }
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+    }
+    Err(PcgFailure::NoConvergence)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Variable-coefficient 5-point Poisson operator plus a mass term on an `n x n` grid,
+    /// coefficient `contrast` in a checkerboard of blocks.
+    fn poisson(n: usize, contrast: f64, mass: f64) -> Csr {
+        let id = |i: usize, j: usize| j * n + i;
+        let k = |i: usize, j: usize| {
+            if ((i * 4 / n) + (j * 4 / n)) % 2 == 0 {
+                contrast
+            } else {
+                1.0
+            }
+        };
+        let mut ptr = vec![0];
+        let mut idx = Vec::new();
+        let mut val = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let mut row = Vec::new();
+                let mut diag = mass;
+                for (di, dj) in [(0i64, -1i64), (-1, 0), (1, 0), (0, 1)] {
+                    let (ii, jj) = (i as i64 + di, j as i64 + dj);
+                    if ii < 0 || jj < 0 || ii >= n as i64 || jj >= n as i64 {
+                        diag += 2.0 * k(i, j);
+                        continue;
+                    }
+                    let (ii, jj) = (ii as usize, jj as usize);
+                    let kf = 2.0 / (1.0 / k(i, j) + 1.0 / k(ii, jj));
+                    diag += kf;
+                    row.push((id(ii, jj) as u32, -kf));
+                }
+                row.push((id(i, j) as u32, diag));
+                row.sort_by_key(|p| p.0);
+                for (c, v) in row {
+                    idx.push(c);
+                    val.push(v);
+                }
+                ptr.push(idx.len());
+            }
+        }
+        Csr {
+            nrows: n * n,
+            ncols: n * n,
+            ptr,
+            idx,
+            val,
+        }
+    }
+
+    /// The matrix with `usize` indices, for a [`CsrView`].
+    fn wide(a: &Csr) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+        (
+            a.ptr.clone(),
+            a.idx.iter().map(|&j| j as usize).collect(),
+            a.val.clone(),
+        )
+    }
+
+    /// Iterations of [`super::pcg`] to a relative residual of 1e-8.
+    fn pcg(a: &Csr, m: &Amg, b: &[f64]) -> usize {
+        let (ptr, idx, val) = wide(a);
+        let v = CsrView {
+            ptr: &ptr,
+            idx: &idx,
+            val: &val,
+        };
+        let mut x = vec![0.0; b.len()];
+        super::pcg(v, m, b, &mut x, 1e-8, 500).unwrap_or(usize::MAX)
+    }
+
+    #[test]
+    fn the_v_cycle_is_symmetric() {
+        let a = poisson(20, 1e3, 0.0);
+        let params = AmgParams {
+            max_coarse: 40,
+            ..Default::default()
+        };
+        let m = Amg::new(a.clone(), &NearNull::default(), &params).unwrap();
+        assert!(m.depth() >= 2);
+        let n = a.nrows;
+        let u: Vec<f64> = (0..n).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
+        let v: Vec<f64> = (0..n).map(|k| ((k * 5) % 9) as f64 - 4.0).collect();
+        let (mut mu, mut mv) = (vec![0.0; n], vec![0.0; n]);
+        let (ptr, idx, val) = wide(&a);
+        let view = CsrView {
+            ptr: &ptr,
+            idx: &idx,
+            val: &val,
+        };
+        m.apply_to(view, &u, &mut mu);
+        m.apply_to(view, &v, &mut mv);
+        let a1: f64 = v.iter().zip(&mu).map(|(a, b)| a * b).sum();
+        let a2: f64 = u.iter().zip(&mv).map(|(a, b)| a * b).sum();
+        assert!(
+            (a1 - a2).abs() <= 1e-12 * a1.abs().max(a2.abs()),
+            "{a1} {a2}"
+        );
+        let uu: f64 = u.iter().zip(&mu).map(|(a, b)| a * b).sum();
+        assert!(uu > 0.0);
+    }
+
+    /// The iterations do not grow with the grid (the point of multigrid) nor with the contrast
+    /// of the coefficient.
+    #[test]
+    fn iterations_independent_of_grid_and_contrast() {
+        let mut table = Vec::new();
+        for &contrast in &[1.0, 1e4, 1e8] {
+            for &n in &[32, 64, 128] {
+                let a = poisson(n, contrast, 0.0);
+                let m = Amg::new(a.clone(), &NearNull::default(), &AmgParams::default()).unwrap();
+                let b: Vec<f64> = (0..n * n).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
+                let it = pcg(&a, &m, &b);
+                eprintln!(
+                    "contrast {contrast:.0e} n {n}: {it} iterations, {} levels, complexity {:.2}",
+                    m.depth(),
+                    m.complexity()
+                );
+                table.push((contrast, n, it));
+            }
+        }
+        for &(c, n, it) in &table {
+            assert!(it <= 30, "contrast {c:e}, {n}^2: {it} iterations");
+        }
+        for c in [1.0, 1e4, 1e8] {
+            let its: Vec<usize> = table.iter().filter(|t| t.0 == c).map(|t| t.2).collect();
+            assert!(
+                its[2] <= its[0] + 8,
+                "contrast {c:e}: iterations grow with the grid: {its:?}"
+            );
+        }
+    }
+}
