@@ -100,6 +100,24 @@ impl Rows for Csr {
 }
 
 impl CsrView<'_> {
+    /// `y = A x` with the arrays read as compressed *columns*, the operator's own storage: an
+    /// assembled operator is symmetric only to round-off (`w ca cb` and `w cb ca` round
+    /// differently), and at a viscosity contrast of 1e6 the products by its rows and by its
+    /// columns differ by 1e-8 of the right-hand side, so that a CG on the rows stalls at that
+    /// true residual. The smoother may use the rows (a preconditioner needs no exactness).
+    fn apply_columns(&self, x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for (c, &xc) in x.iter().enumerate() {
+            if xc == 0.0 {
+                continue;
+            }
+            let r = self.ptr[c]..self.ptr[c + 1];
+            for (&i, &a) in self.idx[r.clone()].iter().zip(&self.val[r]) {
+                y[i] += a * xc;
+            }
+        }
+    }
+
     /// The diagonal entry of row `i` (0 if not stored).
     fn diag(&self, i: usize) -> f64 {
         let r = self.ptr[i]..self.ptr[i + 1];
@@ -865,20 +883,22 @@ impl Amg {
         for _ in 0..self.sweeps {
             gauss_seidel(a, &lv.inv_diag, b, x, true);
         }
-        let r: Vec<f64> = (0..a.n()).map(|i| b[i] - a.dot_row(i, x)).collect();
         let nc = lv.p.ncols;
-        let mut bc = vec![0.0; nc];
-        // restriction by P^T, a scatter over P's rows (P^T is not stored)
-        for (i, &ri) in r.iter().enumerate() {
-            let (c, v) = lv.p.row(i);
-            for (&g, &pv) in c.iter().zip(v) {
-                bc[g as usize] += pv * ri;
+        {
+            let r: Vec<f64> = (0..a.n()).map(|i| b[i] - a.dot_row(i, x)).collect();
+            let mut bc = vec![0.0; nc];
+            // restriction by P^T, a scatter over P's rows (P^T is not stored)
+            for (i, &ri) in r.iter().enumerate() {
+                let (c, v) = lv.p.row(i);
+                for (&g, &pv) in c.iter().zip(v) {
+                    bc[g as usize] += pv * ri;
+                }
             }
+            drop(r);
+            let mut xc = vec![0.0; nc];
+            self.cycle(a0, level + 1, &bc, &mut xc);
+            lv.p.apply(&xc, x, 1.0, true);
         }
-        drop(r);
-        let mut xc = vec![0.0; nc];
-        self.cycle(a0, level + 1, &bc, &mut xc);
-        lv.p.apply(&xc, x, 1.0, true);
         for _ in 0..self.sweeps {
             gauss_seidel(a, &lv.inv_diag, b, x, false);
         }
@@ -919,7 +939,9 @@ pub(crate) fn pcg(
 ) -> std::result::Result<usize, PcgFailure> {
     let n = b.len();
     let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
-    let mut r: Vec<f64> = (0..n).map(|i| b[i] - a.dot_row(i, x)).collect();
+    let mut r = vec![0.0; n];
+    a.apply_columns(x, &mut r);
+    r.iter_mut().zip(b).for_each(|(ri, bi)| *ri = bi - *ri);
     let bn = dot(b, b).sqrt();
     if dot(&r, &r).sqrt() <= tol * bn {
         return Ok(0);
@@ -953,23 +975,31 @@ pub(crate) fn pcg(
     let mut p = z.clone();
     let mut q = vec![0.0; n];
     for it in 1..=max_iters {
-        for (i, qi) in q.iter_mut().enumerate() {
-            *qi = a.dot_row(i, &p);
-        }
+        a.apply_columns(&p, &mut q);
         let pq = dot(&p, &q);
         if !(pq > 0.0) {
             return Err(PcgFailure::Breakdown("operator"));
         }
         let alpha = rz / pq;
+        // the flexible (Polak-Ribiere) update: beta = z_new . (r_new - r_old) / (z_old . r_old),
+        // robust to a preconditioner that is symmetric only to round-off (the V-cycle at a
+        // viscosity contrast of 1e6 and more: its coarse rigid-body modes carry eigenvalues of
+        // 1e-16 of the plug's, and the rounding of the rest is relative to them)
+        let mut dr = vec![0.0; n];
         for i in 0..n {
             x[i] += alpha * p[i];
-            r[i] -= alpha * q[i];
+            dr[i] = -alpha * q[i];
+            r[i] += dr[i];
         }
         if dot(&r, &r).sqrt() <= tol * bn {
             return Ok(it);
         }
         let rz1 = precondition(&r, &mut z, &mut restarts)?;
-        let beta = if rz1 > 0.0 { rz1 / rz } else { 0.0 };
+        let beta = if rz1 > 0.0 {
+            (dot(&z, &dr) / rz).max(0.0)
+        } else {
+            0.0
+        };
         rz = rz1.abs();
         if !(rz > 0.0) {
             return Err(PcgFailure::Breakdown("preconditioner"));

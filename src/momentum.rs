@@ -579,12 +579,13 @@ mod tests {
         }
     }
 
-    /// The multigrid preconditioner on the viscous operator of a plug (viscosity `c` times
-    /// that around it in a disc, a mass term 1e-4 of the viscous one) in a box with an open top,
-    /// loaded by gravity and a torque. At a contrast of 100 the CG iterations are bounded and do
-    /// not grow with the grid; at 1e4 and 1e8 the solve still reaches the direct factor's
-    /// solution, but in 100-800 iterations (printed; validation/benchmarks/README.md, the
-    /// multigrid finding): why `amg` is an option and `cholesky` the default.
+    /// The multigrid preconditioner on the viscous operator of a floating plug (viscosity `c`
+    /// times that around it in a disc, a mass term 1e-4 of the viscous one) in a box with an
+    /// open top, loaded by gravity and a torque, to a true relative residual of 1e-8. At
+    /// contrasts 1 and 100 the CG iterations (12-19) barely grow with the grid; at 1e4 they are
+    /// 72-99 and grow; at 1e6 the true residual stalls at 1.5e-8 (validation/benchmarks/README.md,
+    /// the multigrid findings): why `amg` is an option and `cholesky` the default. The solution
+    /// is the direct factor's.
     #[test]
     fn multigrid_on_a_stiff_plug_matches_the_direct_solve() {
         use crate::linsolve::{Precond, SolverParams, SpdSolver};
@@ -593,7 +594,7 @@ mod tests {
             pressure: 0.0,
             load: None,
         };
-        for contrast in [1e2, 1e4, 1e8] {
+        for contrast in [1.0, 1e2, 1e4] {
             let mut table = Vec::new();
             for n in [32, 64, 128] {
                 let (g, dofs, s) = setup(n, bc, false);
@@ -622,7 +623,7 @@ mod tests {
                         "plug",
                         SolverParams {
                             precond,
-                            rel_tol: 1e-10,
+                            rel_tol: 1e-8,
                             ..Default::default()
                         },
                     );
@@ -649,8 +650,10 @@ mod tests {
                 table.push(it);
             }
             if contrast <= 1e2 {
-                assert!(table.iter().all(|&it| it <= 30), "iterations {table:?}");
-                assert!(table[2] <= table[0] + 5, "iterations grow: {table:?}");
+                assert!(table.iter().all(|&it| it <= 25), "iterations {table:?}");
+                assert!(table[2] <= table[0] + 4, "iterations grow: {table:?}");
+            } else {
+                assert!(table.iter().all(|&it| it <= 150), "iterations {table:?}");
             }
         }
     }

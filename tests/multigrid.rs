@@ -1,0 +1,103 @@
+//! The multigrid preconditioner (`precond = "amg"` for both systems) against the default reused
+//! Cholesky factor on real runs: the same physics to far below the discretisation error (both
+//! solve to the scenes' tolerances), no rejected step, bounded iterations. The dry collapse
+//! a = 0.5 (one-velocity operator, eight decades of viscosity) and the Rondon loose column
+//! (the two-phase operators: four velocity fields coupled by the drag, and the two-field
+//! projection).
+
+mod common;
+
+const AMG: [&str; 2] = [
+    "numerics.momentum_solver.precond=\"amg\"",
+    "numerics.pressure_solver.precond=\"amg\"",
+];
+
+fn max_abs(a: &[f64]) -> f64 {
+    a.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+}
+
+#[test]
+fn dry_collapse_with_multigrid_matches_cholesky() {
+    let base = ["mesh.refine=2", "time.t_end=0.4"];
+    let chol = common::run_scene("validation/dry_collapse/collapse_a0.5.toml", &base);
+    let ov: Vec<&str> = base.iter().chain(AMG.iter()).copied().collect();
+    let amg = common::run_scene("validation/dry_collapse/collapse_a0.5.toml", &ov);
+    let (sc, sa) = (&chol.summary, &amg.summary);
+    let (cc, ca) = (sc.collapse.as_ref().unwrap(), sa.collapse.as_ref().unwrap());
+    let du = max_diff(amg.state.u.x.as_slice(), chol.state.u.x.as_slice()).max(max_diff(
+        amg.state.u.y.as_slice(),
+        chol.state.u.y.as_slice(),
+    )) / max_abs(chol.state.u.x.as_slice()).max(max_abs(chol.state.u.y.as_slice()));
+    let dphi = max_diff(amg.state.phi.as_slice(), chol.state.phi.as_slice());
+    println!(
+        "dry a = 0.5, refine 2, 0.4 s: steps {} / {}, E_kin peak {:.6e} / {:.6e}, run-out {:.6} / {:.6}, \
+         velocity difference {du:.2e} (relative), phi difference {dphi:.2e}; amg iterations {:.1} / {:.1} per solve, \
+         cpu {:.2} / {:.2} s, peak RSS {:.0} / {:.0} MB",
+        sc.steps,
+        sa.steps,
+        cc.e_kin_peak,
+        ca.e_kin_peak,
+        cc.runout_end,
+        ca.runout_end,
+        sa.momentum_iters_per_solve,
+        sa.pressure_iters_per_solve,
+        sc.cpu_time_s,
+        sa.cpu_time_s,
+        sc.peak_rss_mb,
+        sa.peak_rss_mb
+    );
+    assert_eq!(sa.rejected_steps, 0, "a step rejected with the multigrid");
+    assert_eq!(sa.steps, sc.steps, "the time steps differ");
+    assert!(
+        (ca.e_kin_peak / cc.e_kin_peak - 1.0).abs() < 1e-4,
+        "E_kin peak {} against {}",
+        ca.e_kin_peak,
+        cc.e_kin_peak
+    );
+    assert!(du < 1e-3, "velocity difference {du:e}");
+    assert!(dphi < 1e-4, "phi difference {dphi:e}");
+    // measured 11.6 and 8.7
+    assert!(sa.momentum_iters_per_solve < 40.0 && sa.pressure_iters_per_solve < 40.0);
+}
+
+#[test]
+fn two_phase_column_with_multigrid_matches_cholesky() {
+    let base = ["time.t_end=0.05"];
+    let (_, _, sc_state, sc, _d1) =
+        common::run_two_phase_state("validation/rondon/loose.toml", &base);
+    let ov: Vec<&str> = base.iter().chain(AMG.iter()).copied().collect();
+    let (_, _, sa_state, sa, _d2) =
+        common::run_two_phase_state("validation/rondon/loose.toml", &ov);
+    let vmax = max_abs(sc_state.v.x.as_slice()).max(max_abs(sc_state.v.y.as_slice()));
+    let dv = max_diff(sa_state.v.x.as_slice(), sc_state.v.x.as_slice())
+        .max(max_diff(sa_state.v.y.as_slice(), sc_state.v.y.as_slice()))
+        / vmax;
+    let pmax = max_abs(sc_state.p_f.as_slice());
+    let dp = max_diff(sa_state.p_f.as_slice(), sc_state.p_f.as_slice()) / pmax;
+    let dphi = max_diff(sa_state.phi.as_slice(), sc_state.phi.as_slice());
+    println!(
+        "Rondon loose 75 x 24, 0.05 s: steps {} / {}, grains' velocity difference {dv:.2e} of {vmax:.3e} m/s, \
+         pore pressure {dp:.2e} of {pmax:.1} Pa, phi {dphi:.2e}; amg iterations {:.1} / {:.1} per solve, \
+         cpu {:.2} / {:.2} s, peak RSS {:.0} / {:.0} MB",
+        sc.steps,
+        sa.steps,
+        sa.momentum_iters_per_solve,
+        sa.pressure_iters_per_solve,
+        sc.cpu_time_s,
+        sa.cpu_time_s,
+        sc.peak_rss_mb,
+        sa.peak_rss_mb
+    );
+    assert_eq!(sa.rejected_steps, 0, "a step rejected with the multigrid");
+    assert!(dv < 1e-3, "grains' velocity difference {dv:e}");
+    assert!(dp < 1e-4, "pore pressure difference {dp:e}");
+    assert!(dphi < 1e-4, "phi difference {dphi:e}");
+    // measured 57.5 and 17.2 (the drag-coupled momentum is the multigrid's hardest system here)
+    assert!(sa.momentum_iters_per_solve < 100.0 && sa.pressure_iters_per_solve < 40.0);
+}
