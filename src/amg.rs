@@ -454,6 +454,10 @@ fn members(group: &[u32], ngroups: usize) -> (Vec<usize>, Vec<u32>) {
     (ptr, list)
 }
 
+/// A candidate whose part orthogonal to the others inside an aggregate is below this fraction
+/// of its norm is dropped there.
+const DROP: f64 = 1e-10;
+
 const FREE: u32 = u32::MAX;
 const OUT: u32 = u32::MAX - 1;
 
@@ -568,7 +572,7 @@ fn tentative(dof_agg: &[u32], nagg: usize, b: &[f64], m: usize) -> (Csr, Vec<u32
                 }
             }
             let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-            if norm > 1e-10 * norm0 && norm > 0.0 {
+            if norm > DROP * norm0 && norm > 0.0 {
                 r[q.len()][c] = norm;
                 v.iter_mut().for_each(|x| *x /= norm);
                 q.push(v);
@@ -860,20 +864,22 @@ impl Amg {
         }
     }
 
-    fn cycle(&self, a0: CsrView<'_>, level: usize, b: &[f64], x: &mut [f64]) {
+    fn cycle(&self, fine: &Fine<'_>, level: usize, b: &[f64], x: &mut [f64]) {
         if level == self.levels.len() {
             self.coarsest_solve(b, x);
         } else if level == 0 {
-            self.smooth_and_correct(&a0, a0, level, b, x);
+            self.smooth_and_correct(&fine.a, &fine.inv_diag, fine, level, b, x);
         } else {
-            self.smooth_and_correct(&self.levels[level].a, a0, level, b, x);
+            let lv = &self.levels[level];
+            self.smooth_and_correct(&lv.a, &lv.inv_diag, fine, level, b, x);
         }
     }
 
     fn smooth_and_correct<A: Rows>(
         &self,
         a: &A,
-        a0: CsrView<'_>,
+        inv_diag: &[f64],
+        fine: &Fine<'_>,
         level: usize,
         b: &[f64],
         x: &mut [f64],
@@ -881,38 +887,62 @@ impl Amg {
         let lv = &self.levels[level];
         x.iter_mut().for_each(|v| *v = 0.0);
         for _ in 0..self.sweeps {
-            gauss_seidel(a, &lv.inv_diag, b, x, true);
+            gauss_seidel(a, inv_diag, b, x, true);
         }
         let nc = lv.p.ncols;
-        {
-            let r: Vec<f64> = (0..a.n()).map(|i| b[i] - a.dot_row(i, x)).collect();
-            let mut bc = vec![0.0; nc];
-            // restriction by P^T, a scatter over P's rows (P^T is not stored)
-            for (i, &ri) in r.iter().enumerate() {
-                let (c, v) = lv.p.row(i);
-                for (&g, &pv) in c.iter().zip(v) {
-                    bc[g as usize] += pv * ri;
-                }
+        let r: Vec<f64> = (0..a.n()).map(|i| b[i] - a.dot_row(i, x)).collect();
+        let mut bc = vec![0.0; nc];
+        // restriction by P^T, a scatter over P's rows (P^T is not stored)
+        for (i, &ri) in r.iter().enumerate() {
+            let (c, v) = lv.p.row(i);
+            for (&g, &pv) in c.iter().zip(v) {
+                bc[g as usize] += pv * ri;
             }
-            drop(r);
-            let mut xc = vec![0.0; nc];
-            self.cycle(a0, level + 1, &bc, &mut xc);
-            lv.p.apply(&xc, x, 1.0, true);
         }
+        drop(r);
+        let mut xc = vec![0.0; nc];
+        self.cycle(fine, level + 1, &bc, &mut xc);
+        lv.p.apply(&xc, x, 1.0, true);
         for _ in 0..self.sweeps {
-            gauss_seidel(a, &lv.inv_diag, b, x, false);
+            gauss_seidel(a, inv_diag, b, x, false);
         }
     }
 
     /// One V-cycle applied to `b`, on the hierarchy of the operator `a0` (the matrix it was
     /// built from, or one with the same pattern: a reused hierarchy smooths with the current
-    /// operator).
+    /// operator and its current diagonal).
     pub(crate) fn apply_to(&self, a0: CsrView<'_>, b: &[f64], x: &mut [f64]) {
+        self.apply_fine(&Fine::new(a0), b, x);
+    }
+
+    fn apply_fine(&self, fine: &Fine<'_>, b: &[f64], x: &mut [f64]) {
         if self.levels.is_empty() {
             self.coarsest_solve(b, x);
         } else {
-            self.cycle(a0, 0, b, x);
+            self.cycle(fine, 0, b, x);
         }
+    }
+}
+
+/// The finest level as the cycles see it: the current operator and the inverse of its current
+/// diagonal. A hierarchy reused over solves must smooth with the current diagonal: Gauss-Seidel
+/// with an old diagonal `D_0` is a symmetric positive definite smoother only while
+/// `2 D_0 - D > 0`, and a time step or a drag that grew by more than 2x since the set-up broke
+/// it (measured: the V-cycle's `r^T M r` at -1e5 on the Rondon column).
+pub(crate) struct Fine<'a> {
+    a: CsrView<'a>,
+    inv_diag: Vec<f64>,
+}
+
+impl<'a> Fine<'a> {
+    pub(crate) fn new(a: CsrView<'a>) -> Self {
+        let inv_diag = (0..a.n())
+            .map(|i| {
+                let d = a.diag(i);
+                if d > 0.0 { 1.0 / d } else { 0.0 }
+            })
+            .collect();
+        Self { a, inv_diag }
     }
 }
 
