@@ -22,6 +22,21 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
 }
 
+/// Steps, the multigrid's iterations and both runs' cost, for the printed line.
+fn cost(sc: &jackson2d::simulation::Summary, sa: &jackson2d::simulation::Summary) -> String {
+    format!(
+        "steps {} / {}, amg iterations {:.1} / {:.1} per solve, cpu {:.2} / {:.2} s, peak RSS {:.0} / {:.0} MB",
+        sc.steps,
+        sa.steps,
+        sa.momentum_iters_per_solve,
+        sa.pressure_iters_per_solve,
+        sc.cpu_time_s,
+        sa.cpu_time_s,
+        sc.peak_rss_mb,
+        sa.peak_rss_mb
+    )
+}
+
 #[test]
 fn dry_collapse_with_multigrid_matches_cholesky() {
     let base = ["mesh.refine=2", "time.t_end=0.4"];
@@ -36,21 +51,13 @@ fn dry_collapse_with_multigrid_matches_cholesky() {
     )) / max_abs(chol.state.u.x.as_slice()).max(max_abs(chol.state.u.y.as_slice()));
     let dphi = max_diff(amg.state.phi.as_slice(), chol.state.phi.as_slice());
     println!(
-        "dry a = 0.5, refine 2, 0.4 s: steps {} / {}, E_kin peak {:.6e} / {:.6e}, run-out {:.6} / {:.6}, \
-         velocity difference {du:.2e} (relative), phi difference {dphi:.2e}; amg iterations {:.1} / {:.1} per solve, \
-         cpu {:.2} / {:.2} s, peak RSS {:.0} / {:.0} MB",
-        sc.steps,
-        sa.steps,
+        "dry a = 0.5, refine 2, 0.4 s: E_kin peak {:.6e} / {:.6e}, run-out {:.6} / {:.6}, \
+         velocity difference {du:.2e} (relative), phi difference {dphi:.2e}; {}",
         cc.e_kin_peak,
         ca.e_kin_peak,
         cc.runout_end,
         ca.runout_end,
-        sa.momentum_iters_per_solve,
-        sa.pressure_iters_per_solve,
-        sc.cpu_time_s,
-        sa.cpu_time_s,
-        sc.peak_rss_mb,
-        sa.peak_rss_mb
+        cost(sc, sa)
     );
     assert_eq!(sa.rejected_steps, 0, "a step rejected with the multigrid");
     assert_eq!(sa.steps, sc.steps, "the time steps differ");
@@ -82,17 +89,9 @@ fn two_phase_column_with_multigrid_matches_cholesky() {
     let dp = max_diff(sa_state.p_f.as_slice(), sc_state.p_f.as_slice()) / pmax;
     let dphi = max_diff(sa_state.phi.as_slice(), sc_state.phi.as_slice());
     println!(
-        "Rondon loose 75 x 24, 0.05 s: steps {} / {}, grains' velocity difference {dv:.2e} of {vmax:.3e} m/s, \
-         pore pressure {dp:.2e} of {pmax:.1} Pa, phi {dphi:.2e}; amg iterations {:.1} / {:.1} per solve, \
-         cpu {:.2} / {:.2} s, peak RSS {:.0} / {:.0} MB",
-        sc.steps,
-        sa.steps,
-        sa.momentum_iters_per_solve,
-        sa.pressure_iters_per_solve,
-        sc.cpu_time_s,
-        sa.cpu_time_s,
-        sc.peak_rss_mb,
-        sa.peak_rss_mb
+        "Rondon loose 75 x 24, 0.05 s: grains' velocity difference {dv:.2e} of {vmax:.3e} m/s, \
+         pore pressure {dp:.2e} of {pmax:.1} Pa, phi {dphi:.2e}; {}",
+        cost(&sc, &sa)
     );
     assert_eq!(sa.rejected_steps, 0, "a step rejected with the multigrid");
     assert!(dv < 1e-3, "grains' velocity difference {dv:e}");
