@@ -1168,11 +1168,15 @@ impl Scene {
                 let mu_0 = ph.rheology.friction.mu_eq(0.0);
                 let phi_j = ph.rheology.packing.phi_eq(0.0);
                 let clip = dl.tan_psi_max.unwrap_or(f64::INFINITY);
-                let phi = self.initial_phi(&m.grid);
-                let loosest = phi
-                    .as_slice()
+                // the packings the scene specifies (its `initial.phi` values in contact), not
+                // the cells they cut at their edges: a region whose top falls inside a cell row
+                // gives that row a partial fraction (the 003 column at 96 x 26: 0.52 for 0.59)
+                let loosest = self
+                    .spec
+                    .initial
+                    .phi
                     .iter()
-                    .copied()
+                    .map(|r| r.value)
                     .filter(|&p| p >= ph.phi_contact)
                     .fold(f64::INFINITY, f64::min);
                 let tan_psi = (dl.k_dil * (loosest - phi_j)).max(-clip);
