@@ -22,6 +22,12 @@
 //!   A_c = P^T A P  (symmetrised to round-off)
 //! ```
 //!
+//! The set-up reads the finest matrix in the operator's own storage (no copy), sizes every
+//! product by a symbolic pass before it fills it, and forms `A_c` by coarse rows (`row c =
+//! sum_j (sum_i P_ic a_ij) P_j`) without the product `A P`, the largest array of the
+//! textbook order (1.8 times the finest matrix on the collapse operators): its memory is the
+//! prolongator, its transpose and `A_c`.
+//!
 //! until at most `max_coarse` unknowns are left (dense Cholesky there) or the coarsening stalls.
 //! The preconditioner is one V-cycle: `sweeps` forward Gauss-Seidel sweeps before the coarse
 //! correction and as many backward sweeps after it, so that the cycle is a symmetric positive
@@ -81,21 +87,71 @@ pub(crate) struct CsrView<'a> {
     pub(crate) val: &'a [f64],
 }
 
-/// The operations a level's smoother and residual need, on owned and borrowed matrices.
-trait Rows {
+/// The row access that the set-up, the smoother and the residual need, on owned matrices (the
+/// coarse levels) and borrowed ones (the finest level: the operator's own storage, read as rows
+/// of its transpose, which is itself, so that the set-up copies nothing of it).
+pub(crate) trait Rows {
     fn n(&self) -> usize;
+    /// stored entries
+    fn nnz(&self) -> usize;
     /// `sum_j a_ij x_j`
     fn dot_row(&self, i: usize, x: &[f64]) -> f64;
+    /// `f(j, a_ij)` for the stored entries of row `i`, in storage order
+    fn for_row(&self, i: usize, f: impl FnMut(usize, f64));
+    /// The diagonal (0 where not stored).
+    fn diagonal(&self) -> Vec<f64> {
+        (0..self.n())
+            .map(|i| {
+                let mut d = 0.0;
+                self.for_row(i, |j, a| {
+                    if j == i {
+                        d = a;
+                    }
+                });
+                d
+            })
+            .collect()
+    }
+    /// An owned copy (a hierarchy whose coarsening stops at the finest level keeps it).
+    fn to_csr(&self) -> Csr {
+        let n = self.n();
+        let mut ptr = Vec::with_capacity(n + 1);
+        let mut idx = Vec::with_capacity(self.nnz());
+        let mut val = Vec::with_capacity(self.nnz());
+        ptr.push(0);
+        for i in 0..n {
+            self.for_row(i, |j, a| {
+                idx.push(j as u32);
+                val.push(a);
+            });
+            ptr.push(idx.len());
+        }
+        Csr {
+            nrows: n,
+            ncols: n,
+            ptr,
+            idx,
+            val,
+        }
+    }
 }
 
 impl Rows for Csr {
     fn n(&self) -> usize {
         self.nrows
     }
+    fn nnz(&self) -> usize {
+        self.val.len()
+    }
     #[inline]
     fn dot_row(&self, i: usize, x: &[f64]) -> f64 {
         let (c, v) = self.row(i);
         c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum()
+    }
+    #[inline]
+    fn for_row(&self, i: usize, mut f: impl FnMut(usize, f64)) {
+        let (c, v) = self.row(i);
+        c.iter().zip(v).for_each(|(&j, &a)| f(j as usize, a));
     }
 }
 
@@ -132,6 +188,9 @@ impl Rows for CsrView<'_> {
     fn n(&self) -> usize {
         self.ptr.len() - 1
     }
+    fn nnz(&self) -> usize {
+        self.val.len()
+    }
     #[inline]
     fn dot_row(&self, i: usize, x: &[f64]) -> f64 {
         let r = self.ptr[i]..self.ptr[i + 1];
@@ -140,6 +199,14 @@ impl Rows for CsrView<'_> {
             .zip(&self.val[r])
             .map(|(&j, &a)| a * x[j])
             .sum()
+    }
+    #[inline]
+    fn for_row(&self, i: usize, mut f: impl FnMut(usize, f64)) {
+        let r = self.ptr[i]..self.ptr[i + 1];
+        self.idx[r.clone()]
+            .iter()
+            .zip(&self.val[r])
+            .for_each(|(&j, &a)| f(j, a));
     }
 }
 
@@ -154,26 +221,6 @@ pub(crate) struct Csr {
 }
 
 impl Csr {
-    /// From a compressed-column symmetric matrix (its transpose is itself).
-    pub(crate) fn from_symmetric_csc(
-        n: usize,
-        col_ptr: &[usize],
-        row_idx: &[usize],
-        values: &[f64],
-    ) -> Self {
-        Self {
-            nrows: n,
-            ncols: n,
-            ptr: col_ptr.to_vec(),
-            idx: row_idx.iter().map(|&r| r as u32).collect(),
-            val: values.to_vec(),
-        }
-    }
-
-    fn nnz(&self) -> usize {
-        self.val.len()
-    }
-
     #[inline]
     fn row(&self, i: usize) -> (&[u32], &[f64]) {
         let r = self.ptr[i]..self.ptr[i + 1];
@@ -222,74 +269,220 @@ impl Csr {
         }
     }
 
-    /// `A B` by rows (Gustavson), with the multiply-adds added to `work`.
-    fn matmul(&self, b: &Csr, work: &mut f64) -> Csr {
-        assert_eq!(self.ncols, b.nrows);
-        let mut marker = vec![usize::MAX; b.ncols];
-        let mut acc = vec![0.0; b.ncols];
-        let mut ptr = Vec::with_capacity(self.nrows + 1);
-        let mut idx: Vec<u32> = Vec::new();
-        let mut val = Vec::new();
-        ptr.push(0);
-        let mut ops = 0usize;
+    /// `(A + A^T) / 2` of a structurally symmetric square matrix, in place (each pair of
+    /// off-diagonal entries found by a binary search in the other's row: no copy).
+    fn symmetrise(&mut self) {
         for i in 0..self.nrows {
-            let start = idx.len();
-            let (ca, va) = self.row(i);
-            for (&k, &aik) in ca.iter().zip(va) {
-                let (cb, vb) = b.row(k as usize);
-                ops += cb.len();
-                for (&j, &bkj) in cb.iter().zip(vb) {
-                    let j = j as usize;
-                    if marker[j] != i {
-                        marker[j] = i;
-                        idx.push(j as u32);
-                        acc[j] = aik * bkj;
-                    } else {
-                        acc[j] += aik * bkj;
-                    }
+            for q in self.ptr[i]..self.ptr[i + 1] {
+                let j = self.idx[q] as usize;
+                if j <= i {
+                    continue;
+                }
+                let r = self.ptr[j]..self.ptr[j + 1];
+                let t = self.idx[r.clone()]
+                    .binary_search(&(i as u32))
+                    .map(|k| r.start + k);
+                debug_assert!(t.is_ok(), "a Galerkin product of a symmetric pattern");
+                if let Ok(t) = t {
+                    let m = 0.5 * (self.val[q] + self.val[t]);
+                    self.val[q] = m;
+                    self.val[t] = m;
                 }
             }
-            idx[start..].sort_unstable();
-            val.extend(idx[start..].iter().map(|&j| acc[j as usize]));
-            ptr.push(idx.len());
         }
-        *work += ops as f64;
-        idx.shrink_to_fit();
-        val.shrink_to_fit();
-        Csr {
-            nrows: self.nrows,
-            ncols: b.ncols,
-            ptr,
-            idx,
-            val,
-        }
-    }
-
-    /// `(A + A^T) / 2` of a structurally symmetric square matrix, in place.
-    fn symmetrise(&mut self) {
-        let t = self.transpose();
-        debug_assert_eq!(t.idx, self.idx);
-        for (a, b) in self.val.iter_mut().zip(&t.val) {
-            *a = 0.5 * (*a + b);
-        }
-    }
-
-    fn diagonal(&self) -> Vec<f64> {
-        (0..self.nrows)
-            .map(|i| {
-                let (c, v) = self.row(i);
-                c.iter()
-                    .zip(v)
-                    .find(|(j, _)| **j as usize == i)
-                    .map_or(0.0, |(_, &a)| a)
-            })
-            .collect()
     }
 }
 
-/// One level of the hierarchy: its matrix (empty on the finest level, whose matrix is the
-/// operator itself, passed to every cycle), the inverse of its diagonal, and the prolongation to
-/// it from the next coarser level with its transpose.
+/// `A B` by rows (Gustavson), a symbolic pass first so that the product is allocated once at its
+/// size (a growing vector holds up to three times it while it is copied); the multiply-adds are
+/// added to `work`.
+fn product<A: Rows>(a: &A, b: &Csr, work: &mut f64) -> Csr {
+    let n = a.n();
+    let mut marker = vec![usize::MAX; b.ncols];
+    let mut ptr = vec![0usize; n + 1];
+    for i in 0..n {
+        let mut count = 0;
+        a.for_row(i, |k, _| {
+            for &j in b.row(k).0 {
+                if marker[j as usize] != i {
+                    marker[j as usize] = i;
+                    count += 1;
+                }
+            }
+        });
+        ptr[i + 1] = ptr[i] + count;
+    }
+    let mut idx = vec![0u32; ptr[n]];
+    let mut val = vec![0.0; ptr[n]];
+    marker.iter_mut().for_each(|m| *m = usize::MAX);
+    let mut acc = vec![0.0; b.ncols];
+    let mut ops = 0usize;
+    for i in 0..n {
+        let mut q = ptr[i];
+        a.for_row(i, |k, aik| {
+            let (cb, vb) = b.row(k);
+            ops += cb.len();
+            for (&j, &bkj) in cb.iter().zip(vb) {
+                let ju = j as usize;
+                if marker[ju] != i {
+                    marker[ju] = i;
+                    idx[q] = j;
+                    q += 1;
+                    acc[ju] = aik * bkj;
+                } else {
+                    acc[ju] += aik * bkj;
+                }
+            }
+        });
+        let r = ptr[i]..ptr[i + 1];
+        idx[r.clone()].sort_unstable();
+        for q in r {
+            val[q] = acc[idx[q] as usize];
+        }
+    }
+    *work += ops as f64;
+    Csr {
+        nrows: n,
+        ncols: b.ncols,
+        ptr,
+        idx,
+        val,
+    }
+}
+
+/// The Galerkin operator `A_c = P^T A P`, symmetrised, by coarse rows without forming `A P`
+/// (the "row-wise triple product"): row `c` is `sum_j w_j P_j` with `w = sum_i P_ic A_i`, the
+/// fine rows `i` of column `c` of `P` (a row of `P^T`, built here and dropped after). The
+/// product `A P` would be the largest array of the set-up (1.8 times the finest matrix on the
+/// collapse operators); a symbolic pass sizes `A_c` exactly. The coarse rows are independent:
+/// both passes run on the rayon pool, each chunk of rows with its own scratch, every row computed
+/// the same way whatever the thread (bit-reproducible). Multiply-adds added to `work`.
+fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, work: &mut f64) -> Csr {
+    use rayon::prelude::*;
+    let pt = p.transpose();
+    let (n, nc) = (a.n(), p.ncols);
+    // chunks of coarse rows: several per thread, for balance
+    let chunk = nc.div_ceil(8 * rayon::current_num_threads()).max(64);
+    struct Scratch {
+        fmark: Vec<usize>,
+        cmark: Vec<usize>,
+        facc: Vec<f64>,
+        cacc: Vec<f64>,
+        fine: Vec<u32>,
+    }
+    let scratch = || Scratch {
+        fmark: vec![usize::MAX; n],
+        cmark: vec![usize::MAX; nc],
+        facc: vec![0.0; n],
+        cacc: vec![0.0; nc],
+        fine: Vec::new(),
+    };
+    // the fine columns of row `c` of `P^T A`, in `s.fine`, with their values in `s.facc` if
+    // `numeric`; the multiply-adds
+    let fine_row = |s: &mut Scratch, c: usize, numeric: bool| -> usize {
+        s.fine.clear();
+        let (ri, rv) = pt.row(c);
+        let mut ops = 0;
+        for (&i, &pic) in ri.iter().zip(rv) {
+            a.for_row(i as usize, |j, aij| {
+                ops += 1;
+                if s.fmark[j] != c {
+                    s.fmark[j] = c;
+                    s.fine.push(j as u32);
+                    s.facc[j] = if numeric { pic * aij } else { 0.0 };
+                } else if numeric {
+                    s.facc[j] += pic * aij;
+                }
+            });
+        }
+        ops
+    };
+    let mut ptr = vec![0usize; nc + 1];
+    ptr[1..]
+        .par_chunks_mut(chunk)
+        .enumerate()
+        .for_each_init(scratch, |s, (k, counts)| {
+            for (r, count) in counts.iter_mut().enumerate() {
+                let c = k * chunk + r;
+                fine_row(s, c, false);
+                let mut m = 0;
+                for &j in &s.fine {
+                    for &d in p.row(j as usize).0 {
+                        if s.cmark[d as usize] != c {
+                            s.cmark[d as usize] = c;
+                            m += 1;
+                        }
+                    }
+                }
+                *count = m;
+            }
+        });
+    for c in 0..nc {
+        ptr[c + 1] += ptr[c];
+    }
+    let mut idx = vec![0u32; ptr[nc]];
+    let mut val = vec![0.0; ptr[nc]];
+    // the output of each chunk of rows
+    let mut parts = Vec::new();
+    let (mut idx_rest, mut val_rest) = (&mut idx[..], &mut val[..]);
+    for first in (0..nc).step_by(chunk) {
+        let last = (first + chunk).min(nc);
+        let len = ptr[last] - ptr[first];
+        let (ih, it) = std::mem::take(&mut idx_rest).split_at_mut(len);
+        let (vh, vt) = std::mem::take(&mut val_rest).split_at_mut(len);
+        parts.push((first, last, ih, vh));
+        idx_rest = it;
+        val_rest = vt;
+    }
+    let ops: usize = parts
+        .into_par_iter()
+        .map_init(scratch, |s, (first, last, idx, val)| {
+            let mut ops = 0;
+            let base = ptr[first];
+            for c in first..last {
+                ops += fine_row(s, c, true);
+                let mut q = ptr[c] - base;
+                for &j in &s.fine {
+                    let w = s.facc[j as usize];
+                    let (cp, vp) = p.row(j as usize);
+                    ops += cp.len();
+                    for (&d, &pjd) in cp.iter().zip(vp) {
+                        let du = d as usize;
+                        if s.cmark[du] != c {
+                            s.cmark[du] = c;
+                            idx[q] = d;
+                            q += 1;
+                            s.cacc[du] = w * pjd;
+                        } else {
+                            s.cacc[du] += w * pjd;
+                        }
+                    }
+                }
+                let r = ptr[c] - base..ptr[c + 1] - base;
+                idx[r.clone()].sort_unstable();
+                for q in r {
+                    val[q] = s.cacc[idx[q] as usize];
+                }
+            }
+            ops
+        })
+        .sum();
+    *work += ops as f64;
+    let mut ac = Csr {
+        nrows: nc,
+        ncols: nc,
+        ptr,
+        idx,
+        val,
+    };
+    ac.symmetrise();
+    ac
+}
+
+/// One level of the hierarchy: its matrix and the inverse of its diagonal (both empty on the
+/// finest level, whose matrix is the operator itself, passed to every cycle), and the
+/// prolongation to it from the next coarser level (its transpose, the restriction, is applied
+/// as a scatter over its rows).
 #[derive(Debug)]
 struct Level {
     a: Csr,
@@ -385,8 +578,8 @@ impl NearNull {
 /// The strong node graph: nodes `u != v` of one label are strongly connected when some unknown
 /// pair `(i in u, j in v)` has `|a_ij| >= theta sqrt(a_ii a_jj)`; the weight of the edge is the
 /// largest such ratio. CSR pattern (sorted) and weights.
-fn node_graph(
-    a: &Csr,
+fn node_graph<A: Rows>(
+    a: &A,
     diag: &[f64],
     node: &[u32],
     node_label: &[u8],
@@ -404,16 +597,14 @@ fn node_graph(
         let start = idx.len();
         for &i in &dofs[dptr[u]..dptr[u + 1]] {
             let i = i as usize;
-            let (c, v) = a.row(i);
-            for (&j, &aij) in c.iter().zip(v) {
-                let j = j as usize;
+            a.for_row(i, |j, aij| {
                 let nv = node[j] as usize;
                 if nv == u || node_label[nv] != node_label[u] || aij == 0.0 {
-                    continue;
+                    return;
                 }
                 let r = aij.abs() / (diag[i] * diag[j]).sqrt();
                 if r < theta {
-                    continue;
+                    return;
                 }
                 if marker[nv] != u {
                     marker[nv] = u;
@@ -422,7 +613,7 @@ fn node_graph(
                 } else {
                     wloc[nv] = wloc[nv].max(r);
                 }
-            }
+            });
         }
         idx[start..].sort_unstable();
         w.extend(idx[start..].iter().map(|&v| wloc[v as usize]));
@@ -520,8 +711,9 @@ fn aggregate(sptr: &[usize], sidx: &[u32], sw: &[f64], agg: &mut [u32]) -> usize
 
 /// Largest eigenvalue of `D^-1 A` (similar to the symmetric `D^-1/2 A D^-1/2`), by power
 /// iteration from a fixed start, times a small safety factor.
-fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
-    let n = a.nrows;
+fn spectral_radius<A: Rows + Sync>(a: &A, inv_diag: &[f64]) -> f64 {
+    use rayon::prelude::*;
+    let n = a.n();
     let s: Vec<f64> = inv_diag.iter().map(|d| d.sqrt()).collect();
     // deterministic, not aligned with the constants
     let mut x: Vec<f64> = (0..n)
@@ -536,8 +728,9 @@ fn spectral_radius(a: &Csr, inv_diag: &[f64]) -> f64 {
         }
         x.iter_mut().for_each(|v| *v /= nx);
         let xs: Vec<f64> = x.iter().zip(&s).map(|(a, b)| a * b).collect();
-        a.apply(&xs, &mut y, 1.0, false);
-        y.iter_mut().zip(&s).for_each(|(v, b)| *v *= b);
+        y.par_iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = a.dot_row(i, &xs) * s[i]);
         lambda = x.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
         std::mem::swap(&mut x, &mut y);
     }
@@ -610,11 +803,11 @@ fn tentative(dof_agg: &[u32], nagg: usize, b: &[f64], m: usize) -> (Csr, Vec<u32
 }
 
 /// The smoothed prolongator `P = (I - omega D^-1 A) T`, `omega = 4 / (3 rho(D^-1 A))`.
-fn smooth_prolongator(a: &Csr, inv_diag: &[f64], t: &Csr, work: &mut f64) -> Csr {
-    let n = a.nrows;
+fn smooth_prolongator<A: Rows + Sync>(a: &A, inv_diag: &[f64], t: &Csr, work: &mut f64) -> Csr {
+    let n = a.n();
     let omega = 4.0 / 3.0 / spectral_radius(a, inv_diag);
     *work += 15.0 * a.nnz() as f64;
-    let mut at = a.matmul(t, work);
+    let mut at = product(a, t, work);
     for i in 0..n {
         let s = -omega * inv_diag[i];
         let r = at.ptr[i]..at.ptr[i + 1];
@@ -635,14 +828,11 @@ fn smooth_prolongator(a: &Csr, inv_diag: &[f64], t: &Csr, work: &mut f64) -> Csr
 
 /// Dense lower Cholesky factor (row-major) of a symmetric matrix; a matrix that is positive
 /// definite only to round-off gets a relative shift of its diagonal.
-fn dense_cholesky(a: &Csr) -> Option<Vec<f64>> {
-    let n = a.nrows;
+fn dense_cholesky<A: Rows>(a: &A) -> Option<Vec<f64>> {
+    let n = a.n();
     let mut m = vec![0.0; n * n];
     for i in 0..n {
-        let (c, v) = a.row(i);
-        for (&j, &x) in c.iter().zip(v) {
-            m[i * n + j as usize] = x;
-        }
+        a.for_row(i, |j, x| m[i * n + j] = x);
     }
     let dmax = (0..n).map(|i| m[i * n + i]).fold(0.0f64, f64::max);
     for shift in [0.0, 1e-14, 1e-10] {
@@ -692,11 +882,76 @@ fn gauss_seidel<A: Rows>(a: &A, inv_diag: &[f64], b: &[f64], x: &mut [f64], forw
     }
 }
 
+/// What [`coarsen`] made of a level.
+enum Coarsened {
+    /// the level is small enough: its dense factor
+    Dense { n: usize, l: Vec<f64> },
+    /// the coarsening stalled (or the dense factor failed): the level is smoothed
+    Stop { inv_diag: Vec<f64> },
+    /// the prolongator to the next level and its matrix
+    Next { inv_diag: Vec<f64>, p: Csr, ac: Csr },
+}
+
+/// One level of the set-up: aggregates, prolongator and Galerkin matrix of `a` (level `level`),
+/// with `near` (nodes, labels, candidates) replaced by the next level's.
+fn coarsen<A: Rows + Sync>(
+    a: &A,
+    level: usize,
+    near: &mut NearNull,
+    params: &AmgParams,
+    work: &mut f64,
+) -> Result<Coarsened> {
+    let diag = a.diagonal();
+    if let Some(i) = diag.iter().position(|&d| !(d > 0.0)) {
+        return Err(Error::Solve {
+            system: "amg",
+            message: format!(
+                "non-positive diagonal {:e} at row {i} of level {level}",
+                diag[i]
+            ),
+        });
+    }
+    let inv_diag: Vec<f64> = diag.iter().map(|d| 1.0 / d).collect();
+    let n = a.n();
+    if n <= params.max_coarse {
+        *work += (n as f64).powi(3) / 3.0;
+        return Ok(match dense_cholesky(a) {
+            Some(l) => Coarsened::Dense { n, l },
+            None => Coarsened::Stop { inv_diag },
+        });
+    }
+    let (sptr, sidx, sw) = node_graph(a, &diag, &near.node, &near.node_label, params.strength);
+    drop(diag);
+    let mut agg = vec![0u32; near.node_label.len()];
+    let nagg = aggregate(&sptr, &sidx, &sw, &mut agg);
+    drop((sptr, sidx, sw));
+    let dof_agg: Vec<u32> = near.node.iter().map(|&u| agg[u as usize]).collect();
+    let (t, coarse_agg, coarse_b) = tentative(&dof_agg, nagg, &near.candidates, near.m);
+    drop(dof_agg);
+    let nc = coarse_agg.len();
+    if nc == 0 || nc as f64 > 0.85 * n as f64 || level >= 24 {
+        return Ok(Coarsened::Stop { inv_diag });
+    }
+    let p = smooth_prolongator(a, &inv_diag, &t, work);
+    drop(t);
+    let ac = galerkin(a, &p, work);
+    let mut coarse_label = vec![0u8; nagg];
+    for (u, &g) in agg.iter().enumerate() {
+        if (g as usize) < nagg {
+            coarse_label[g as usize] = near.node_label[u];
+        }
+    }
+    near.node = coarse_agg;
+    near.node_label = coarse_label;
+    near.candidates = coarse_b;
+    Ok(Coarsened::Next { inv_diag, p, ac })
+}
+
 impl Amg {
     /// The hierarchy of the symmetric matrix `a0` with the near-null space `nn` of its
     /// unknowns (empty `nn.node`: [`NearNull::scalar`] with one label).
-    pub(crate) fn new(a0: Csr, nn: &NearNull, params: &AmgParams) -> Result<Self> {
-        let n = a0.nrows;
+    pub(crate) fn new<A: Rows + Sync>(a0: &A, nn: &NearNull, params: &AmgParams) -> Result<Self> {
+        let n = a0.n();
         let scalar;
         let nn = if nn.node.is_empty() {
             scalar = NearNull::scalar(n, &[]);
@@ -706,73 +961,45 @@ impl Amg {
         };
         assert_eq!(nn.node.len(), n);
         assert_eq!(nn.candidates.len(), n * nn.m);
-        let m = nn.m;
-        let fine_nnz = a0.nnz();
-        let mut node = nn.node.clone();
-        let mut node_label = nn.node_label.clone();
-        let mut b = nn.candidates.clone();
+        let mut near = NearNull {
+            node: nn.node.clone(),
+            node_label: nn.node_label.clone(),
+            candidates: nn.candidates.clone(),
+            m: nn.m,
+        };
         let mut work = 0.0;
-        let mut levels = Vec::new();
-        let mut a = a0;
+        let mut levels: Vec<Level> = Vec::new();
+        // the current level's matrix; `None` on the finest level, which is `a0` itself
+        let mut current: Option<Csr> = None;
         let coarsest = loop {
-            let diag = a.diagonal();
-            if let Some(i) = diag.iter().position(|&d| !(d > 0.0)) {
-                return Err(Error::Solve {
-                    system: "amg",
-                    message: format!(
-                        "non-positive diagonal {:e} at row {i} of level {}",
-                        diag[i],
-                        levels.len()
-                    ),
-                });
-            }
-            let inv_diag: Vec<f64> = diag.iter().map(|d| 1.0 / d).collect();
-            if a.nrows <= params.max_coarse {
-                work += (a.nrows as f64).powi(3) / 3.0;
-                match dense_cholesky(&a) {
-                    Some(l) => break Coarsest::Dense { n: a.nrows, l },
-                    None => break Coarsest::Smooth { a, inv_diag },
+            let k = levels.len();
+            let step = match &current {
+                None => coarsen(a0, k, &mut near, params, &mut work)?,
+                Some(a) => coarsen(a, k, &mut near, params, &mut work)?,
+            };
+            match step {
+                Coarsened::Dense { n, l } => break Coarsest::Dense { n, l },
+                Coarsened::Stop { inv_diag } => {
+                    let a = current.take().unwrap_or_else(|| a0.to_csr());
+                    break Coarsest::Smooth { a, inv_diag };
+                }
+                Coarsened::Next { inv_diag, p, ac } => {
+                    // the finest matrix and its diagonal are the operator's, passed to every
+                    // cycle ([`Fine`])
+                    let level = match current.replace(ac) {
+                        Some(a) => Level { a, inv_diag, p },
+                        None => Level {
+                            a: Csr::default(),
+                            inv_diag: Vec::new(),
+                            p,
+                        },
+                    };
+                    levels.push(level);
                 }
             }
-            let (sptr, sidx, sw) = node_graph(&a, &diag, &node, &node_label, params.strength);
-            let mut agg = vec![0u32; node_label.len()];
-            let nagg = aggregate(&sptr, &sidx, &sw, &mut agg);
-            drop((sptr, sidx, sw));
-            let dof_agg: Vec<u32> = node.iter().map(|&u| agg[u as usize]).collect();
-            let (t, coarse_agg, coarse_b) = tentative(&dof_agg, nagg, &b, m);
-            let nc = coarse_agg.len();
-            if nc == 0 || nc as f64 > 0.85 * a.nrows as f64 || levels.len() >= 24 {
-                break Coarsest::Smooth { a, inv_diag };
-            }
-            let p = smooth_prolongator(&a, &inv_diag, &t, &mut work);
-            drop(t);
-            let ap = a.matmul(&p, &mut work);
-            let mut ac = p.transpose().matmul(&ap, &mut work);
-            drop(ap);
-            ac.symmetrise();
-            let mut coarse_label = vec![0u8; nagg];
-            for (u, &g) in agg.iter().enumerate() {
-                if (g as usize) < nagg {
-                    coarse_label[g as usize] = node_label[u];
-                }
-            }
-            node = coarse_agg;
-            node_label = coarse_label;
-            b = coarse_b;
-            let fine = std::mem::replace(&mut a, ac);
-            levels.push(Level {
-                // the finest matrix is the operator itself, passed to every cycle
-                a: if levels.is_empty() {
-                    Csr::default()
-                } else {
-                    fine
-                },
-                inv_diag,
-                p,
-            });
         };
         Ok(Self {
-            fine_nnz,
+            fine_nnz: a0.nnz(),
             levels,
             coarsest,
             sweeps: params.sweeps,
@@ -1120,7 +1347,7 @@ mod tests {
             max_coarse: 40,
             ..Default::default()
         };
-        let m = Amg::new(a.clone(), &NearNull::default(), &params).unwrap();
+        let m = Amg::new(&a, &NearNull::default(), &params).unwrap();
         assert!(m.depth() >= 2);
         let n = a.nrows;
         let u: Vec<f64> = (0..n).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
@@ -1152,7 +1379,7 @@ mod tests {
         for &contrast in &[1.0, 1e4, 1e8] {
             for &n in &[32, 64, 128] {
                 let a = poisson(n, contrast, 0.0);
-                let m = Amg::new(a.clone(), &NearNull::default(), &AmgParams::default()).unwrap();
+                let m = Amg::new(&a, &NearNull::default(), &AmgParams::default()).unwrap();
                 let b: Vec<f64> = (0..n * n).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
                 let it = pcg(&a, &m, &b);
                 eprintln!(

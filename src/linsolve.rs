@@ -38,7 +38,7 @@
 //! tolerance (CG's recursive residual can read 1e-10 when the true one is 5e-6); if it is not, CG
 //! is restarted from the current iterate.
 
-use crate::amg::{Amg, AmgParams, Csr, NearNull};
+use crate::amg::{Amg, AmgParams, NearNull};
 use crate::error::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -320,9 +320,11 @@ impl Precond {
     }
 }
 
-/// The speed of the multigrid set-up (sparse products: indirect, allocating) per counted
-/// multiply-add over that of a V-cycle; provisional until measured on the real operators.
-const AMG_SETUP_SPEED_RATIO: f64 = 1.0;
+/// The speed of the multigrid set-up (sparse products: indirect, with markers) per counted
+/// multiply-add over that of a V-cycle, measured on the dry collapse at 122,880 cells (one
+/// thread, 12 set-ups and 185 iterations of the momentum system: 2.1e8 against 4.3e8 counted
+/// operations per second; validation/benchmarks/README.md, multigrid).
+const AMG_SETUP_SPEED_RATIO: f64 = 0.5;
 
 /// Parameters of one family of solves.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -820,6 +822,9 @@ pub struct SpdSolver {
     /// structure ([`factor_work`], [`iteration_work`]): deterministic, unlike measured seconds
     factor_w: f64,
     iter_w: f64,
+    /// work of the first solve after the last refresh: a multigrid solve takes its iterations
+    /// (10-60) even with a fresh hierarchy, and a reused one is judged against that
+    fresh_w: f64,
     pub stats: SolverStats,
 }
 
@@ -840,6 +845,7 @@ impl SpdSolver {
             direct_span: 0,
             factor_w: 0.0,
             iter_w: 0.0,
+            fresh_w: 0.0,
             stats: SolverStats::default(),
         }
     }
@@ -984,14 +990,20 @@ impl SpdSolver {
             Precond::Amg => {
                 // the old hierarchy is dropped before the new one is built
                 self.precond = PrecondState::None;
-                let csr = Csr::from_symmetric_csc(a.n(), &a.col_ptr, &a.row_idx, &a.values);
-                let m = Amg::new(csr, &self.near_null, &self.params.amg).map_err(|e| match e {
-                    Error::Solve { message, .. } => Error::Solve {
-                        system: self.name,
-                        message: format!("multigrid set-up: {message}"),
-                    },
-                    e => e,
-                })?;
+                // the operator's own storage, read as rows (it is symmetric): no copy of it
+                let view = crate::amg::CsrView {
+                    ptr: &a.col_ptr,
+                    idx: &a.row_idx,
+                    val: &a.values,
+                };
+                let m =
+                    Amg::new(&view, &self.near_null, &self.params.amg).map_err(|e| match e {
+                        Error::Solve { message, .. } => Error::Solve {
+                            system: self.name,
+                            message: format!("multigrid set-up: {message}"),
+                        },
+                        e => e,
+                    })?;
                 self.factor_w = m.setup_work() / AMG_SETUP_SPEED_RATIO;
                 self.iter_w = m.cycle_work() + (a.nnz() + 5 * a.n()) as f64;
                 self.precond = PrecondState::Amg(m);
@@ -1159,7 +1171,15 @@ impl SpdSolver {
             // and solving again is cheaper than iterating on (measured: a stale factor at a
             // moving pile surface can need 800 iterations, each one a pair of triangular solves)
             let reused = !refreshed && self.params.precond.reusable();
-            let cap = if reused {
+            let cap = if reused && self.params.precond == Precond::Amg {
+                // a reused hierarchy may take the iterations of a set-up and a fresh solve
+                let even = if self.params.cost_cutoff && self.iter_w > 0.0 {
+                    ((self.factor_w + self.fresh_w) / self.iter_w).ceil() as usize
+                } else {
+                    usize::MAX
+                };
+                even.max(4).min(self.params.max_iters)
+            } else if reused {
                 // iterations that cost as much as a factorisation (at least 4)
                 let even = if self.params.cost_cutoff && self.iter_w > 0.0 {
                     (self.factor_w / self.iter_w).ceil() as usize
@@ -1246,6 +1266,9 @@ impl SpdSolver {
                     self.direct_until = self.solves_done + self.direct_span;
                 }
                 self.cycle = (self.factor_w + solve_w, 1);
+                if refactor_in_loop == 0.0 {
+                    self.fresh_w = solve_w;
+                }
                 self.stale = self.solves_done < self.direct_until;
             } else {
                 // a reuse that worked: the doubling starts again at 16
@@ -1262,7 +1285,8 @@ impl SpdSolver {
                     }
                 }
             }
-            if info.iterations > self.params.refactor_iters {
+            // (a multigrid solve is judged by its cost alone: it takes its iterations even fresh)
+            if info.iterations > self.params.refactor_iters && self.params.precond != Precond::Amg {
                 self.stale = true;
             }
         }

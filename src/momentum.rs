@@ -32,6 +32,7 @@ use crate::grid::Grid;
 use crate::linsolve::SpdMatrix;
 use crate::operators::FaceDofs;
 use crate::strain::{Row, StrainOperator};
+use std::sync::Arc;
 
 /// Which stress the viscous operator carries.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,33 +51,86 @@ impl StressForm {
     };
 }
 
-/// The coefficient that weighs a term: entry `index` of coefficient field `field` (the fields are
-/// passed to [`ViscousOperator::assemble_fields`] in a slice; an empty field weighs nothing).
-#[derive(Clone, Copy, Debug)]
-struct Source {
-    field: u8,
-    index: u32,
-}
-
 /// The coefficient fields of the one-phase operator, in the order of the slice
 /// `[eta_c, eta_n, lambda]`.
 pub const FIELD_ETA_CELL: u8 = 0;
 pub const FIELD_ETA_NODE: u8 = 1;
 pub const FIELD_BULK: u8 = 2;
 
-#[derive(Clone, Debug)]
+/// Which row a term carries: a strain-rate row of its strain operator or a combination of two
+/// (computed again where it is used, so that a term costs 24 bytes instead of a copy of its row,
+/// 64), or a pair or single term of its own.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RowKind {
+    /// `D_xx` of cell `at`
+    Dxx,
+    /// `D_yy` of cell `at`
+    Dyy,
+    /// `D_xy` of node `at`
+    Dxy,
+    /// `D_xx - t/3`, `t = D_xx + D_yy` of cell `at`
+    DevXx,
+    /// `D_yy - t/3`
+    DevYy,
+    /// `t/3`
+    Third,
+    /// `t`
+    Trace,
+    /// `x_at - x_shift`
+    Pair,
+    /// `x_at`
+    Single,
+}
+
+/// A term `w_k (r_k . x + c_k)^2 / 2`: its row (by [`RowKind`], strain operator `strain`, cell or
+/// node `at`, unknowns moved by `shift`), and its weight `weight * fields[field][index]`.
+#[derive(Clone, Copy, Debug)]
 struct Term {
-    row: Row,
-    source: Source,
+    kind: RowKind,
+    strain: u8,
+    field: u8,
+    at: u32,
+    shift: u32,
+    index: u32,
     /// factor times control area
     weight: f64,
 }
 
+/// The row of a term.
+#[inline]
+fn row_of(strains: &[Arc<StrainOperator>], t: &Term) -> Row {
+    let c = t.at as usize;
+    let r = match t.kind {
+        RowKind::Pair => return Row::pair(t.at, t.shift),
+        RowKind::Single => return Row::single(t.at),
+        RowKind::Dxx => strains[t.strain as usize].dxx[c],
+        RowKind::Dyy => strains[t.strain as usize].dyy[c],
+        RowKind::Dxy => strains[t.strain as usize].dxy[c].expect("a term on a zero shear row"),
+        RowKind::Trace => {
+            let s = &strains[t.strain as usize];
+            Row::combine(1.0, &s.dxx[c], 1.0, &s.dyy[c])
+        }
+        RowKind::DevXx | RowKind::DevYy | RowKind::Third => {
+            let s = &strains[t.strain as usize];
+            let (a, b) = (&s.dxx[c], &s.dyy[c]);
+            let third = Row::combine(1.0 / 3.0, a, 1.0 / 3.0, b);
+            match t.kind {
+                RowKind::DevXx => Row::combine(1.0, a, -1.0, &third),
+                RowKind::DevYy => Row::combine(1.0, b, -1.0, &third),
+                _ => third,
+            }
+        }
+    };
+    r.shifted(t.shift)
+}
+
 /// The quadratic terms `w_k (r_k . x + c_k)^2 / 2` of a dissipation potential, before the pattern is
-/// built: the stress terms of one or more phases (each with its own unknowns and coefficient
-/// fields), and pair or single terms (the drag `beta V (v - u)^2 / 2`, a wall friction).
+/// built: the stress terms of one or more phases (each with its own unknowns, strain operator and
+/// coefficient fields), and pair or single terms (the drag `beta V (v - u)^2 / 2`, a wall
+/// friction).
 #[derive(Clone, Debug, Default)]
 pub struct TermSet {
+    strains: Vec<Arc<StrainOperator>>,
     terms: Vec<Term>,
 }
 
@@ -84,62 +138,70 @@ impl TermSet {
     /// The stress terms of one phase whose unknowns start at `shift`: `2 eta D` (or `2 eta D'`) and
     /// optionally `lambda tr(D) I`, weighed by the fields `[cell viscosity, node viscosity, bulk,
     /// node viscosity on the friction walls]` (the last a field of its own so that the walls'
-    /// dissipation can be told from the bulk's; it may be the node field itself).
+    /// dissipation can be told from the bulk's; it may be the node field itself). The set keeps
+    /// a reference to `strain`, whose rows its terms are.
     pub fn push_stress(
         &mut self,
         grid: &Grid,
-        strain: &StrainOperator,
+        strain: &Arc<StrainOperator>,
         form: StressForm,
         shift: u32,
         fields: [u8; 4],
     ) {
+        let id = match self.strains.iter().position(|s| Arc::ptr_eq(s, strain)) {
+            Some(k) => k,
+            None => {
+                self.strains.push(Arc::clone(strain));
+                self.strains.len() - 1
+            }
+        };
+        let id = u8::try_from(id).expect("at most 256 strain operators in a term set");
+        let per_cell = if form.deviatoric { 3 } else { 2 } + form.bulk as usize;
+        self.terms
+            .reserve(per_cell * grid.ncells() + strain.dxy.iter().flatten().count());
+        let strains = &self.strains;
         let terms = &mut self.terms;
-        let mut push = |row: Row, field: u8, index: usize, weight: f64| {
-            if row.len > 0 {
-                terms.push(Term {
-                    row: row.shifted(shift),
-                    source: Source {
-                        field,
-                        index: index as u32,
-                    },
-                    weight,
-                });
+        let mut push = |kind: RowKind, field: u8, at: usize, weight: f64| {
+            let t = Term {
+                kind,
+                strain: id,
+                field,
+                at: at as u32,
+                shift,
+                index: at as u32,
+                weight,
+            };
+            if row_of(strains, &t).len > 0 {
+                terms.push(t);
             }
         };
         for j in 0..grid.ny() {
             for i in 0..grid.nx() {
                 let c = grid.cell(i, j);
                 let area = grid.area(i, j);
-                let (a, b) = (&strain.dxx[c], &strain.dyy[c]);
-                if form.deviatoric {
-                    let t = Row::combine(1.0 / 3.0, a, 1.0 / 3.0, b);
-                    for r in [
-                        Row::combine(1.0, a, -1.0, &t),
-                        Row::combine(1.0, b, -1.0, &t),
-                        t,
-                    ] {
-                        push(r, fields[0], c, 2.0 * area);
-                    }
+                let kinds: &[RowKind] = if form.deviatoric {
+                    &[RowKind::DevXx, RowKind::DevYy, RowKind::Third]
                 } else {
-                    for r in [*a, *b] {
-                        push(r, fields[0], c, 2.0 * area);
-                    }
+                    &[RowKind::Dxx, RowKind::Dyy]
+                };
+                for &k in kinds {
+                    push(k, fields[0], c, 2.0 * area);
                 }
                 if form.bulk {
-                    push(Row::combine(1.0, a, 1.0, b), fields[2], c, area);
+                    push(RowKind::Trace, fields[2], c, area);
                 }
             }
         }
         for j in 0..=grid.ny() {
             for i in 0..grid.nfx() {
                 let n = grid.node(i, j);
-                if let Some(r) = strain.dxy[n] {
+                if strain.dxy[n].is_some() {
                     let field = if strain.friction[n] {
                         fields[3]
                     } else {
                         fields[1]
                     };
-                    push(r, field, n, 4.0 * grid.node_area(i, j));
+                    push(RowKind::Dxy, field, n, 4.0 * grid.node_area(i, j));
                 }
             }
         }
@@ -148,11 +210,12 @@ impl TermSet {
     /// A term `w coef_field[index] (x_a - x_b)^2 / 2` (a drag between two unknowns).
     pub fn push_pair(&mut self, a: usize, b: usize, field: u8, index: usize, weight: f64) {
         self.terms.push(Term {
-            row: Row::pair(a as u32, b as u32),
-            source: Source {
-                field,
-                index: index as u32,
-            },
+            kind: RowKind::Pair,
+            strain: 0,
+            field,
+            at: a as u32,
+            shift: b as u32,
+            index: index as u32,
             weight,
         });
     }
@@ -160,11 +223,12 @@ impl TermSet {
     /// A term `w coef_field[index] x_a^2 / 2` (a wall friction on a tangential unknown).
     pub fn push_single(&mut self, a: usize, field: u8, index: usize, weight: f64) {
         self.terms.push(Term {
-            row: Row::single(a as u32),
-            source: Source {
-                field,
-                index: index as u32,
-            },
+            kind: RowKind::Single,
+            strain: 0,
+            field,
+            at: a as u32,
+            shift: 0,
+            index: index as u32,
             weight,
         });
     }
@@ -181,6 +245,7 @@ impl TermSet {
 /// The viscous operator of one grid (pattern, slots, values).
 #[derive(Clone, Debug)]
 pub struct ViscousOperator {
+    strains: Vec<Arc<StrainOperator>>,
     terms: Vec<Term>,
     pair_start: Vec<u32>,
     slots: Vec<u32>,
@@ -209,7 +274,7 @@ impl ViscousOperator {
     pub fn new(
         grid: &Grid,
         dofs: &FaceDofs,
-        strain: &StrainOperator,
+        strain: &Arc<StrainOperator>,
         form: StressForm,
         split: Option<usize>,
     ) -> Self {
@@ -226,21 +291,23 @@ impl ViscousOperator {
 
     /// The operator `diag(m) + sum_k w_k r_k r_k^T` of any term set on `ndof` unknowns.
     pub fn from_terms(ndof: usize, set: TermSet, form: StressForm, split: Option<usize>) -> Self {
-        let terms = set.terms;
+        let TermSet { strains, terms } = set;
         let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
         // every (a, b) product of every term, in order
         let products = || {
             terms.iter().flat_map(|t| {
-                t.row
-                    .entries()
-                    .flat_map(move |(a, _)| t.row.entries().map(move |(b, _)| (a, b)))
+                let row = row_of(&strains, t);
+                (0..row.len as usize).flat_map(move |ka| {
+                    (0..row.len as usize)
+                        .map(move |kb| (row.dofs[ka] as usize, row.dofs[kb] as usize))
+                })
             })
         };
         let mut pair_start = Vec::with_capacity(terms.len() + 1);
         let mut k = 0u32;
         for t in &terms {
             pair_start.push(k);
-            k += (t.row.len as u32).pow(2);
+            k += (row_of(&strains, t).len as u32).pow(2);
         }
         pair_start.push(k);
         // the pattern: the diagonal (mass) pairs first, then the products inside the blocks
@@ -262,6 +329,7 @@ impl ViscousOperator {
             .collect();
         drop(all_slots);
         Self {
+            strains,
             terms,
             pair_start,
             slots,
@@ -280,11 +348,11 @@ impl ViscousOperator {
 
     #[inline]
     fn weight(t: &Term, fields: &[&[f64]]) -> f64 {
-        let f = fields[t.source.field as usize];
+        let f = fields[t.field as usize];
         if f.is_empty() {
             0.0
         } else {
-            t.weight * f[t.source.index as usize]
+            t.weight * f[t.index as usize]
         }
     }
 
@@ -324,9 +392,10 @@ impl ViscousOperator {
             if w == 0.0 {
                 continue;
             }
+            let row = row_of(&self.strains, t);
             let mut p = self.pair_start[k] as usize;
-            for (_, ca) in t.row.entries() {
-                for (_, cb) in t.row.entries() {
+            for (_, ca) in row.entries() {
+                for (_, cb) in row.entries() {
                     let slot = self.slots[p];
                     if slot != CROSS {
                         vals[slot as usize] += w * ca * cb;
@@ -374,10 +443,11 @@ impl ViscousOperator {
             if w == 0.0 {
                 continue;
             }
+            let row = row_of(&self.strains, t);
             if self.split.is_some() {
                 let mut p = self.pair_start[k] as usize;
-                for (a, ca) in t.row.entries() {
-                    for (b, cb) in t.row.entries() {
+                for (a, ca) in row.entries() {
+                    for (b, cb) in row.entries() {
                         if self.slots[p] == CROSS {
                             rhs[a] -= w * ca * cb * x_cross[b];
                         }
@@ -385,14 +455,14 @@ impl ViscousOperator {
                     }
                 }
             }
-            let mut s = t.row.constant;
+            let mut s = row.constant;
             if theta < 1.0 {
-                s += (1.0 - theta) * (t.row.eval(x_old) - t.row.constant);
+                s += (1.0 - theta) * (row.eval(x_old) - row.constant);
             }
             if s == 0.0 {
                 continue;
             }
-            for (d, c) in t.row.entries() {
+            for (d, c) in row.entries() {
                 rhs[d] -= w * s * c;
             }
         }
@@ -414,8 +484,9 @@ impl ViscousOperator {
         let mut f = vec![0.0; self.mass_slots.len()];
         for t in &self.terms {
             let w = Self::weight(t, fields);
-            let s = t.row.eval(x);
-            for (d, c) in t.row.entries() {
+            let row = row_of(&self.strains, t);
+            let s = row.eval(x);
+            for (d, c) in row.entries() {
                 f[d] -= w * s * c;
             }
         }
@@ -440,8 +511,8 @@ impl ViscousOperator {
     pub fn dissipation_by_field(&self, x: &[f64], fields: &[&[f64]]) -> Vec<f64> {
         let mut out = vec![0.0; fields.len()];
         for t in &self.terms {
-            let s = t.row.eval(x);
-            out[t.source.field as usize] += Self::weight(t, fields) * s * s;
+            let s = row_of(&self.strains, t).eval(x);
+            out[t.field as usize] += Self::weight(t, fields) * s * s;
         }
         out
     }
@@ -452,7 +523,8 @@ impl ViscousOperator {
     pub fn work_by_field(&self, x: &[f64], y: &[f64], fields: &[&[f64]]) -> Vec<f64> {
         let mut out = vec![0.0; fields.len()];
         for t in &self.terms {
-            out[t.source.field as usize] += Self::weight(t, fields) * t.row.eval(x) * t.row.eval(y);
+            let row = row_of(&self.strains, t);
+            out[t.field as usize] += Self::weight(t, fields) * row.eval(x) * row.eval(y);
         }
         out
     }
@@ -465,7 +537,7 @@ mod tests {
     use crate::field::{FaceVelocity, XFaceField, YFaceField};
     use crate::operators::DofFace;
 
-    fn setup(n: usize, bc: Boundaries, stretched: bool) -> (Grid, FaceDofs, StrainOperator) {
+    fn setup(n: usize, bc: Boundaries, stretched: bool) -> (Grid, FaceDofs, Arc<StrainOperator>) {
         let nodes = |n: usize, p: bool| {
             let v: Vec<f64> = (0..=n)
                 .map(|k| {
@@ -483,7 +555,7 @@ mod tests {
         };
         let g = Grid::new(nodes(n, bc.periodic_x()), nodes(n, false)).unwrap();
         let dofs = FaceDofs::new(&g, &bc);
-        let s = StrainOperator::new(&g, &bc, &dofs);
+        let s = Arc::new(StrainOperator::new(&g, &bc, &dofs));
         (g, dofs, s)
     }
 

@@ -40,6 +40,7 @@ use crate::pressure::{self, PressureOperator};
 use crate::state::{Previous, State};
 use crate::strain::StrainOperator;
 use crate::wall_friction::{self, WallFriction};
+use std::sync::Arc;
 
 /// What one accepted step did.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -184,7 +185,7 @@ pub struct Stepper {
     pub num: Numerics,
     pub dofs: FaceDofs,
     pub geo: FaceGeometry,
-    pub strain: StrainOperator,
+    pub strain: Arc<StrainOperator>,
     visc: ViscousOperator,
     press: PressureOperator,
     pub mom_solver: SpdSolver,
@@ -209,7 +210,7 @@ impl Stepper {
         let g = &model.grid;
         let dofs = FaceDofs::new(g, &model.bc);
         let geo = FaceGeometry::new(g, &model.bc, &dofs);
-        let strain = StrainOperator::new(g, &model.bc, &dofs);
+        let strain = Arc::new(StrainOperator::new(g, &model.bc, &dofs));
         let nxd = dofs
             .faces
             .iter()

@@ -163,6 +163,7 @@ use crate::timestepper::{
     Attempt, Reject, Rejection, advance_with_retries, bdf2_coefficients, next_dt,
 };
 use crate::wall_friction::{self, WallFriction};
+use std::sync::Arc;
 
 /// The coefficient fields of the coupled operator, in the slice passed to its assembly.
 const F_S_CELL: u8 = 0;
@@ -481,8 +482,8 @@ pub struct TwoPhaseStepper {
     pub num: Numerics,
     pub dofs: FaceDofs,
     pub geo: FaceGeometry,
-    pub strain_s: StrainOperator,
-    pub strain_f: StrainOperator,
+    pub strain_s: Arc<StrainOperator>,
+    pub strain_f: Arc<StrainOperator>,
     op: ViscousOperator,
     press: TwoFieldProjection,
     pub mom_solver: SpdSolver,
@@ -524,8 +525,8 @@ impl TwoPhaseStepper {
                 "walls: Coulomb friction is a law of the grains' walls, not of the fluid's".into(),
             ));
         }
-        let strain_s = StrainOperator::new(g, &model.solid_bc, &dofs);
-        let strain_f = StrainOperator::new(g, &model.fluid_bc, &dofs);
+        let strain_s = Arc::new(StrainOperator::new(g, &model.solid_bc, &dofs));
+        let strain_f = Arc::new(StrainOperator::new(g, &model.fluid_bc, &dofs));
         let n = dofs.n();
         let mut set = TermSet::default();
         set.push_stress(
