@@ -24,7 +24,11 @@
 //! * `Amg`: smoothed-aggregation algebraic multigrid ([`crate::amg`]), one symmetric V-cycle
 //!   per iteration of a CG of this module's own (faer's CG calls a dense product whose kernel
 //!   keeps a 64 MiB per-thread buffer, which the multigrid path exists to avoid); the hierarchy
-//!   is kept and refreshed by the same amortised rule on counted work. The near-null space of
+//!   is kept and refreshed by the same amortised rule on counted work, with two differences: a
+//!   reused hierarchy is cut off once its iterations cost as much as a set-up *and* a fresh
+//!   solve (a fresh hierarchy takes its 10-60 iterations too), and `refactor_iters` does not
+//!   apply; the set-up's counted work is weighed by its measured speed per operation
+//!   (`AMG_SETUP_SPEED_RATIO`). The near-null space of
 //!   the operator ([`crate::amg::NearNull`]: translations and rotation of each phase for the
 //!   momentum, the two pressures' constants for the two-field projection) is set by the caller.
 //!   Memory linear in the unknowns; measured against `Cholesky` in validation/benchmarks.
