@@ -78,13 +78,20 @@ impl AmgParams {
     }
 }
 
-/// A borrowed square matrix in compressed rows (`usize` indices: the operator of
+/// A borrowed square matrix in compressed rows (the operator of
 /// [`crate::linsolve::SpdMatrix`], symmetric, so its compressed columns are its rows).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct CsrView<'a> {
-    pub(crate) ptr: &'a [usize],
-    pub(crate) idx: &'a [usize],
+    pub(crate) ptr: &'a [u32],
+    pub(crate) idx: &'a [u32],
     pub(crate) val: &'a [f64],
+}
+
+impl CsrView<'_> {
+    #[inline]
+    fn range(&self, i: usize) -> std::ops::Range<usize> {
+        self.ptr[i] as usize..self.ptr[i + 1] as usize
+    }
 }
 
 /// The row access that the set-up, the smoother and the residual need, on owned matrices (the
@@ -167,20 +174,20 @@ impl CsrView<'_> {
             if xc == 0.0 {
                 continue;
             }
-            let r = self.ptr[c]..self.ptr[c + 1];
+            let r = self.range(c);
             for (&i, &a) in self.idx[r.clone()].iter().zip(&self.val[r]) {
-                y[i] += a * xc;
+                y[i as usize] += a * xc;
             }
         }
     }
 
     /// The diagonal entry of row `i` (0 if not stored).
     fn diag(&self, i: usize) -> f64 {
-        let r = self.ptr[i]..self.ptr[i + 1];
+        let r = self.range(i);
         self.idx[r.clone()]
             .iter()
-            .position(|&j| j == i)
-            .map_or(0.0, |k| self.val[self.ptr[i] + k])
+            .position(|&j| j as usize == i)
+            .map_or(0.0, |k| self.val[r.start + k])
     }
 }
 
@@ -193,20 +200,20 @@ impl Rows for CsrView<'_> {
     }
     #[inline]
     fn dot_row(&self, i: usize, x: &[f64]) -> f64 {
-        let r = self.ptr[i]..self.ptr[i + 1];
+        let r = self.range(i);
         self.idx[r.clone()]
             .iter()
             .zip(&self.val[r])
-            .map(|(&j, &a)| a * x[j])
+            .map(|(&j, &a)| a * x[j as usize])
             .sum()
     }
     #[inline]
     fn for_row(&self, i: usize, mut f: impl FnMut(usize, f64)) {
-        let r = self.ptr[i]..self.ptr[i + 1];
+        let r = self.range(i);
         self.idx[r.clone()]
             .iter()
             .zip(&self.val[r])
-            .for_each(|(&j, &a)| f(j, a));
+            .for_each(|(&j, &a)| f(j as usize, a));
     }
 }
 
@@ -1320,10 +1327,11 @@ mod tests {
     }
 
     /// The matrix with `usize` indices, for a [`CsrView`].
-    fn wide(a: &Csr) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+    /// The arrays of a [`CsrView`] of `a` (the operator's storage: 32-bit pointers).
+    fn wide(a: &Csr) -> (Vec<u32>, Vec<u32>, Vec<f64>) {
         (
-            a.ptr.clone(),
-            a.idx.iter().map(|&j| j as usize).collect(),
+            a.ptr.iter().map(|&p| p as u32).collect(),
+            a.idx.clone(),
             a.val.clone(),
         )
     }

@@ -65,8 +65,10 @@ use std::time::Instant;
 #[derive(Clone, Debug)]
 pub struct SpdMatrix {
     n: usize,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    /// 32-bit indices (faer takes them): 4 bytes an entry less than `usize` (a matrix has fewer
+    /// than 2^32 entries, checked when the pattern is built)
+    col_ptr: Vec<u32>,
+    row_idx: Vec<u32>,
     values: Vec<f64>,
 }
 
@@ -109,27 +111,27 @@ impl SpdMatrix {
         }
         drop(fill);
         let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::new();
-        col_ptr.push(0);
+        let mut row_idx: Vec<u32> = Vec::new();
+        col_ptr.push(0u32);
         for c in 0..n {
             let col = &mut bucket[start[c]..start[c + 1]];
             col.sort_unstable();
             let mut last = None;
             for &r in col.iter() {
                 if last != Some(r) {
-                    row_idx.push(r as usize);
+                    row_idx.push(r);
                     last = Some(r);
                 }
             }
-            col_ptr.push(row_idx.len());
+            col_ptr.push(u32::try_from(row_idx.len()).expect("fewer than 2^32 matrix entries"));
         }
         drop(bucket);
         drop(start);
         row_idx.shrink_to_fit();
         let slots = pairs()
             .map(|(r, c)| {
-                let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
-                (col_ptr[c] + rows.binary_search(&r).expect("pair in pattern")) as u32
+                let rows = &row_idx[col_ptr[c] as usize..col_ptr[c + 1] as usize];
+                col_ptr[c] + rows.binary_search(&(r as u32)).expect("pair in pattern") as u32
             })
             .collect();
         let nnz = row_idx.len();
@@ -159,14 +161,19 @@ impl SpdMatrix {
     pub fn values(&self) -> &[f64] {
         &self.values
     }
-    pub fn col_ptr(&self) -> &[usize] {
+    pub fn col_ptr(&self) -> &[u32] {
         &self.col_ptr
     }
-    pub fn row_idx(&self) -> &[usize] {
+    pub fn row_idx(&self) -> &[u32] {
         &self.row_idx
     }
+    /// The stored entries of column `c`: their range in [`Self::values`].
+    #[inline]
+    pub fn col_range(&self, c: usize) -> std::ops::Range<usize> {
+        self.col_ptr[c] as usize..self.col_ptr[c + 1] as usize
+    }
     /// A faer view of the matrix.
-    pub fn as_faer(&self) -> SparseColMatRef<'_, usize, f64> {
+    pub fn as_faer(&self) -> SparseColMatRef<'_, u32, f64> {
         // SAFETY: the pattern is built by `from_pairs`: column pointers increase, row indices
         // are sorted, unique and below n in every column (checked once in debug builds)
         debug_assert!(self.col_ptr.windows(2).all(|w| w[0] <= w[1]));
@@ -191,8 +198,8 @@ impl SpdMatrix {
     pub fn diagonal(&self) -> Vec<f64> {
         let mut d = vec![0.0; self.n];
         for c in 0..self.n {
-            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
-                if self.row_idx[k] == c {
+            for k in self.col_range(c) {
+                if self.row_idx[k] as usize == c {
                     d[c] = self.values[k];
                 }
             }
@@ -204,11 +211,11 @@ impl SpdMatrix {
         let amax = self.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let mut worst = 0.0f64;
         for c in 0..self.n {
-            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
-                let r = self.row_idx[k];
-                let rows = &self.row_idx[self.col_ptr[r]..self.col_ptr[r + 1]];
-                let t = match rows.binary_search(&c) {
-                    Ok(p) => self.values[self.col_ptr[r] + p],
+            for k in self.col_range(c) {
+                let r = self.row_idx[k] as usize;
+                let rows = &self.row_idx[self.col_range(r)];
+                let t = match rows.binary_search(&(c as u32)) {
+                    Ok(p) => self.values[self.col_ptr[r] as usize + p],
                     Err(_) => 0.0,
                 };
                 worst = worst.max((self.values[k] - t).abs());
@@ -266,7 +273,11 @@ fn nd_recurse(
     let mut high = Vec::new();
     let mut sep = Vec::new();
     for &v in &set {
-        if side[v] == 2 && ri[cp[v]..cp[v + 1]].iter().any(|&w| side[w] == 1) {
+        if side[v] == 2
+            && ri[cp[v] as usize..cp[v + 1] as usize]
+                .iter()
+                .any(|&w| side[w as usize] == 1)
+        {
             sep.push(v);
         }
     }
@@ -511,7 +522,7 @@ struct BlockFactor {
     sub: SpdMatrix,
     /// slot in the full matrix's values of each of `sub`'s values
     map: Vec<usize>,
-    symbolic: std::sync::Arc<SymbolicCholesky<usize>>,
+    symbolic: std::sync::Arc<SymbolicCholesky<u32>>,
     values: Vec<f64>,
 }
 
@@ -559,7 +570,7 @@ const FACTOR_SPEED_RATIO: f64 = 5.0;
 /// them, `w^3/3 + w^2 r + w r^2`: the diagonal block, the panel and the update; per column of a
 /// simplicial factor with `c` entries, `c^2`), divided by [`FACTOR_SPEED_RATIO`]. A count, not
 /// a measured time, so that the decisions it drives are the same in every run.
-fn factor_work(sym: &SymbolicCholesky<usize>) -> f64 {
+fn factor_work(sym: &SymbolicCholesky<u32>) -> f64 {
     let ops: f64 = match sym.raw() {
         SymbolicCholeskyRaw::Simplicial(s) => {
             let cp = s.col_ptr();
@@ -635,8 +646,8 @@ fn principal_block(a: &SpdMatrix, start: usize, end: usize) -> (SpdMatrix, Vec<u
     let mut pairs = Vec::new();
     let mut src = Vec::new();
     for c in start..end {
-        for k in a.col_ptr[c]..a.col_ptr[c + 1] {
-            let r = a.row_idx[k];
+        for k in a.col_range(c) {
+            let r = a.row_idx[k] as usize;
             if r >= start && r < end {
                 pairs.push((r - start, c - start));
                 src.push(k);
@@ -694,8 +705,8 @@ struct Ic0 {
 impl Ic0 {
     fn new(a: &SpdMatrix) -> Result<Self> {
         let n = a.n();
-        let ptr = a.col_ptr().to_vec();
-        let idx = a.row_idx().to_vec();
+        let ptr: Vec<usize> = a.col_ptr().iter().map(|&p| p as usize).collect();
+        let idx: Vec<usize> = a.row_idx().iter().map(|&i| i as usize).collect();
         let mut lu = a.values().to_vec();
         let mut diag = vec![usize::MAX; n];
         for i in 0..n {
@@ -804,7 +815,7 @@ enum PrecondState {
 pub struct SpdSolver {
     name: &'static str,
     pub params: SolverParams,
-    symbolic: Option<std::sync::Arc<SymbolicCholesky<usize>>>,
+    symbolic: Option<std::sync::Arc<SymbolicCholesky<u32>>>,
     precond: PrecondState,
     stale: bool,
     /// positions of the unknowns: nested-dissection ordering instead of AMD when given
@@ -924,10 +935,13 @@ impl SpdSolver {
                         None => {
                             let (sub, map) = principal_block(a, start, end);
                             let perm = self.coords.as_ref().map(|c| {
-                                let fwd = nested_dissection(&sub, &c[start..end]);
-                                let mut inv = vec![0usize; fwd.len()];
+                                let fwd: Vec<u32> = nested_dissection(&sub, &c[start..end])
+                                    .into_iter()
+                                    .map(|v| v as u32)
+                                    .collect();
+                                let mut inv = vec![0u32; fwd.len()];
                                 for (new, &old) in fwd.iter().enumerate() {
-                                    inv[old] = new;
+                                    inv[old as usize] = new as u32;
                                 }
                                 (fwd, inv)
                             });
@@ -1113,8 +1127,8 @@ impl SpdSolver {
         let mut s: Vec<f64> = b.iter().map(|v| v.abs()).collect();
         for c in 0..n {
             let xc = x[c].abs();
-            for k in a.col_ptr[c]..a.col_ptr[c + 1] {
-                s[a.row_idx[k]] += a.values[k].abs() * xc;
+            for k in a.col_range(c) {
+                s[a.row_idx[k] as usize] += a.values[k].abs() * xc;
             }
         }
         let mut w: f64 = 0.0;
@@ -1455,8 +1469,8 @@ mod tests {
         let d = a2.diagonal();
         let nn = a2.n();
         for c in 0..nn {
-            for k in a2.col_ptr()[c]..a2.col_ptr()[c + 1] {
-                if a2.row_idx()[k] == c {
+            for k in a2.col_range(c) {
+                if a2.row_idx()[k] as usize == c {
                     a2.values_mut()[k] = d[c] * 1.05;
                 }
             }

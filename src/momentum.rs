@@ -158,7 +158,7 @@ impl TermSet {
         let id = u8::try_from(id).expect("at most 256 strain operators in a term set");
         let per_cell = if form.deviatoric { 3 } else { 2 } + form.bulk as usize;
         self.terms
-            .reserve(per_cell * grid.ncells() + strain.dxy.iter().flatten().count());
+            .reserve_exact(per_cell * grid.ncells() + strain.dxy.iter().flatten().count());
         let strains = &self.strains;
         let terms = &mut self.terms;
         let mut push = |kind: RowKind, field: u8, at: usize, weight: f64| {
@@ -233,6 +233,12 @@ impl TermSet {
         });
     }
 
+    /// Room for `extra` more terms (a set built in several parts is then allocated once, not
+    /// grown by doubling: 43 MB against 24 MB for the two-phase operator at 89,856 cells).
+    pub fn reserve(&mut self, extra: usize) {
+        self.terms.reserve_exact(extra);
+    }
+
     pub fn len(&self) -> usize {
         self.terms.len()
     }
@@ -293,23 +299,47 @@ impl ViscousOperator {
     pub fn from_terms(ndof: usize, set: TermSet, form: StressForm, split: Option<usize>) -> Self {
         let TermSet { strains, terms } = set;
         let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
-        // every (a, b) product of every term, in order
-        let products = || {
-            terms.iter().flat_map(|t| {
-                let row = row_of(&strains, t);
-                (0..row.len as usize).flat_map(move |ka| {
-                    (0..row.len as usize)
-                        .map(move |kb| (row.dofs[ka] as usize, row.dofs[kb] as usize))
-                })
-            })
-        };
+        // the slots of a term's products: a term on the same unknowns, in the same order, as one
+        // of the few before it shares its slots (the deviatoric and bulk terms of a cell are four
+        // rows on the cell's four face unknowns: 16 slots instead of 64)
+        const LOOKBACK: usize = 4;
         let mut pair_start = Vec::with_capacity(terms.len() + 1);
+        let mut unique = Vec::with_capacity(terms.len());
         let mut k = 0u32;
-        for t in &terms {
-            pair_start.push(k);
-            k += (row_of(&strains, t).len as u32).pow(2);
+        for (ti, t) in terms.iter().enumerate() {
+            let row = row_of(&strains, t);
+            let len = row.len as usize;
+            let shared = (ti.saturating_sub(LOOKBACK)..ti).rev().find(|&u| {
+                let r = row_of(&strains, &terms[u]);
+                r.len == row.len && r.dofs[..len] == row.dofs[..len]
+            });
+            match shared {
+                Some(u) => {
+                    pair_start.push(pair_start[u]);
+                    unique.push(false);
+                }
+                None => {
+                    pair_start.push(k);
+                    unique.push(true);
+                    k += (len as u32).pow(2);
+                }
+            }
         }
         pair_start.push(k);
+        // every (a, b) product of every term with slots of its own, in order
+        let products = || {
+            terms
+                .iter()
+                .zip(&unique)
+                .filter(|(_, u)| **u)
+                .flat_map(|(t, _)| {
+                    let row = row_of(&strains, t);
+                    (0..row.len as usize).flat_map(move |ka| {
+                        (0..row.len as usize)
+                            .map(move |kb| (row.dofs[ka] as usize, row.dofs[kb] as usize))
+                    })
+                })
+        };
         // the pattern: the diagonal (mass) pairs first, then the products inside the blocks
         let (matrix, all_slots) = SpdMatrix::from_pattern(ndof, || {
             (0..ndof)

@@ -549,6 +549,7 @@ impl TwoPhaseStepper {
             n as u32,
             [F_F_CELL, F_F_NODE, F_F_BULK, F_F_WALL],
         );
+        set.reserve(n);
         for d in 0..n {
             set.push_pair(d, d + n, F_DRAG, d, geo.volume[d]);
         }
