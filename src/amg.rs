@@ -1348,6 +1348,80 @@ mod tests {
         super::pcg(v, m, b, &mut x, 1e-8, 500).unwrap_or(usize::MAX)
     }
 
+    /// The row-wise Galerkin product against the dense `P^T A P`, on the finest matrix read
+    /// both as an owned `Csr` and through the operator's storage (`CsrView`), and the symbolic
+    /// product `A T` against the dense one.
+    #[test]
+    fn galerkin_and_product_match_the_dense_products() {
+        let a = poisson(12, 100.0, 0.1);
+        let n = a.nrows;
+        // a prolongator with overlapping columns of varied values, 2 to 3 entries a row
+        let nc = 20;
+        let mut ptr = vec![0usize];
+        let (mut idx, mut val) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            let mut cols = vec![(i * 7) % nc, (i * 3 + 1) % nc, (i / 8) % nc];
+            cols.sort_unstable();
+            cols.dedup();
+            for (k, &c) in cols.iter().enumerate() {
+                idx.push(c as u32);
+                val.push(1.0 + 0.1 * ((i + 3 * k) % 5) as f64);
+            }
+            ptr.push(idx.len());
+        }
+        let p = Csr {
+            nrows: n,
+            ncols: nc,
+            ptr,
+            idx,
+            val,
+        };
+        let dense = |m: &Csr| {
+            let mut d = vec![0.0; m.nrows * m.ncols];
+            for i in 0..m.nrows {
+                m.for_row(i, |j, v| d[i * m.ncols + j] += v);
+            }
+            d
+        };
+        let (da, dp) = (dense(&a), dense(&p));
+        let mut ap = vec![0.0; n * nc];
+        for i in 0..n {
+            for k in 0..n {
+                for c in 0..nc {
+                    ap[i * nc + c] += da[i * n + k] * dp[k * nc + c];
+                }
+            }
+        }
+        let mut reference = vec![0.0; nc * nc];
+        for c in 0..nc {
+            for d in 0..nc {
+                for i in 0..n {
+                    reference[c * nc + d] += dp[i * nc + c] * ap[i * nc + d];
+                }
+            }
+        }
+        let scale = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let (ptr32, idx32, val32) = wide(&a);
+        let view = CsrView {
+            ptr: &ptr32,
+            idx: &idx32,
+            val: &val32,
+        };
+        let mut work = 0.0;
+        let owned = galerkin(&a, &p, &mut work);
+        let borrowed = galerkin(&view, &p, &mut work);
+        assert_eq!(owned.val, borrowed.val);
+        let got = dense(&owned);
+        for (g, r) in got.iter().zip(&reference) {
+            assert!((g - r).abs() <= 1e-13 * scale, "{g} {r}");
+        }
+        let prod = dense(&product(&view, &p, &mut work));
+        for (g, r) in prod.iter().zip(&ap) {
+            assert!((g - r).abs() <= 1e-13 * scale, "{g} {r}");
+        }
+        assert!(work > 0.0);
+    }
+
     #[test]
     fn the_v_cycle_is_symmetric() {
         let a = poisson(20, 1e3, 0.0);

@@ -83,7 +83,8 @@ enum RowKind {
 }
 
 /// A term `w_k (r_k . x + c_k)^2 / 2`: its row (by [`RowKind`], strain operator `strain`, cell or
-/// node `at`, unknowns moved by `shift`), and its weight `weight * fields[field][index]`.
+/// node `at`, unknowns moved by `shift`; a `Pair` keeps its second unknown in `shift`), and its
+/// weight `weight * fields[field][index]`.
 #[derive(Clone, Copy, Debug)]
 struct Term {
     kind: RowKind,
