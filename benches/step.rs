@@ -427,6 +427,7 @@ fn delta(a: &SolverStats, b: &SolverStats) -> SolverStats {
         factor_seconds: b.factor_seconds - a.factor_seconds,
         solve_seconds: b.solve_seconds - a.solve_seconds,
         max_rel_residual: b.max_rel_residual,
+        roundoff: b.roundoff,
     }
 }
 

@@ -80,15 +80,13 @@ impl SpdMatrix {
         (m, slots.into_iter().map(|s| s as usize).collect())
     }
 
-    /// [`Self::from_pairs`] for a pair list too large to hold: `pairs()` is called three times
-    /// and must give the same sequence each time. Memory besides the matrix: 8 bytes per pair
-    /// (a column-bucketed row list, dropped on return, and the `u32` slots), where a list of
-    /// `(usize, usize)` pairs and per-column vectors took 40 (at 10^5 cells the viscous operator
-    /// lists 8 10^6 pairs).
-    pub fn from_pattern<I: Iterator<Item = (usize, usize)>>(
-        n: usize,
-        pairs: impl Fn() -> I,
-    ) -> (Self, Vec<u32>) {
+    /// The pattern of the `(row, col)` pairs of `pairs()` (duplicates allowed; both triangles
+    /// must be listed), values zero. `pairs()` is called twice and must give the same sequence
+    /// each time, so that a pair list too large to hold is never stored: memory besides the
+    /// matrix is 4 bytes per pair (a column-bucketed row list, dropped on return), where a list
+    /// of `(usize, usize)` pairs and per-column vectors took 40 (at 10^5 cells the viscous
+    /// operator lists 5 10^6 pairs).
+    pub fn pattern<I: Iterator<Item = (usize, usize)>>(n: usize, pairs: impl Fn() -> I) -> Self {
         // counting sort of the pairs by column
         let mut start = vec![0usize; n + 1];
         for (r, c) in pairs() {
@@ -128,22 +126,36 @@ impl SpdMatrix {
         drop(bucket);
         drop(start);
         row_idx.shrink_to_fit();
-        let slots = pairs()
-            .map(|(r, c)| {
-                let rows = &row_idx[col_ptr[c] as usize..col_ptr[c + 1] as usize];
-                col_ptr[c] + rows.binary_search(&(r as u32)).expect("pair in pattern") as u32
-            })
-            .collect();
         let nnz = row_idx.len();
-        (
-            Self {
-                n,
-                col_ptr,
-                row_idx,
-                values: vec![0.0; nnz],
-            },
-            slots,
-        )
+        Self {
+            n,
+            col_ptr,
+            row_idx,
+            values: vec![0.0; nnz],
+        }
+    }
+
+    /// [`Self::pattern`] and, for each pair, its slot in `values` (4 more bytes per pair).
+    pub fn from_pattern<I: Iterator<Item = (usize, usize)>>(
+        n: usize,
+        pairs: impl Fn() -> I,
+    ) -> (Self, Vec<u32>) {
+        let m = Self::pattern(n, &pairs);
+        let slots = pairs()
+            .map(|(r, c)| m.slot(r, c).expect("pair in pattern") as u32)
+            .collect();
+        (m, slots)
+    }
+
+    /// The slot in `values` of the entry `(r, c)`, if it is in the pattern (a binary search in
+    /// column `c`).
+    #[inline]
+    pub fn slot(&self, r: usize, c: usize) -> Option<usize> {
+        let range = self.col_range(c);
+        let rows = &self.row_idx[range.clone()];
+        rows.binary_search(&(r as u32))
+            .ok()
+            .map(|p| range.start + p)
     }
     #[inline]
     pub fn n(&self) -> usize {
@@ -156,6 +168,11 @@ impl SpdMatrix {
     #[inline]
     pub fn values_mut(&mut self) -> &mut [f64] {
         &mut self.values
+    }
+    /// The column pointers, the row indices and the values, to write.
+    #[inline]
+    pub fn parts_mut(&mut self) -> (&[u32], &[u32], &mut [f64]) {
+        (&self.col_ptr, &self.row_idx, &mut self.values)
     }
     #[inline]
     pub fn values(&self) -> &[f64] {

@@ -24,8 +24,8 @@
 //!
 //! with `M = diag(m_d)` the face masses and `F` the explicit forces (gravity, old pressure, advection).
 //! The matrix is SPD, so it is solved by CG ([`crate::linsolve`]). Its pattern is fixed for a grid
-//! and its boundaries: the value slots of every term are computed once, and refilling the values
-//! each step is one pass over the terms.
+//! and its boundaries: the value slots of every term are computed once (as places in their
+//! columns, a byte each), and refilling the values each step is one pass over the terms.
 
 use crate::field::{CellField, NodeField};
 use crate::grid::Grid;
@@ -104,16 +104,18 @@ fn row_of(strains: &[Arc<StrainOperator>], t: &Term) -> Row {
     let r = match t.kind {
         RowKind::Pair => return Row::pair(t.at, t.shift),
         RowKind::Single => return Row::single(t.at),
-        RowKind::Dxx => strains[t.strain as usize].dxx[c],
-        RowKind::Dyy => strains[t.strain as usize].dyy[c],
-        RowKind::Dxy => strains[t.strain as usize].dxy[c].expect("a term on a zero shear row"),
+        RowKind::Dxx => strains[t.strain as usize].dxx(c),
+        RowKind::Dyy => strains[t.strain as usize].dyy(c),
+        RowKind::Dxy => strains[t.strain as usize]
+            .dxy(c)
+            .expect("a term on a zero shear row"),
         RowKind::Trace => {
             let s = &strains[t.strain as usize];
-            Row::combine(1.0, &s.dxx[c], 1.0, &s.dyy[c])
+            Row::combine(1.0, &s.dxx(c), 1.0, &s.dyy(c))
         }
         RowKind::DevXx | RowKind::DevYy | RowKind::Third => {
             let s = &strains[t.strain as usize];
-            let (a, b) = (&s.dxx[c], &s.dyy[c]);
+            let (a, b) = (&s.dxx(c), &s.dyy(c));
             let third = Row::combine(1.0 / 3.0, a, 1.0 / 3.0, b);
             match t.kind {
                 RowKind::DevXx => Row::combine(1.0, a, -1.0, &third),
@@ -159,7 +161,7 @@ impl TermSet {
         let id = u8::try_from(id).expect("at most 256 strain operators in a term set");
         let per_cell = if form.deviatoric { 3 } else { 2 } + form.bulk as usize;
         self.terms
-            .reserve_exact(per_cell * grid.ncells() + strain.dxy.iter().flatten().count());
+            .reserve_exact(per_cell * grid.ncells() + strain.n_shear_rows());
         let strains = &self.strains;
         let terms = &mut self.terms;
         let mut push = |kind: RowKind, field: u8, at: usize, weight: f64| {
@@ -196,7 +198,7 @@ impl TermSet {
         for j in 0..=grid.ny() {
             for i in 0..grid.nfx() {
                 let n = grid.node(i, j);
-                if strain.dxy[n].is_some() {
+                if strain.dxy(n).is_some() {
                     let field = if strain.friction[n] {
                         fields[3]
                     } else {
@@ -255,7 +257,8 @@ pub struct ViscousOperator {
     strains: Vec<Arc<StrainOperator>>,
     terms: Vec<Term>,
     pair_start: Vec<u32>,
-    slots: Vec<u32>,
+    /// per product of a term with slots of its own: the place of its entry in its column
+    slots: Vec<u8>,
     mass_slots: Vec<u32>,
     pub matrix: SpdMatrix,
     pub form: StressForm,
@@ -264,7 +267,7 @@ pub struct ViscousOperator {
     split: Option<usize>,
 }
 
-const CROSS: u32 = u32::MAX;
+const CROSS: u8 = u8::MAX;
 
 impl ViscousOperator {
     /// The operator on the strain rows. With `split = Some(k)` the couplings between the unknowns
@@ -341,24 +344,31 @@ impl ViscousOperator {
                     })
                 })
         };
-        // the pattern: the diagonal (mass) pairs first, then the products inside the blocks
-        let (matrix, all_slots) = SpdMatrix::from_pattern(ndof, || {
+        // the pattern: the diagonal (mass) pairs, then the products inside the blocks
+        let matrix = SpdMatrix::pattern(ndof, || {
             (0..ndof)
                 .map(|d| (d, d))
                 .chain(products().filter(|&(a, b)| !cross(a, b)))
         });
-        let mass_slots = all_slots[..ndof].to_vec();
-        let mut inner = all_slots[ndof..].iter();
+        let mass_slots = (0..ndof)
+            .map(|d| matrix.slot(d, d).expect("the diagonal is in the pattern") as u32)
+            .collect();
+        // a product's slot as its place in its column (a byte: a column of the MAC stencils
+        // holds a few tens of entries), not its place in the values (4 bytes: 14 MB more at
+        // 94,080 cells)
         let slots = products()
             .map(|(a, b)| {
                 if cross(a, b) {
                     CROSS
                 } else {
-                    *inner.next().unwrap()
+                    let s = matrix.slot(a, b).expect("product in pattern");
+                    u8::try_from(s - matrix.col_range(b).start)
+                        .ok()
+                        .filter(|&o| o != CROSS)
+                        .expect("a matrix column of fewer than 255 entries")
                 }
             })
             .collect();
-        drop(all_slots);
         Self {
             strains,
             terms,
@@ -413,7 +423,7 @@ impl ViscousOperator {
 
     /// Fill the matrix `diag(mass_over_dt) + theta K(fields)`.
     pub fn assemble_fields(&mut self, mass_over_dt: &[f64], fields: &[&[f64]], theta: f64) {
-        let vals = self.matrix.values_mut();
+        let (col_ptr, _, vals) = self.matrix.parts_mut();
         vals.iter_mut().for_each(|v| *v = 0.0);
         for (d, &s) in self.mass_slots.iter().enumerate() {
             vals[s as usize] += mass_over_dt[d];
@@ -426,10 +436,10 @@ impl ViscousOperator {
             let row = row_of(&self.strains, t);
             let mut p = self.pair_start[k] as usize;
             for (_, ca) in row.entries() {
-                for (_, cb) in row.entries() {
+                for (b, cb) in row.entries() {
                     let slot = self.slots[p];
                     if slot != CROSS {
-                        vals[slot as usize] += w * ca * cb;
+                        vals[col_ptr[b] as usize + slot as usize] += w * ca * cb;
                     }
                     p += 1;
                 }

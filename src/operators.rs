@@ -144,63 +144,76 @@ impl FaceDofs {
 }
 
 /// Geometry of each velocity unknown: its face length `A_d`, its control area `V_d`, and the cells on
-/// its low (`L`) and high (`R`) sides (`None` beyond an outlet).
+/// its low (`L`) and high (`R`) sides (`None` beyond an outlet). 25 bytes an unknown (the cells as
+/// `u32`, the boundary side as a byte) where `Option<usize>` cells and per-unknown outlet values
+/// took 64.
 #[derive(Clone, Debug)]
 pub struct FaceGeometry {
     pub length: Vec<f64>,
     pub volume: Vec<f64>,
-    pub low: Vec<Option<usize>>,
-    pub high: Vec<Option<usize>>,
-    /// the outlet pressure beyond a boundary unknown, if any
-    pub outlet_pressure: Vec<f64>,
-    /// the solid pressure beyond a boundary unknown: the outlet's load on the grains, else 0
-    pub outlet_load: Vec<f64>,
+    low: Vec<u32>,
+    high: Vec<u32>,
+    /// the boundary beyond the unknown: 0 inside, else 1 + the index into `outlets`
+    side: Vec<u8>,
+    /// per side (left, right, bottom, top): the outlet pressure beyond it (0 if it is no outlet)
+    /// and the solid pressure, the outlet's load on the grains (else 0)
+    outlets: [[f64; 2]; 4],
 }
+
+const NO_CELL: u32 = u32::MAX;
 
 impl FaceGeometry {
     pub fn new(grid: &Grid, bc: &Boundaries, dofs: &FaceDofs) -> Self {
         let n = dofs.n();
+        assert!(
+            u32::try_from(grid.ncells()).is_ok_and(|c| c < NO_CELL),
+            "fewer than 2^32 - 1 cells"
+        );
+        let outlet = |w: Wall| {
+            let p = match w {
+                Wall::Outlet { pressure, .. } => pressure,
+                _ => 0.0,
+            };
+            [p, w.load().unwrap_or(0.0)]
+        };
         let mut g = Self {
             length: vec![0.0; n],
             volume: vec![0.0; n],
-            low: vec![None; n],
-            high: vec![None; n],
-            outlet_pressure: vec![0.0; n],
-            outlet_load: vec![0.0; n],
+            low: vec![NO_CELL; n],
+            high: vec![NO_CELL; n],
+            side: vec![0; n],
+            outlets: [
+                outlet(bc.left),
+                outlet(bc.right),
+                outlet(bc.bottom),
+                outlet(bc.top),
+            ],
         };
-        let outlet_p = |w: Wall| match w {
-            Wall::Outlet { pressure, .. } => pressure,
-            _ => 0.0,
-        };
-        let load = |w: Wall| w.load().unwrap_or(0.0);
+        let cell = |c: Option<usize>| c.map_or(NO_CELL, |c| c as u32);
         for (d, f) in dofs.faces.iter().enumerate() {
             match *f {
                 DofFace::X { i, j } => {
                     g.length[d] = grid.y.w(j);
                     g.volume[d] = grid.xface_area(i, j);
-                    g.low[d] = grid.x.cell_below_face(i).map(|ic| grid.cell(ic, j));
-                    g.high[d] = grid.x.cell_above_face(i).map(|ic| grid.cell(ic, j));
-                    if g.low[d].is_none() {
-                        g.outlet_pressure[d] = outlet_p(bc.left);
-                        g.outlet_load[d] = load(bc.left);
+                    g.low[d] = cell(grid.x.cell_below_face(i).map(|ic| grid.cell(ic, j)));
+                    g.high[d] = cell(grid.x.cell_above_face(i).map(|ic| grid.cell(ic, j)));
+                    if g.low[d] == NO_CELL {
+                        g.side[d] = 1;
                     }
-                    if g.high[d].is_none() {
-                        g.outlet_pressure[d] = outlet_p(bc.right);
-                        g.outlet_load[d] = load(bc.right);
+                    if g.high[d] == NO_CELL {
+                        g.side[d] = 2;
                     }
                 }
                 DofFace::Y { i, j } => {
                     g.length[d] = grid.x.w(i);
                     g.volume[d] = grid.yface_area(i, j);
-                    g.low[d] = (j > 0).then(|| grid.cell(i, j - 1));
-                    g.high[d] = (j < grid.ny()).then(|| grid.cell(i, j));
+                    g.low[d] = cell((j > 0).then(|| grid.cell(i, j - 1)));
+                    g.high[d] = cell((j < grid.ny()).then(|| grid.cell(i, j)));
                     if j == 0 {
-                        g.outlet_pressure[d] = outlet_p(bc.bottom);
-                        g.outlet_load[d] = load(bc.bottom);
+                        g.side[d] = 3;
                     }
                     if j == grid.ny() {
-                        g.outlet_pressure[d] = outlet_p(bc.top);
-                        g.outlet_load[d] = load(bc.top);
+                        g.side[d] = 4;
                     }
                 }
             }
@@ -208,11 +221,40 @@ impl FaceGeometry {
         g
     }
 
+    /// The cell on the low side of unknown `d` (`None` beyond a boundary).
+    #[inline]
+    pub fn low(&self, d: usize) -> Option<usize> {
+        let c = self.low[d];
+        (c != NO_CELL).then_some(c as usize)
+    }
+    /// The cell on the high side of unknown `d` (`None` beyond a boundary).
+    #[inline]
+    pub fn high(&self, d: usize) -> Option<usize> {
+        let c = self.high[d];
+        (c != NO_CELL).then_some(c as usize)
+    }
+    /// The outlet pressure beyond a boundary unknown (0 inside or beyond a wall).
+    #[inline]
+    pub fn outlet_pressure(&self, d: usize) -> f64 {
+        match self.side[d] {
+            0 => 0.0,
+            s => self.outlets[s as usize - 1][0],
+        }
+    }
+    /// The solid pressure beyond a boundary unknown: the outlet's load on the grains, else 0.
+    #[inline]
+    pub fn outlet_load(&self, d: usize) -> f64 {
+        match self.side[d] {
+            0 => 0.0,
+            s => self.outlets[s as usize - 1][1],
+        }
+    }
+
     /// `(G p)_d = A_d (p_R - p_L)` with the outlet pressure beyond a boundary unknown.
     pub fn grad_p(&self, p: &CellField, out: &mut [f64]) {
         for d in 0..self.length.len() {
-            let pl = self.low[d].map_or(self.outlet_pressure[d], |c| p[c]);
-            let pr = self.high[d].map_or(self.outlet_pressure[d], |c| p[c]);
+            let pl = self.low(d).map_or(self.outlet_pressure(d), |c| p[c]);
+            let pr = self.high(d).map_or(self.outlet_pressure(d), |c| p[c]);
             out[d] = self.length[d] * (pr - pl);
         }
     }
@@ -220,16 +262,16 @@ impl FaceGeometry {
     /// a free surface of the grains).
     pub fn grad_solid(&self, p: &[f64], out: &mut [f64]) {
         for d in 0..self.length.len() {
-            let pl = self.low[d].map_or(self.outlet_load[d], |c| p[c]);
-            let pr = self.high[d].map_or(self.outlet_load[d], |c| p[c]);
+            let pl = self.low(d).map_or(self.outlet_load(d), |c| p[c]);
+            let pr = self.high(d).map_or(self.outlet_load(d), |c| p[c]);
             out[d] = self.length[d] * (pr - pl);
         }
     }
     /// `(G phi)_d` for an increment (zero beyond an outlet).
     pub fn grad_increment(&self, phi: &[f64], out: &mut [f64]) {
         for d in 0..self.length.len() {
-            let pl = self.low[d].map_or(0.0, |c| phi[c]);
-            let pr = self.high[d].map_or(0.0, |c| phi[c]);
+            let pl = self.low(d).map_or(0.0, |c| phi[c]);
+            let pr = self.high(d).map_or(0.0, |c| phi[c]);
             out[d] = self.length[d] * (pr - pl);
         }
     }
@@ -238,10 +280,10 @@ impl FaceGeometry {
         let mut out = vec![0.0; ncells];
         for d in 0..self.length.len() {
             let f = self.length[d] * u[d];
-            if let Some(c) = self.low[d] {
+            if let Some(c) = self.low(d) {
                 out[c] += f;
             }
-            if let Some(c) = self.high[d] {
+            if let Some(c) = self.high(d) {
                 out[c] -= f;
             }
         }
@@ -254,7 +296,7 @@ impl FaceGeometry {
             .map(|d| {
                 let mut m = 0.0;
                 let mut v = 0.0;
-                for c in [self.low[d], self.high[d]].into_iter().flatten() {
+                for c in [self.low(d), self.high(d)].into_iter().flatten() {
                     let (i, j) = (c % grid.nx(), c / grid.nx());
                     m += rho[c] * 0.5 * grid.area(i, j);
                     v += 0.5 * grid.area(i, j);

@@ -33,7 +33,7 @@ impl PressureOperator {
         let mut idx = Vec::new();
         for d in 0..geo.length.len() {
             let mut s = [NONE; 4];
-            match (geo.low[d], geo.high[d]) {
+            match (geo.low(d), geo.high(d)) {
                 (Some(l), Some(r)) => {
                     for (k, p) in [(l, l), (r, r), (l, r), (r, l)].into_iter().enumerate() {
                         s[k] = pairs.len() as u32;

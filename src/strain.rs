@@ -107,15 +107,67 @@ impl Row {
     }
 }
 
+/// A row stored without its length: absent entries carry `NO_DOF` (a normal rate has at most two
+/// entries and no constant: 24 bytes where a [`Row`] takes 64; at 94,080 cells the two normal
+/// rows of every cell took 12 MB).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Packed<const N: usize> {
+    dofs: [u32; N],
+    coefs: [f64; N],
+}
+
+impl<const N: usize> Packed<N> {
+    /// `r` packed (its constant is dropped: the caller keeps it if it has one).
+    fn pack(r: &Row) -> Self {
+        assert!(
+            r.len as usize <= N,
+            "a row of {} entries packed into {N}",
+            r.len
+        );
+        let mut p = Self {
+            dofs: [NO_DOF; N],
+            coefs: [0.0; N],
+        };
+        let n = r.len as usize;
+        p.dofs[..n].copy_from_slice(&r.dofs[..n]);
+        p.coefs[..n].copy_from_slice(&r.coefs[..n]);
+        p
+    }
+    #[inline]
+    fn unpack(&self, constant: f64) -> Row {
+        let mut r = Row {
+            constant,
+            dofs: [NO_DOF; 4],
+            ..Row::default()
+        };
+        for k in 0..N {
+            if self.dofs[k] != NO_DOF {
+                r.dofs[r.len as usize] = self.dofs[k];
+                r.coefs[r.len as usize] = self.coefs[k];
+                r.len += 1;
+            }
+        }
+        r
+    }
+}
+
+/// A shear row and its wall constant (56 bytes where an `Option<Row>` takes 72); no entries and
+/// a zero constant where the rate is zero by the boundary condition.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Shear {
+    row: Packed<4>,
+    constant: f64,
+}
+
 /// The strain-rate rows of a grid with its boundaries.
 #[derive(Clone, Debug)]
 pub struct StrainOperator {
     /// D_xx per cell
-    pub dxx: Vec<Row>,
+    dxx: Vec<Packed<2>>,
     /// D_yy per cell
-    pub dyy: Vec<Row>,
-    /// D_xy per node, `None` where it is zero by the boundary condition
-    pub dxy: Vec<Option<Row>>,
+    dyy: Vec<Packed<2>>,
+    /// D_xy per node
+    dxy: Vec<Shear>,
     /// the nodes on a friction wall (Navier, Coulomb), whose rows are those of a wall at rest
     pub friction: Vec<bool>,
 }
@@ -131,15 +183,19 @@ impl StrainOperator {
                 let h = grid.x.w(i);
                 r.push(dofs.xdof[grid.xface(i + 1, j)], 1.0 / h, 0.0);
                 r.push(dofs.xdof[grid.xface(i, j)], -1.0 / h, 0.0);
-                dxx.push(r);
+                dxx.push(Packed::pack(&r));
                 let mut r = Row::default();
                 let h = grid.y.w(j);
                 r.push(dofs.ydof[grid.yface(i, j + 1)], 1.0 / h, 0.0);
                 r.push(dofs.ydof[grid.yface(i, j)], -1.0 / h, 0.0);
-                dyy.push(r);
+                dyy.push(Packed::pack(&r));
             }
         }
-        let mut dxy = vec![None; grid.n_nodes()];
+        let none = Shear {
+            row: Packed::pack(&Row::default()),
+            constant: 0.0,
+        };
+        let mut dxy = vec![none; grid.n_nodes()];
         let mut friction = vec![false; grid.n_nodes()];
         let tangential = |w: Wall| w.tangential_velocity();
         for j in 0..=ny {
@@ -186,7 +242,10 @@ impl StrainOperator {
                 if r.len == 0 && r.constant == 0.0 {
                     continue;
                 }
-                dxy[grid.node(i, j)] = Some(r);
+                dxy[grid.node(i, j)] = Shear {
+                    row: Packed::pack(&r),
+                    constant: r.constant,
+                };
             }
         }
         Self {
@@ -197,15 +256,44 @@ impl StrainOperator {
         }
     }
 
+    /// The row of `D_xx` of cell `c`.
+    #[inline]
+    pub fn dxx(&self, c: usize) -> Row {
+        self.dxx[c].unpack(0.0)
+    }
+    /// The row of `D_yy` of cell `c`.
+    #[inline]
+    pub fn dyy(&self, c: usize) -> Row {
+        self.dyy[c].unpack(0.0)
+    }
+    /// The row of `D_xy` of node `n`, `None` where the rate is zero by the boundary condition.
+    #[inline]
+    pub fn dxy(&self, n: usize) -> Option<Row> {
+        let s = &self.dxy[n];
+        (s.row.dofs.iter().any(|&d| d != NO_DOF) || s.constant != 0.0)
+            .then(|| s.row.unpack(s.constant))
+    }
+    /// The number of nodes with a shear row.
+    pub fn n_shear_rows(&self) -> usize {
+        (0..self.dxy.len())
+            .filter(|&n| self.dxy(n).is_some())
+            .count()
+    }
+
     /// The rates for the unknowns `x`: (D_xx, D_yy) at cells, D_xy at nodes.
     pub fn rates(&self, grid: &Grid, x: &[f64]) -> (CellField, CellField, NodeField) {
-        let dxx = CellField::from_vec(grid, self.dxx.iter().map(|r| r.eval(x)).collect());
-        let dyy = CellField::from_vec(grid, self.dyy.iter().map(|r| r.eval(x)).collect());
+        let dxx = CellField::from_vec(
+            grid,
+            (0..self.dxx.len()).map(|c| self.dxx(c).eval(x)).collect(),
+        );
+        let dyy = CellField::from_vec(
+            grid,
+            (0..self.dyy.len()).map(|c| self.dyy(c).eval(x)).collect(),
+        );
         let dxy = NodeField::from_vec(
             grid,
-            self.dxy
-                .iter()
-                .map(|r| r.as_ref().map_or(0.0, |r| r.eval(x)))
+            (0..self.dxy.len())
+                .map(|n| self.dxy(n).map_or(0.0, |r| r.eval(x)))
                 .collect(),
         );
         (dxx, dyy, dxy)

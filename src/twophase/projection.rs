@@ -66,7 +66,7 @@ impl TwoFieldProjection {
         };
         for d in 0..geo.length.len() {
             let mut s = [[NONE; 4]; 4];
-            match (geo.low[d], geo.high[d]) {
+            match (geo.low(d), geo.high(d)) {
                 (Some(l), Some(r)) => {
                     s[0] = block(l, l, &mut pairs);
                     s[1] = block(r, r, &mut pairs);

@@ -649,7 +649,7 @@ impl TwoPhaseStepper {
             .map(|d| {
                 let (mut m, mut v) = (0.0, 0.0);
                 let y_face = matches!(self.dofs.faces[d], DofFace::Y { .. });
-                for (c, upper) in [(self.geo.low[d], true), (self.geo.high[d], false)] {
+                for (c, upper) in [(self.geo.low(d), true), (self.geo.high(d), false)] {
                     let Some(c) = c else { continue };
                     let a = 0.5 * g.area(c % g.nx(), c / g.nx());
                     let f = match (y_face, upper) {
@@ -1141,7 +1141,7 @@ impl TwoPhaseStepper {
                     (mf + b) / det,
                 ];
                 let a2 = self.geo.length[d] * self.geo.length[d] * mob[d][2];
-                for c in [self.geo.low[d], self.geo.high[d]].into_iter().flatten() {
+                for c in [self.geo.low(d), self.geo.high(d)].into_iter().flatten() {
                     kappa_v[c] += a2;
                 }
             }
@@ -1393,13 +1393,13 @@ impl TwoPhaseStepper {
             // outlet: power of the outlet pressure on the outgoing mixture flux
             let mut pw = 0.0;
             for d in 0..n {
-                let outl = self.geo.low[d].is_none() as i32 as f64
-                    - self.geo.high[d].is_none() as i32 as f64;
+                let outl = self.geo.low(d).is_none() as i32 as f64
+                    - self.geo.high(d).is_none() as i32 as f64;
                 if outl != 0.0 {
                     let wflux = phi_d[d] * xv_k[d] + (1.0 - phi_d[d]) * xu_k[d];
-                    pw -= outl * self.geo.outlet_pressure[d] * self.geo.length[d] * wflux;
+                    pw -= outl * self.geo.outlet_pressure(d) * self.geo.length[d] * wflux;
                     // and the load's on the grains (their phase velocity: p_s is a phase stress)
-                    pw -= outl * self.geo.outlet_load[d] * self.geo.length[d] * xv_k[d];
+                    pw -= outl * self.geo.outlet_load(d) * self.geo.length[d] * xv_k[d];
                 }
             }
             energy.outlet_work += dt * pw;
@@ -1440,9 +1440,9 @@ impl TwoPhaseStepper {
             // the power of a load beyond an outlet, -(G p_s)_d v_d of its boundary faces
             let mut w_load = 0.0;
             for d in 0..n {
-                let outl = self.geo.low[d].is_none() as i32 as f64
-                    - self.geo.high[d].is_none() as i32 as f64;
-                w_load += outl * self.geo.outlet_load[d] * self.geo.length[d] * xv_k[d];
+                let outl = self.geo.low(d).is_none() as i32 as f64
+                    - self.geo.high(d).is_none() as i32 as f64;
+                w_load += outl * self.geo.outlet_load(d) * self.geo.length[d] * xv_k[d];
             }
             let w_visc = -(r[F_S_CELL as usize]
                 + r[F_S_NODE as usize]
