@@ -247,6 +247,7 @@ impl Csr {
         }
     }
 
+    #[cfg(test)]
     fn transpose(&self) -> Csr {
         let mut count = vec![0usize; self.ncols + 1];
         for &j in &self.idx {
@@ -357,16 +358,32 @@ fn product<A: Rows>(a: &A, b: &Csr, work: &mut f64) -> Csr {
     }
 }
 
+/// Where the Galerkin product finds the fine rows `i` of a column `c` of `P` (a row of `P^T`).
+enum Columns<'a> {
+    /// `P^T`, built for the product (any `P`; the tests' reference)
+    #[cfg(test)]
+    Transposed(Csr),
+    /// the smoothed aggregation's `P`: column `c` belongs to aggregate `coarse_agg[c]`, and its
+    /// fine rows are among the aggregate's unknowns (`ptr`, `list`, as [`members`] gives them) and
+    /// their neighbours in `A`, each `P_ic` found by a binary search in row `i` of `P` (no copy of
+    /// `P`: the transpose was 15 MB of the set-up's peak at 94,080 cells)
+    Aggregates {
+        coarse_agg: &'a [u32],
+        ptr: &'a [usize],
+        list: &'a [u32],
+    },
+}
+
 /// The Galerkin operator `A_c = P^T A P`, symmetrised, by coarse rows without forming `A P`
 /// (the "row-wise triple product"): row `c` is `sum_j w_j P_j` with `w = sum_i P_ic A_i`, the
-/// fine rows `i` of column `c` of `P` (a row of `P^T`, built here and dropped after). The
-/// product `A P` would be the largest array of the set-up (1.8 times the finest matrix on the
-/// collapse operators); a symbolic pass sizes `A_c` exactly. The coarse rows are independent:
-/// both passes run on the rayon pool, each chunk of rows with its own scratch, every row computed
-/// the same way whatever the thread (bit-reproducible). Multiply-adds added to `work`.
-fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, work: &mut f64) -> Csr {
+/// fine rows `i` of column `c` of `P` found as `columns` says. The product `A P` would be the
+/// largest array of the set-up (1.8 times the finest matrix on the collapse operators); a
+/// symbolic pass sizes `A_c` exactly. The coarse rows are independent: both passes run on the
+/// rayon pool, each chunk of rows with its own scratch, every row computed the same way whatever
+/// the thread (bit-reproducible), and the same way for both kinds of `columns` (the fine rows of
+/// a column in increasing order). Multiply-adds added to `work`.
+fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, columns: &Columns<'_>, work: &mut f64) -> Csr {
     use rayon::prelude::*;
-    let pt = p.transpose();
     let (n, nc) = (a.n(), p.ncols);
     // chunks of coarse rows: several per thread, for balance
     let chunk = nc.div_ceil(8 * rayon::current_num_threads()).max(64);
@@ -376,6 +393,12 @@ fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, work: &mut f64) -> Csr {
         facc: Vec<f64>,
         cacc: Vec<f64>,
         fine: Vec<u32>,
+        /// the fine rows of the current column and their `P_ic`
+        column: Vec<(u32, f64)>,
+        /// the aggregate whose unknowns and neighbours are in `support`
+        group: usize,
+        support: Vec<u32>,
+        smark: Vec<usize>,
     }
     let scratch = || Scratch {
         fmark: vec![usize::MAX; n],
@@ -383,14 +406,60 @@ fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, work: &mut f64) -> Csr {
         facc: vec![0.0; n],
         cacc: vec![0.0; nc],
         fine: Vec::new(),
+        column: Vec::new(),
+        group: usize::MAX,
+        support: Vec::new(),
+        smark: match columns {
+            #[cfg(test)]
+            Columns::Transposed(_) => Vec::new(),
+            Columns::Aggregates { .. } => vec![usize::MAX; n],
+        },
+    };
+    // the fine rows of column `c` of `P`, with their values, in `s.column`
+    let column = |s: &mut Scratch, c: usize| {
+        s.column.clear();
+        match columns {
+            #[cfg(test)]
+            Columns::Transposed(pt) => {
+                let (ri, rv) = pt.row(c);
+                s.column.extend(ri.iter().copied().zip(rv.iter().copied()));
+            }
+            Columns::Aggregates {
+                coarse_agg,
+                ptr,
+                list,
+            } => {
+                let g = coarse_agg[c] as usize;
+                if s.group != g {
+                    s.group = g;
+                    s.support.clear();
+                    for &i0 in &list[ptr[g]..ptr[g + 1]] {
+                        a.for_row(i0 as usize, |i, _| {
+                            if s.smark[i] != g {
+                                s.smark[i] = g;
+                                s.support.push(i as u32);
+                            }
+                        });
+                    }
+                    s.support.sort_unstable();
+                }
+                for &i in &s.support {
+                    let (pc, pv) = p.row(i as usize);
+                    if let Ok(k) = pc.binary_search(&(c as u32)) {
+                        s.column.push((i, pv[k]));
+                    }
+                }
+            }
+        }
     };
     // the fine columns of row `c` of `P^T A`, in `s.fine`, with their values in `s.facc` if
     // `numeric`; the multiply-adds
     let fine_row = |s: &mut Scratch, c: usize, numeric: bool| -> usize {
+        column(s, c);
         s.fine.clear();
-        let (ri, rv) = pt.row(c);
         let mut ops = 0;
-        for (&i, &pic) in ri.iter().zip(rv) {
+        for k in 0..s.column.len() {
+            let (i, pic) = s.column[k];
             a.for_row(i as usize, |j, aij| {
                 ops += 1;
                 if s.fmark[j] != c {
@@ -934,14 +1003,21 @@ fn coarsen<A: Rows + Sync>(
     drop((sptr, sidx, sw));
     let dof_agg: Vec<u32> = near.node.iter().map(|&u| agg[u as usize]).collect();
     let (t, coarse_agg, coarse_b) = tentative(&dof_agg, nagg, &near.candidates, near.m);
-    drop(dof_agg);
     let nc = coarse_agg.len();
     if nc == 0 || nc as f64 > 0.85 * n as f64 || level >= 24 {
         return Ok(Coarsened::Stop { inv_diag });
     }
     let p = smooth_prolongator(a, &inv_diag, &t, work);
     drop(t);
-    let ac = galerkin(a, &p, work);
+    let (ptr, list) = members(&dof_agg, nagg);
+    drop(dof_agg);
+    let columns = Columns::Aggregates {
+        coarse_agg: &coarse_agg,
+        ptr: &ptr,
+        list: &list,
+    };
+    let ac = galerkin(a, &p, &columns, work);
+    drop((ptr, list));
     let mut coarse_label = vec![0u8; nagg];
     for (u, &g) in agg.iter().enumerate() {
         if (g as usize) < nagg {
@@ -1408,8 +1484,9 @@ mod tests {
             val: &val32,
         };
         let mut work = 0.0;
-        let owned = galerkin(&a, &p, &mut work);
-        let borrowed = galerkin(&view, &p, &mut work);
+        let columns = Columns::Transposed(p.transpose());
+        let owned = galerkin(&a, &p, &columns, &mut work);
+        let borrowed = galerkin(&view, &p, &columns, &mut work);
         assert_eq!(owned.val, borrowed.val);
         let got = dense(&owned);
         for (g, r) in got.iter().zip(&reference) {
@@ -1420,6 +1497,68 @@ mod tests {
             assert!((g - r).abs() <= 1e-13 * scale, "{g} {r}");
         }
         assert!(work > 0.0);
+    }
+
+    /// The Galerkin product with the fine rows of `P`'s columns found from the aggregates, as the
+    /// set-up forms it, against the one through `P^T` (bit-equal) and the dense `P^T A P`, on a
+    /// smoothed prolongator of aggregates of four unknowns (and a few of one).
+    #[test]
+    fn galerkin_by_aggregates_matches_the_transposed_one() {
+        let a = poisson(10, 10.0, 0.2);
+        let n = a.nrows;
+        let dof_agg: Vec<u32> = (0..n)
+            .map(|i| {
+                if i % 17 == 0 {
+                    (n / 4 + i / 17) as u32
+                } else {
+                    (i / 4) as u32
+                }
+            })
+            .collect();
+        let nagg = n / 4 + n / 17 + 1;
+        let used: std::collections::BTreeSet<u32> = dof_agg.iter().copied().collect();
+        assert_eq!(used.len(), nagg);
+        let b = vec![1.0; n];
+        let (t, coarse_agg, _) = tentative(&dof_agg, nagg, &b, 1);
+        let inv_diag: Vec<f64> = a.diagonal().iter().map(|d| 1.0 / d).collect();
+        let mut work = 0.0;
+        let p = smooth_prolongator(&a, &inv_diag, &t, &mut work);
+        let (ptr, list) = members(&dof_agg, nagg);
+        let by_agg = galerkin(
+            &a,
+            &p,
+            &Columns::Aggregates {
+                coarse_agg: &coarse_agg,
+                ptr: &ptr,
+                list: &list,
+            },
+            &mut work,
+        );
+        let by_pt = galerkin(&a, &p, &Columns::Transposed(p.transpose()), &mut work);
+        assert_eq!(by_agg.ptr, by_pt.ptr);
+        assert_eq!(by_agg.idx, by_pt.idx);
+        assert_eq!(by_agg.val, by_pt.val);
+        // against the dense product
+        let nc = p.ncols;
+        let mut reference = vec![0.0; nc * nc];
+        for i in 0..n {
+            a.for_row(i, |j, aij| {
+                p.for_row(i, |c, pic| {
+                    p.for_row(j, |d, pjd| reference[c * nc + d] += pic * aij * pjd);
+                });
+            });
+        }
+        let scale = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for c in 0..nc {
+            by_agg.for_row(c, |d, v| {
+                assert!((v - reference[c * nc + d]).abs() <= 1e-13 * scale);
+                reference[c * nc + d] = 0.0;
+            });
+        }
+        assert!(
+            reference.iter().all(|v| v.abs() <= 1e-13 * scale),
+            "entries missing"
+        );
     }
 
     #[test]
