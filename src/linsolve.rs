@@ -827,6 +827,9 @@ enum PrecondState {
     Jacobi(Jacobi),
 }
 
+/// Something a solver makes when it needs it rather than keeps.
+type Source<T> = Box<dyn Fn() -> T + Send + Sync>;
+
 /// A solver for one family of SPD systems sharing a sparsity pattern (e.g. the momentum operator
 /// of every time step). Keeps the symbolic analysis and the reusable factor between solves.
 pub struct SpdSolver {
@@ -835,13 +838,15 @@ pub struct SpdSolver {
     symbolic: Option<std::sync::Arc<SymbolicCholesky<u32>>>,
     precond: PrecondState,
     stale: bool,
-    /// positions of the unknowns: nested-dissection ordering instead of AMD when given
-    coords: Option<Vec<[f64; 2]>>,
+    /// positions of the unknowns: nested-dissection ordering instead of AMD when given (made
+    /// when a factorisation needs them, not kept: 16 bytes an unknown)
+    coords: Option<Source<Vec<[f64; 2]>>>,
     /// diagonal blocks (contiguous ranges) factorised separately with `block_cholesky`
     blocks: Vec<(usize, usize)>,
-    /// the near-null space of the operator and the nodes of its unknowns, for `amg` (empty:
-    /// every unknown a node, the constant vector)
-    near_null: NearNull,
+    /// the near-null space of the operator and the nodes of its unknowns, for `amg` (none:
+    /// every unknown a node, the constant vector); made for each set-up and dropped after it
+    /// (at 94,080 cells the velocity candidates and nodes are 5.4 MB)
+    near_null: Option<Source<NearNull>>,
     /// (work, solves) since the last factorisation, for the amortised refresh (work in the
     /// units of [`factor_work`])
     cycle: (f64, u64),
@@ -870,7 +875,7 @@ impl SpdSolver {
             stale: true,
             coords: None,
             blocks: Vec::new(),
-            near_null: NearNull::default(),
+            near_null: None,
             cycle: (0.0, 1),
             solves_done: 0,
             direct_until: 0,
@@ -882,9 +887,10 @@ impl SpdSolver {
         }
     }
 
-    /// Give the positions of the unknowns, so that the factorisation uses nested dissection.
-    pub fn set_coordinates(&mut self, coords: Vec<[f64; 2]>) {
-        self.coords = Some(coords);
+    /// Give the positions of the unknowns (a function that makes them), so that the
+    /// factorisation uses nested dissection.
+    pub fn set_coordinates(&mut self, coords: impl Fn() -> Vec<[f64; 2]> + Send + Sync + 'static) {
+        self.coords = Some(Box::new(coords));
         self.symbolic = None;
         self.stale = true;
     }
@@ -897,9 +903,10 @@ impl SpdSolver {
         self.stale = true;
     }
 
-    /// The near-null space and the nodes of the unknowns, for the `amg` preconditioner.
-    pub fn set_near_null(&mut self, near_null: NearNull) {
-        self.near_null = near_null;
+    /// The near-null space and the nodes of the unknowns (a function that makes them), for the
+    /// `amg` preconditioner.
+    pub fn set_near_null(&mut self, near_null: impl Fn() -> NearNull + Send + Sync + 'static) {
+        self.near_null = Some(Box::new(near_null));
         self.stale = true;
     }
 
@@ -952,7 +959,7 @@ impl SpdSolver {
                         None => {
                             let (sub, map) = principal_block(a, start, end);
                             let perm = self.coords.as_ref().map(|c| {
-                                let fwd: Vec<u32> = nested_dissection(&sub, &c[start..end])
+                                let fwd: Vec<u32> = nested_dissection(&sub, &c()[start..end])
                                     .into_iter()
                                     .map(|v| v as u32)
                                     .collect();
@@ -1031,14 +1038,17 @@ impl SpdSolver {
                     idx: &a.row_idx,
                     val: &a.values,
                 };
-                let m =
-                    Amg::new(&view, &self.near_null, &self.params.amg).map_err(|e| match e {
-                        Error::Solve { message, .. } => Error::Solve {
-                            system: self.name,
-                            message: format!("multigrid set-up: {message}"),
-                        },
-                        e => e,
-                    })?;
+                let near_null = self
+                    .near_null
+                    .as_ref()
+                    .map_or_else(NearNull::default, |f| f());
+                let m = Amg::new(&view, &near_null, &self.params.amg).map_err(|e| match e {
+                    Error::Solve { message, .. } => Error::Solve {
+                        system: self.name,
+                        message: format!("multigrid set-up: {message}"),
+                    },
+                    e => e,
+                })?;
                 self.factor_w = m.setup_work() / AMG_SETUP_SPEED_RATIO;
                 self.iter_w = m.cycle_work() + (a.nnz() + 5 * a.n()) as f64;
                 self.precond = PrecondState::Amg(m);

@@ -740,7 +740,8 @@ mod tests {
                             ..Default::default()
                         },
                     );
-                    solver.set_near_null(dofs.near_null(&g, 1));
+                    let nn = dofs.near_null(&g, 1);
+                    solver.set_near_null(move || nn.clone());
                     let mut x = vec![0.0; dofs.n()];
                     let info = solver.solve(&op.matrix, &rhs, &mut x).unwrap();
                     (x, info.iterations, solver.amg_shape())

@@ -183,7 +183,7 @@ pub(crate) fn next_dt(num: &Numerics, rate: f64, dt_prev: f64, dt_max: f64, dt_i
 pub struct Stepper {
     pub model: Model,
     pub num: Numerics,
-    pub dofs: FaceDofs,
+    pub dofs: Arc<FaceDofs>,
     pub geo: FaceGeometry,
     pub strain: Arc<StrainOperator>,
     visc: ViscousOperator,
@@ -208,7 +208,7 @@ pub struct Stepper {
 impl Stepper {
     pub fn new(model: Model, num: Numerics) -> Self {
         let g = &model.grid;
-        let dofs = FaceDofs::new(g, &model.bc);
+        let dofs = Arc::new(FaceDofs::new(g, &model.bc));
         let geo = FaceGeometry::new(g, &model.bc, &dofs);
         let strain = Arc::new(StrainOperator::new(g, &model.bc, &dofs));
         let nxd = dofs
@@ -242,22 +242,27 @@ impl Stepper {
         // the x- and y-velocity unknowns (numbered in that order) as the diagonal blocks of the
         // block-Cholesky preconditioner
         mom_solver.set_blocks(vec![(0, nxd), (nxd, dofs.n())]);
-        mom_solver.set_near_null(dofs.near_null(g, 1));
+        {
+            let (d, grid) = (Arc::clone(&dofs), g.clone());
+            mom_solver.set_near_null(move || d.near_null(&grid, 1));
+        }
         if num.nested_dissection {
-            mom_solver.set_coordinates(
-                dofs.faces
+            let d = Arc::clone(&dofs);
+            mom_solver.set_coordinates(move || {
+                d.faces
                     .iter()
                     .map(|f| match *f {
                         DofFace::X { i, j } => [i as f64, j as f64 + 0.5],
                         DofFace::Y { i, j } => [i as f64 + 0.5, j as f64],
                     })
-                    .collect(),
-            );
-            p_solver.set_coordinates(
-                (0..g.ncells())
-                    .map(|c| [(c % g.nx()) as f64 + 0.5, (c / g.nx()) as f64 + 0.5])
-                    .collect(),
-            );
+                    .collect()
+            });
+            let (nx, ncells) = (g.nx(), g.ncells());
+            p_solver.set_coordinates(move || {
+                (0..ncells)
+                    .map(|c| [(c % nx) as f64 + 0.5, (c / nx) as f64 + 0.5])
+                    .collect()
+            });
         }
         Self {
             mom_solver,
@@ -371,58 +376,67 @@ impl Stepper {
         let extrapolate = |a: &[f64], b: &[f64], c: f64| -> Vec<f64> {
             a.iter().zip(b).map(|(x, y)| x + c * (x - y)).collect()
         };
-        let u_tr = match prev {
-            Some(p) => FaceVelocity {
-                x: crate::field::XFaceField::from_vec(
-                    g,
-                    extrapolate(state.u.x.as_slice(), p.u.x.as_slice(), 0.5 * w),
-                ),
-                y: crate::field::YFaceField::from_vec(
-                    g,
-                    extrapolate(state.u.y.as_slice(), p.u.y.as_slice(), 0.5 * w),
-                ),
-            },
-            None => state.u.clone(),
+        // the step's vectors that the Picard loop does not need are dropped before it (the
+        // loop's solves are the peak of memory)
+        let (phi, outflow) = {
+            let u_tr = match prev {
+                Some(p) => FaceVelocity {
+                    x: crate::field::XFaceField::from_vec(
+                        g,
+                        extrapolate(state.u.x.as_slice(), p.u.x.as_slice(), 0.5 * w),
+                    ),
+                    y: crate::field::YFaceField::from_vec(
+                        g,
+                        extrapolate(state.u.y.as_slice(), p.u.y.as_slice(), 0.5 * w),
+                    ),
+                },
+                None => state.u.clone(),
+            };
+            transport_fct(
+                g,
+                &bc,
+                &state.phi,
+                &u_tr,
+                dt,
+                self.phi_max,
+                self.num.phi_flux,
+            )
         };
-        let (phi, outflow) = transport_fct(
-            g,
-            &bc,
-            &state.phi,
-            &u_tr,
-            dt,
-            self.phi_max,
-            self.num.phi_flux,
-        );
         if !phi.all_finite() {
             return Err(Reject::Invalid("phi is not finite".into()));
         }
-        let rho = self.model.density(&phi);
-        let m = self.geo.masses(g, &rho);
-        let m_dt: Vec<f64> = m.iter().map(|v| a0 * v / dt).collect();
         let x_n = self.dofs.gather(g, &state.u);
-        // explicit advection: the Lax-Wendroff space-time flux with Euler, the spatial flux
-        // extrapolated in time with BDF2
-        let adv = match prev {
-            None => momentum_advection(g, &bc, &self.dofs, &state.u, dt, self.num.limiter),
-            Some(p) => {
-                let an = momentum_advection(g, &bc, &self.dofs, &state.u, 0.0, self.num.limiter);
-                let ap = momentum_advection(g, &bc, &self.dofs, &p.u, 0.0, self.num.limiter);
-                an.iter()
-                    .zip(&ap)
-                    .map(|(x, y)| (1.0 + w) * x - w * y)
-                    .collect()
-            }
-        };
         let x_p = prev.map(|p| self.dofs.gather(g, &p.u));
-        let mut gp = vec![0.0; n];
-        self.geo.grad_p(&state.p, &mut gp);
-        let rhs_base: Vec<f64> = (0..n)
-            .map(|d| {
-                let hist = -a1 * x_n[d] - x_p.as_ref().map_or(0.0, |x| a2 * x[d]);
-                m[d] * hist / dt + m[d] * (self.g_dof[d] - adv[d]) - gp[d]
-            })
-            .collect();
-        let a: Vec<f64> = m.iter().map(|v| dt / (a0 * v)).collect();
+        let (m_dt, a, rhs_base) = {
+            let rho = self.model.density(&phi);
+            let m = self.geo.masses(g, &rho);
+            drop(rho);
+            let m_dt: Vec<f64> = m.iter().map(|v| a0 * v / dt).collect();
+            // explicit advection: the Lax-Wendroff space-time flux with Euler, the spatial flux
+            // extrapolated in time with BDF2
+            let adv = match prev {
+                None => momentum_advection(g, &bc, &self.dofs, &state.u, dt, self.num.limiter),
+                Some(p) => {
+                    let an =
+                        momentum_advection(g, &bc, &self.dofs, &state.u, 0.0, self.num.limiter);
+                    let ap = momentum_advection(g, &bc, &self.dofs, &p.u, 0.0, self.num.limiter);
+                    an.iter()
+                        .zip(&ap)
+                        .map(|(x, y)| (1.0 + w) * x - w * y)
+                        .collect()
+                }
+            };
+            let mut gp = vec![0.0; n];
+            self.geo.grad_p(&state.p, &mut gp);
+            let rhs_base: Vec<f64> = (0..n)
+                .map(|d| {
+                    let hist = -a1 * x_n[d] - x_p.as_ref().map_or(0.0, |x| a2 * x[d]);
+                    m[d] * hist / dt + m[d] * (self.g_dof[d] - adv[d]) - gp[d]
+                })
+                .collect();
+            let a: Vec<f64> = m.iter().map(|v| dt / (a0 * v)).collect();
+            (m_dt, a, rhs_base)
+        };
         self.press.assemble(&self.geo, &a);
 
         let mut report = StepReport {
@@ -438,7 +452,7 @@ impl Stepper {
             }
             _ => (x_n.clone(), state.p.clone()),
         };
-        let mut gphi = vec![0.0; n];
+        drop(x_p);
         let mut last_dp = state.dp.as_slice().to_vec();
         for it in 0..self.num.picard_max_iters.max(1) {
             self.update_rheology(&phi, &x_k, &p_k);
@@ -459,6 +473,8 @@ impl Stepper {
                 .p_solver
                 .solve(&self.press.matrix, &b, &mut dp)
                 .map_err(Reject::Solve)?;
+            // made after the solves (the peak of memory), not before the loop
+            let mut gphi = vec![0.0; n];
             self.geo.grad_increment(&dp, &mut gphi);
             let x_new: Vec<f64> = (0..n).map(|d| x_star[d] - a[d] * gphi[d]).collect();
             let mut p_new = state.p.clone();

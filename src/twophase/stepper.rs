@@ -480,7 +480,7 @@ impl CellCoefficients {
 pub struct TwoPhaseStepper {
     pub model: TwoPhaseModel,
     pub num: Numerics,
-    pub dofs: FaceDofs,
+    pub dofs: Arc<FaceDofs>,
     pub geo: FaceGeometry,
     pub strain_s: Arc<StrainOperator>,
     pub strain_f: Arc<StrainOperator>,
@@ -510,7 +510,7 @@ pub struct TwoPhaseStepper {
 impl TwoPhaseStepper {
     pub fn new(model: TwoPhaseModel, num: Numerics) -> Result<Self> {
         let g = &model.grid;
-        let dofs = FaceDofs::new(g, &model.solid_bc);
+        let dofs = Arc::new(FaceDofs::new(g, &model.solid_bc));
         let dofs_f = FaceDofs::new(g, &model.fluid_bc);
         if dofs_f.faces != dofs.faces {
             return Err(Error::Other(
@@ -601,9 +601,13 @@ impl TwoPhaseStepper {
             ),
         ];
         let mut mom_solver = SpdSolver::new("two-phase momentum", num.momentum_solver);
-        mom_solver.set_near_null(dofs.near_null(g, 2));
+        {
+            let (d, grid) = (Arc::clone(&dofs), g.clone());
+            mom_solver.set_near_null(move || d.near_null(&grid, 2));
+        }
         let mut p_solver = SpdSolver::new("pore pressure", num.pressure_solver);
-        p_solver.set_near_null(crate::amg::NearNull::interleaved(g.ncells(), 2));
+        let ncells = g.ncells();
+        p_solver.set_near_null(move || crate::amg::NearNull::interleaved(ncells, 2));
         Ok(Self {
             mom_solver,
             p_solver,
