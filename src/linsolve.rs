@@ -147,6 +147,17 @@ impl SpdMatrix {
         (m, slots)
     }
 
+    /// The place of the entry `(r, c)` in column `c` as a byte (an assembly keeps it instead
+    /// of a 4-byte slot: the columns of the MAC operators hold a few tens of entries). Panics if
+    /// the entry is not in the pattern or its column holds 255 entries or more.
+    pub fn offset(&self, r: usize, c: usize) -> u8 {
+        let s = self.slot(r, c).expect("entry in pattern");
+        u8::try_from(s - self.col_range(c).start)
+            .ok()
+            .filter(|&o| o != u8::MAX)
+            .expect("a matrix column of fewer than 255 entries")
+    }
+
     /// The slot in `values` of the entry `(r, c)`, if it is in the pattern (a binary search in
     /// column `c`).
     #[inline]

@@ -19,70 +19,63 @@ use crate::operators::FaceGeometry;
 
 #[derive(Clone, Debug)]
 pub struct PressureOperator {
-    /// per velocity unknown: slots of (L,L), (R,R), (L,R), (R,L)
-    slots: Vec<[u32; 4]>,
+    /// per velocity unknown: the places in their columns (a byte each, [`SpdMatrix::offset`]) of
+    /// (L,L), (R,R), (L,R), (R,L); a one-sided unknown has the first only
+    slots: Vec<[u8; 4]>,
     pin: Option<u32>,
     pub matrix: SpdMatrix,
 }
 
-const NONE: u32 = u32::MAX;
+const NONE: u8 = u8::MAX;
 
 impl PressureOperator {
     pub fn new(geo: &FaceGeometry, ncells: usize, has_outlet: bool) -> Self {
-        let mut pairs = Vec::new();
-        let mut idx = Vec::new();
-        for d in 0..geo.length.len() {
-            let mut s = [NONE; 4];
-            match (geo.low(d), geo.high(d)) {
-                (Some(l), Some(r)) => {
-                    for (k, p) in [(l, l), (r, r), (l, r), (r, l)].into_iter().enumerate() {
-                        s[k] = pairs.len() as u32;
-                        pairs.push(p);
-                    }
-                }
-                (Some(c), None) | (None, Some(c)) => {
-                    s[0] = pairs.len() as u32;
-                    pairs.push((c, c));
-                }
-                (None, None) => {}
-            }
-            idx.push(s);
-        }
-        // every cell gets a diagonal (a cell closed on all sides would otherwise be missing)
-        let diag_start = pairs.len();
-        for c in 0..ncells {
-            pairs.push((c, c));
-        }
-        let (matrix, all) = SpdMatrix::from_pairs(ncells, &pairs);
-        let slots = idx
-            .iter()
-            .map(|s| {
-                s.map(|k| {
-                    if k == NONE {
-                        NONE
-                    } else {
-                        all[k as usize] as u32
-                    }
+        let pairs = || {
+            (0..geo.length.len())
+                .flat_map(|d| {
+                    let p: [Option<(usize, usize)>; 4] = match (geo.low(d), geo.high(d)) {
+                        (Some(l), Some(r)) => {
+                            [Some((l, l)), Some((r, r)), Some((l, r)), Some((r, l))]
+                        }
+                        (Some(c), None) | (None, Some(c)) => [Some((c, c)), None, None, None],
+                        (None, None) => [None; 4],
+                    };
+                    p.into_iter().flatten()
                 })
+                // every cell gets a diagonal (a cell closed on all sides would otherwise be
+                // missing)
+                .chain((0..ncells).map(|c| (c, c)))
+        };
+        let matrix = SpdMatrix::pattern(ncells, pairs);
+        let slots = (0..geo.length.len())
+            .map(|d| match (geo.low(d), geo.high(d)) {
+                (Some(l), Some(r)) => {
+                    [(l, l), (r, r), (l, r), (r, l)].map(|(a, b)| matrix.offset(a, b))
+                }
+                (Some(c), None) | (None, Some(c)) => [matrix.offset(c, c), NONE, NONE, NONE],
+                (None, None) => [NONE; 4],
             })
             .collect();
-        let pin = (!has_outlet).then(|| all[diag_start] as u32);
+        let pin = (!has_outlet).then(|| matrix.slot(0, 0).expect("the diagonal") as u32);
         Self { slots, pin, matrix }
     }
 
     /// Fill `L = G^T diag(a) G`.
     pub fn assemble(&mut self, geo: &FaceGeometry, a: &[f64]) {
-        let vals = self.matrix.values_mut();
+        let (col_ptr, _, vals) = self.matrix.parts_mut();
         vals.iter_mut().for_each(|v| *v = 0.0);
+        let at = |c: usize, o: u8| col_ptr[c] as usize + o as usize;
         for (d, s) in self.slots.iter().enumerate() {
             let w = a[d] * geo.length[d] * geo.length[d];
-            if s[0] != NONE {
-                vals[s[0] as usize] += w;
-            }
-            if s[1] != NONE {
-                vals[s[1] as usize] += w;
-                vals[s[2] as usize] -= w;
-                vals[s[3] as usize] -= w;
+            match (geo.low(d), geo.high(d)) {
+                (Some(l), Some(r)) => {
+                    vals[at(l, s[0])] += w;
+                    vals[at(r, s[1])] += w;
+                    vals[at(r, s[2])] -= w;
+                    vals[at(l, s[3])] -= w;
+                }
+                (Some(c), None) | (None, Some(c)) => vals[at(c, s[0])] += w,
+                (None, None) => {}
             }
         }
         if let Some(p) = self.pin {

@@ -38,13 +38,26 @@
 use crate::linsolve::SpdMatrix;
 use crate::operators::FaceGeometry;
 
-const NONE: u32 = u32::MAX;
+/// The four entries of a 2x2 block `(a, b)` of cells: `(2a + fa, 2b + fb)` for `[ff, fs, sf, ss]`
+/// (the pore pressure first, `f` = 0, then the solid pressure, `s` = 1).
+const BLOCK: [(usize, usize); 4] = [(0, 0), (0, 1), (1, 0), (1, 1)];
+
+/// The cells `(row, column)` of the blocks (L,L), (R,R), (L,R), (R,L) of a face, the first only
+/// where the face has one cell.
+fn blocks(low: Option<usize>, high: Option<usize>) -> [Option<(usize, usize)>; 4] {
+    match (low, high) {
+        (Some(l), Some(r)) => [Some((l, l)), Some((r, r)), Some((l, r)), Some((r, l))],
+        (Some(c), None) | (None, Some(c)) => [Some((c, c)), None, None, None],
+        (None, None) => [None; 4],
+    }
+}
 
 /// The two-field projection operator of one grid.
 #[derive(Clone, Debug)]
 pub struct TwoFieldProjection {
-    /// per face: slots of the 2x2 blocks (L,L), (R,R), (L,R), (R,L), each [ff, fs, sf, ss]
-    slots: Vec<[[u32; 4]; 4]>,
+    /// per face and block ([`blocks`]): the places of the block's four entries in their columns
+    /// (a byte each, [`SpdMatrix::offset`]: 16 bytes a face where 32-bit slots took 64)
+    slots: Vec<[[u8; 4]; 4]>,
     /// per cell: slot of the (s, s) diagonal and of the (f, f) diagonal
     diag_s: Vec<u32>,
     diag_f: Vec<u32>,
@@ -54,48 +67,25 @@ pub struct TwoFieldProjection {
 
 impl TwoFieldProjection {
     pub fn new(geo: &FaceGeometry, ncells: usize, has_outlet: bool) -> Self {
-        let mut pairs = Vec::new();
-        let mut idx = Vec::with_capacity(geo.length.len());
-        let block = |a: usize, b: usize, pairs: &mut Vec<(usize, usize)>| -> [u32; 4] {
-            let mut s = [NONE; 4];
-            for (k, (fa, fb)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
-                s[k] = pairs.len() as u32;
-                pairs.push((2 * a + fa, 2 * b + fb));
-            }
-            s
+        let nf = geo.length.len();
+        let pairs = || {
+            (0..nf)
+                .flat_map(|d| blocks(geo.low(d), geo.high(d)).into_iter().flatten())
+                .flat_map(|(a, b)| BLOCK.map(|(fa, fb)| (2 * a + fa, 2 * b + fb)))
+                .chain((0..ncells).flat_map(|c| [(2 * c, 2 * c), (2 * c + 1, 2 * c + 1)]))
         };
-        for d in 0..geo.length.len() {
-            let mut s = [[NONE; 4]; 4];
-            match (geo.low(d), geo.high(d)) {
-                (Some(l), Some(r)) => {
-                    s[0] = block(l, l, &mut pairs);
-                    s[1] = block(r, r, &mut pairs);
-                    s[2] = block(l, r, &mut pairs);
-                    s[3] = block(r, l, &mut pairs);
-                }
-                (Some(c), None) | (None, Some(c)) => {
-                    s[0] = block(c, c, &mut pairs);
-                }
-                (None, None) => {}
-            }
-            idx.push(s);
-        }
-        let start = pairs.len();
-        for c in 0..ncells {
-            pairs.push((2 * c, 2 * c));
-            pairs.push((2 * c + 1, 2 * c + 1));
-        }
-        let (matrix, all) = SpdMatrix::from_pairs(2 * ncells, &pairs);
-        let map = |k: u32| {
-            if k == NONE {
-                NONE
-            } else {
-                all[k as usize] as u32
-            }
-        };
-        let slots = idx.iter().map(|s| s.map(|b| b.map(map))).collect();
-        let diag_f = (0..ncells).map(|c| all[start + 2 * c] as u32).collect();
-        let diag_s = (0..ncells).map(|c| all[start + 2 * c + 1] as u32).collect();
+        let matrix = SpdMatrix::pattern(2 * ncells, pairs);
+        let slots = (0..nf)
+            .map(|d| {
+                blocks(geo.low(d), geo.high(d)).map(|blk| match blk {
+                    Some((a, b)) => BLOCK.map(|(fa, fb)| matrix.offset(2 * a + fa, 2 * b + fb)),
+                    None => [u8::MAX; 4],
+                })
+            })
+            .collect();
+        let diag = |r: usize| matrix.slot(r, r).expect("the diagonal") as u32;
+        let diag_f = (0..ncells).map(|c| diag(2 * c)).collect();
+        let diag_s = (0..ncells).map(|c| diag(2 * c + 1)).collect();
         Self {
             slots,
             diag_s,
@@ -108,17 +98,19 @@ impl TwoFieldProjection {
     /// Fill `G^T A G + diag(0, A_c / lambda)`; `a[d] = [A_ww, A_wv, A_vv]`, `closure[c] =
     /// Some(A_c / lambda)` in contact cells, `None` where the solid pressure is zero.
     pub fn assemble(&mut self, geo: &FaceGeometry, a: &[[f64; 3]], closure: &[Option<f64>]) {
-        let vals = self.matrix.values_mut();
+        let (col_ptr, _, vals) = self.matrix.parts_mut();
         vals.iter_mut().for_each(|v| *v = 0.0);
         for (d, s) in self.slots.iter().enumerate() {
             let l2 = geo.length[d] * geo.length[d];
             let e = [a[d][0] * l2, a[d][1] * l2, a[d][1] * l2, a[d][2] * l2];
+            let cells = blocks(geo.low(d), geo.high(d));
             for (b, sign) in [(0, 1.0), (1, 1.0), (2, -1.0), (3, -1.0)] {
-                if s[b][0] == NONE {
+                let Some((_, cb)) = cells[b] else {
                     continue;
-                }
+                };
                 for k in 0..4 {
-                    vals[s[b][k] as usize] += sign * e[k];
+                    let col = 2 * cb + BLOCK[k].1;
+                    vals[col_ptr[col] as usize + s[b][k] as usize] += sign * e[k];
                 }
             }
         }

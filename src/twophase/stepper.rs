@@ -1076,7 +1076,6 @@ impl TwoPhaseStepper {
         let xu_n = self.dofs.gather(g, &state.u);
         let xv_p = prev.map(|p| self.dofs.gather(g, &p.0));
         let xu_p = prev.map(|p| self.dofs.gather(g, &p.1));
-        let mut gp = vec![0.0; n];
         let mut rhs_base = vec![0.0; 2 * n];
         for d in 0..n {
             let hs = -a1 * xv_n[d] - xv_p.as_ref().map_or(0.0, |x| a2 * x[d]);
@@ -1107,7 +1106,6 @@ impl TwoPhaseStepper {
         let mut last_dp = state.dp.as_slice().to_vec();
         let mut gdp = vec![0.0; n];
         let mut gdps = vec![0.0; n];
-        let mut mob = vec![[0.0; 3]; n];
         let mut closure_w: Vec<Option<f64>> = vec![None; nc];
         let mut beta = vec![0.0; n];
         let mut p_eff = CellField::zeros(g);
@@ -1132,19 +1130,22 @@ impl TwoPhaseStepper {
             beta = self.face_drag(&phi_e, &vel_v, &vel_u);
             // the per-face mobility of the projection (the drag eliminated), and per cell the
             // grains' response to its solid pressure, kappa_v = (G^T A_vv G)_cc
-            let mut kappa_v = vec![0.0; nc];
-            for d in 0..n {
+            // (the mobility itself is made after the momentum solve, the peak of memory)
+            let mobility = |d: usize| {
                 let b = beta[d] * self.geo.volume[d];
                 let ms = mass_dt[d];
                 let mf = mass_dt[n + d];
                 let det = ms * mf + b * (ms + mf);
                 let ph_d = phi_d[d];
-                mob[d] = [
+                [
                     (ph_d * ph_d * mf + (1.0 - ph_d).powi(2) * ms + b) / det,
                     (ph_d * mf + b) / det,
                     (mf + b) / det,
-                ];
-                let a2 = self.geo.length[d] * self.geo.length[d] * mob[d][2];
+                ]
+            };
+            let mut kappa_v = vec![0.0; nc];
+            for d in 0..n {
+                let a2 = self.geo.length[d] * self.geo.length[d] * mobility(d)[2];
                 for c in [self.geo.low(d), self.geo.high(d)].into_iter().flatten() {
                     kappa_v[c] += a2;
                 }
@@ -1202,16 +1203,19 @@ impl TwoPhaseStepper {
             // the pore pressure of the iterate (p_f^n on the first pass): later passes converge
             // the splitting of the projection
             let mut rhs = rhs_base.clone();
-            self.geo.grad_p(&pf_k, &mut gp);
-            let mut gpc = vec![0.0; n];
-            self.geo.grad_solid(p_eff.as_slice(), &mut gpc);
-            for d in 0..n {
-                rhs[d] -= gpc[d] + phi_e[d] * gp[d];
-                rhs[n + d] -= (1.0 - phi_d[d]) * gp[d];
+            {
+                let mut gp = vec![0.0; n];
+                self.geo.grad_p(&pf_k, &mut gp);
+                let mut gpc = vec![0.0; n];
+                self.geo.grad_solid(p_eff.as_slice(), &mut gpc);
+                for d in 0..n {
+                    rhs[d] -= gpc[d] + phi_e[d] * gp[d];
+                    rhs[n + d] -= (1.0 - phi_d[d]) * gp[d];
+                }
             }
             let x_k: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
             self.op.add_rhs_fields(&x_k, &x_k, &fields, 1.0, &mut rhs);
-            x_star = x_k.clone();
+            x_star = x_k;
             let mi = self
                 .mom_solver
                 .solve(&self.op.matrix, &rhs, &mut x_star)
@@ -1225,6 +1229,7 @@ impl TwoPhaseStepper {
                 closure_w[k] = (self.coef.contact[k] && lam_tot[k] > 0.0)
                     .then(|| self.cell_area[k] / lam_tot[k]);
             }
+            let mob: Vec<[f64; 3]> = (0..n).map(mobility).collect();
             self.press.assemble(&self.geo, &mob, &closure_w);
             let bw = pressure::rhs(&self.geo, &w_star, nc);
             // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
