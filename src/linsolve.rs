@@ -963,14 +963,17 @@ impl SpdSolver {
                 };
                 let mut blocks = Vec::with_capacity(ranges.len());
                 let mut old_blocks = old.map(|f| f.blocks.into_iter());
+                // the positions, made once for all the blocks that need a new ordering
+                let mut coords: Option<Vec<[f64; 2]>> = None;
                 for &(start, end) in &ranges {
                     let prev = old_blocks.as_mut().and_then(|it| it.next());
                     let (mut sub, map, symbolic, mut values) = match prev {
                         Some(b) => (b.sub, b.map, b.symbolic, b.values),
                         None => {
                             let (sub, map) = principal_block(a, start, end);
-                            let perm = self.coords.as_ref().map(|c| {
-                                let fwd: Vec<u32> = nested_dissection(&sub, &c()[start..end])
+                            let perm = self.coords.as_ref().map(|make| {
+                                let c = coords.get_or_insert_with(|| make());
+                                let fwd: Vec<u32> = nested_dissection(&sub, &c[start..end])
                                     .into_iter()
                                     .map(|v| v as u32)
                                     .collect();

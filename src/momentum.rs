@@ -361,11 +361,8 @@ impl ViscousOperator {
                 if cross(a, b) {
                     CROSS
                 } else {
-                    let s = matrix.slot(a, b).expect("product in pattern");
-                    u8::try_from(s - matrix.col_range(b).start)
-                        .ok()
-                        .filter(|&o| o != CROSS)
-                        .expect("a matrix column of fewer than 255 entries")
+                    // (never CROSS: `offset` is below u8::MAX)
+                    matrix.offset(a, b)
                 }
             })
             .collect();
