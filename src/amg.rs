@@ -143,7 +143,7 @@ pub(crate) trait Rows {
     }
 }
 
-impl Rows for Csr {
+impl<T: Copy + Default + Into<f64>> Rows for Csr<T> {
     fn n(&self) -> usize {
         self.nrows
     }
@@ -153,12 +153,15 @@ impl Rows for Csr {
     #[inline]
     fn dot_row(&self, i: usize, x: &[f64]) -> f64 {
         let (c, v) = self.row(i);
-        c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum()
+        c.iter()
+            .zip(v)
+            .map(|(&j, &a)| a.into() * x[j as usize])
+            .sum()
     }
     #[inline]
     fn for_row(&self, i: usize, mut f: impl FnMut(usize, f64)) {
         let (c, v) = self.row(i);
-        c.iter().zip(v).for_each(|(&j, &a)| f(j as usize, a));
+        c.iter().zip(v).for_each(|(&j, &a)| f(j as usize, a.into()));
     }
 }
 
@@ -217,19 +220,20 @@ impl Rows for CsrView<'_> {
     }
 }
 
-/// Compressed sparse rows with `u32` column indices.
+/// Compressed sparse rows with `u32` column indices and values of type `T`: `f64` for the
+/// matrices, `f32` for the prolongators (see [`smooth_prolongator`]).
 #[derive(Clone, Debug, Default)]
-pub(crate) struct Csr {
+pub(crate) struct Csr<T = f64> {
     nrows: usize,
     ncols: usize,
     ptr: Vec<usize>,
     idx: Vec<u32>,
-    val: Vec<f64>,
+    val: Vec<T>,
 }
 
-impl Csr {
+impl<T: Copy + Default + Into<f64>> Csr<T> {
     #[inline]
-    fn row(&self, i: usize) -> (&[u32], &[f64]) {
+    fn row(&self, i: usize) -> (&[u32], &[T]) {
         let r = self.ptr[i]..self.ptr[i + 1];
         (&self.idx[r.clone()], &self.val[r])
     }
@@ -238,7 +242,11 @@ impl Csr {
     fn apply(&self, x: &[f64], y: &mut [f64], alpha: f64, acc: bool) {
         for (i, yi) in y.iter_mut().enumerate() {
             let (c, v) = self.row(i);
-            let s: f64 = c.iter().zip(v).map(|(&j, &a)| a * x[j as usize]).sum();
+            let s: f64 = c
+                .iter()
+                .zip(v)
+                .map(|(&j, &a)| a.into() * x[j as usize])
+                .sum();
             if acc {
                 *yi += alpha * s;
             } else {
@@ -248,7 +256,7 @@ impl Csr {
     }
 
     #[cfg(test)]
-    fn transpose(&self) -> Csr {
+    fn transpose(&self) -> Csr<T> {
         let mut count = vec![0usize; self.ncols + 1];
         for &j in &self.idx {
             count[j as usize + 1] += 1;
@@ -258,7 +266,7 @@ impl Csr {
         }
         let mut fill = count.clone();
         let mut idx = vec![0u32; self.nnz()];
-        let mut val = vec![0.0; self.nnz()];
+        let mut val = vec![T::default(); self.nnz()];
         for i in 0..self.nrows {
             let (c, v) = self.row(i);
             for (&j, &a) in c.iter().zip(v) {
@@ -273,6 +281,20 @@ impl Csr {
             ncols: self.nrows,
             ptr: count,
             idx,
+            val,
+        }
+    }
+}
+
+impl Csr {
+    /// The same matrix with its values rounded to `f32`.
+    fn into_single(self) -> Csr<f32> {
+        let val = self.val.iter().map(|&v| v as f32).collect();
+        Csr {
+            nrows: self.nrows,
+            ncols: self.ncols,
+            ptr: self.ptr,
+            idx: self.idx,
             val,
         }
     }
@@ -362,7 +384,7 @@ fn product<A: Rows>(a: &A, b: &Csr, work: &mut f64) -> Csr {
 enum Columns<'a> {
     /// `P^T`, built for the product (any `P`; the tests' reference)
     #[cfg(test)]
-    Transposed(Csr),
+    Transposed(Csr<f32>),
     /// the smoothed aggregation's `P`: column `c` belongs to aggregate `coarse_agg[c]`, and its
     /// fine rows are among the aggregate's unknowns (`ptr`, `list`, as [`members`] gives them) and
     /// their neighbours in `A`, each `P_ic` found by a binary search in row `i` of `P` (no copy of
@@ -382,7 +404,7 @@ enum Columns<'a> {
 /// rayon pool, each chunk of rows with its own scratch, every row computed the same way whatever
 /// the thread (bit-reproducible), and the same way for both kinds of `columns` (the fine rows of
 /// a column in increasing order). Multiply-adds added to `work`.
-fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, columns: &Columns<'_>, work: &mut f64) -> Csr {
+fn galerkin<A: Rows + Sync>(a: &A, p: &Csr<f32>, columns: &Columns<'_>, work: &mut f64) -> Csr {
     use rayon::prelude::*;
     let (n, nc) = (a.n(), p.ncols);
     // chunks of coarse rows: several per thread, for balance
@@ -422,7 +444,8 @@ fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, columns: &Columns<'_>, work: &mut f6
             #[cfg(test)]
             Columns::Transposed(pt) => {
                 let (ri, rv) = pt.row(c);
-                s.column.extend(ri.iter().copied().zip(rv.iter().copied()));
+                s.column
+                    .extend(ri.iter().copied().zip(rv.iter().map(|&v| v as f64)));
             }
             Columns::Aggregates {
                 coarse_agg,
@@ -446,7 +469,7 @@ fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, columns: &Columns<'_>, work: &mut f6
                 for &i in &s.support {
                     let (pc, pv) = p.row(i as usize);
                     if let Ok(k) = pc.binary_search(&(c as u32)) {
-                        s.column.push((i, pv[k]));
+                        s.column.push((i, pv[k] as f64));
                     }
                 }
             }
@@ -528,9 +551,9 @@ fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, columns: &Columns<'_>, work: &mut f6
                             s.cmark[du] = c;
                             idx[q] = d;
                             q += 1;
-                            s.cacc[du] = w * pjd;
+                            s.cacc[du] = w * pjd as f64;
                         } else {
-                            s.cacc[du] += w * pjd;
+                            s.cacc[du] += w * pjd as f64;
                         }
                     }
                 }
@@ -563,7 +586,7 @@ fn galerkin<A: Rows + Sync>(a: &A, p: &Csr, columns: &Columns<'_>, work: &mut f6
 struct Level {
     a: Csr,
     inv_diag: Vec<f64>,
-    p: Csr,
+    p: Csr<f32>,
 }
 
 #[derive(Debug)]
@@ -878,8 +901,19 @@ fn tentative(dof_agg: &[u32], nagg: usize, b: &[f64], m: usize) -> (Csr, Vec<u32
     (t, coarse_agg, coarse_b)
 }
 
-/// The smoothed prolongator `P = (I - omega D^-1 A) T`, `omega = 4 / (3 rho(D^-1 A))`.
-fn smooth_prolongator<A: Rows + Sync>(a: &A, inv_diag: &[f64], t: &Csr, work: &mut f64) -> Csr {
+/// The smoothed prolongator `P = (I - omega D^-1 A) T`, `omega = 4 / (3 rho(D^-1 A))`, computed
+/// in `f64` and kept in `f32`: it is the largest array of the hierarchy (26 MB of the 150 MB
+/// peak heap at 94,080 cells, with 64-bit values), and an interpolation needs no more digits. The
+/// Galerkin product and the cycle both use the rounded `P`, so `A_c = P^T A P` holds exactly for
+/// the `P` the cycle applies (the coarse correction stays an `A`-orthogonal projection and the
+/// preconditioner symmetric). Rounding moved no mean iteration count by more than a few percent
+/// on the collapses (validation/benchmarks/README.md, multigrid).
+fn smooth_prolongator<A: Rows + Sync>(
+    a: &A,
+    inv_diag: &[f64],
+    t: &Csr,
+    work: &mut f64,
+) -> Csr<f32> {
     let n = a.n();
     let omega = 4.0 / 3.0 / spectral_radius(a, inv_diag);
     *work += 15.0 * a.nnz() as f64;
@@ -899,7 +933,7 @@ fn smooth_prolongator<A: Rows + Sync>(a: &A, inv_diag: &[f64], t: &Csr, work: &m
             at.val[at.ptr[i] + p] += tg;
         }
     }
-    at
+    at.into_single()
 }
 
 /// Dense lower Cholesky factor (row-major) of a symmetric matrix; a matrix that is positive
@@ -965,7 +999,11 @@ enum Coarsened {
     /// the coarsening stalled (or the dense factor failed): the level is smoothed
     Stop { inv_diag: Vec<f64> },
     /// the prolongator to the next level and its matrix
-    Next { inv_diag: Vec<f64>, p: Csr, ac: Csr },
+    Next {
+        inv_diag: Vec<f64>,
+        p: Csr<f32>,
+        ac: Csr,
+    },
 }
 
 /// One level of the set-up: aggregates, prolongator and Galerkin matrix of `a` (level `level`),
@@ -1206,7 +1244,7 @@ impl Amg {
         for (i, &ri) in r.iter().enumerate() {
             let (c, v) = lv.p.row(i);
             for (&g, &pv) in c.iter().zip(v) {
-                bc[g as usize] += pv * ri;
+                bc[g as usize] += pv as f64 * ri;
             }
         }
         drop(r);
@@ -1441,7 +1479,7 @@ mod tests {
             cols.dedup();
             for (k, &c) in cols.iter().enumerate() {
                 idx.push(c as u32);
-                val.push(1.0 + 0.1 * ((i + 3 * k) % 5) as f64);
+                val.push(1.0 + 0.125 * ((i + 3 * k) % 5) as f64);
             }
             ptr.push(idx.len());
         }
@@ -1484,9 +1522,11 @@ mod tests {
             val: &val32,
         };
         let mut work = 0.0;
-        let columns = Columns::Transposed(p.transpose());
-        let owned = galerkin(&a, &p, &columns, &mut work);
-        let borrowed = galerkin(&view, &p, &columns, &mut work);
+        // the values of `p` are exact in `f32`
+        let p32 = p.clone().into_single();
+        let columns = Columns::Transposed(p32.transpose());
+        let owned = galerkin(&a, &p32, &columns, &mut work);
+        let borrowed = galerkin(&view, &p32, &columns, &mut work);
         assert_eq!(owned.val, borrowed.val);
         let got = dense(&owned);
         for (g, r) in got.iter().zip(&reference) {
