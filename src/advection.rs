@@ -538,8 +538,8 @@ pub fn momentum_advection_of_phase(
         }
     };
     let mut out = vec![0.0; dofs.n()];
-    for (d, face) in dofs.faces.iter().enumerate() {
-        match *face {
+    for (d, face) in dofs.faces().enumerate() {
+        match face {
             DofFace::X { i, j } => {
                 let (i, j) = (i as i64, j as i64);
                 let ud = ux(i, j).unwrap();
@@ -836,8 +836,8 @@ mod tests {
             };
             let a = momentum_advection(&g, &bc, &dofs, &u, 0.0, Limiter::LaxWendroff);
             let mut e: f64 = 0.0;
-            for (d, f) in dofs.faces.iter().enumerate() {
-                if let DofFace::X { i, .. } = *f {
+            for (d, f) in dofs.faces().enumerate() {
+                if let DofFace::X { i, .. } = f {
                     let x = g.x.node(i);
                     e = e.max((a[d] - (0.2 + (tp * x).sin()) * tp * (tp * x).cos()).abs());
                 }
@@ -892,8 +892,7 @@ mod tests {
             let a = momentum_advection_of_phase(&g, &bc, &dofs, &u_a, 0.0, Limiter::Upwind, fr);
             let b = momentum_advection_of_phase(&g, &bc, &dofs, &u_b, 0.0, Limiter::Upwind, fr);
             let diff = dofs
-                .faces
-                .iter()
+                .faces()
                 .enumerate()
                 .filter(|(_, f)| heavy(f))
                 .map(|(d, _)| (a[d] - b[d]).abs())

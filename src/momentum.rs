@@ -627,8 +627,8 @@ mod tests {
         let alpha = 1.0;
         let mut op_err: f64 = 0.0;
         let mut rhs = vec![0.0; dofs.n()];
-        for (k, face) in dofs.faces.iter().enumerate() {
-            let (interior, exact, uex) = match *face {
+        for (k, face) in dofs.faces().enumerate() {
+            let (interior, exact, uex) = match face {
                 DofFace::X { i, j } => {
                     let (px, py) = (g.x.node(i), g.y.c(j));
                     let inner = i >= 2 && i + 2 <= g.nx() && j >= 2 && j + 2 < g.ny();
@@ -721,9 +721,8 @@ mod tests {
                 let m: Vec<f64> = vec![1e-4 * h * h; dofs.n()];
                 op.assemble(&m, &eta_c, &eta_n, None, 1.0);
                 let rhs: Vec<f64> = dofs
-                    .faces
-                    .iter()
-                    .map(|f| match *f {
+                    .faces()
+                    .map(|f| match f {
                         DofFace::X { j, .. } => h * h * (g.y.c(j) - 0.4),
                         DofFace::Y { i, .. } => -h * h * (1.0 + g.x.c(i) - 0.5),
                     })

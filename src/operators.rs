@@ -29,12 +29,16 @@ pub enum DofFace {
     Y { i: usize, j: usize },
 }
 
-/// Numbering of the velocity unknowns.
-#[derive(Clone, Debug)]
+/// Numbering of the velocity unknowns: the x-face unknowns first, then the y-face ones, each in
+/// row-major order of their faces.
+#[derive(Clone, Debug, PartialEq)]
 pub struct FaceDofs {
     pub xdof: Vec<u32>,
     pub ydof: Vec<u32>,
-    pub faces: Vec<DofFace>,
+    /// the face indices `(i, j)` of each unknown (8 bytes, not the 24 of a [`DofFace`])
+    ij: Vec<[u32; 2]>,
+    /// the number of x-face unknowns
+    n_x: usize,
 }
 
 impl FaceDofs {
@@ -49,8 +53,8 @@ impl FaceDofs {
         let mut pos = Vec::with_capacity(phases * self.n());
         let mut comp = Vec::with_capacity(phases * self.n());
         for ph in 0..phases as u32 {
-            for f in &self.faces {
-                let (c, p, k) = match *f {
+            for f in self.faces() {
+                let (c, p, k) = match f {
                     DofFace::X { i, j } => {
                         (j * nx + i.min(nx - 1), [grid.x.node(i), grid.y.c(j)], 0)
                     }
@@ -73,7 +77,7 @@ impl FaceDofs {
         let (nx, ny, nfx) = (grid.nx(), grid.ny(), grid.nfx());
         let mut xdof = vec![NO_DOF; grid.n_xfaces()];
         let mut ydof = vec![NO_DOF; grid.n_yfaces()];
-        let mut faces = Vec::new();
+        let mut ij = Vec::new();
         for j in 0..ny {
             for i in 0..nfx {
                 let unknown = if grid.x.periodic() {
@@ -86,11 +90,12 @@ impl FaceDofs {
                     true
                 };
                 if unknown {
-                    xdof[grid.xface(i, j)] = faces.len() as u32;
-                    faces.push(DofFace::X { i, j });
+                    xdof[grid.xface(i, j)] = ij.len() as u32;
+                    ij.push([i as u32, j as u32]);
                 }
             }
         }
+        let n_x = ij.len();
         for j in 0..=ny {
             for i in 0..nx {
                 let unknown = if j == 0 {
@@ -101,22 +106,46 @@ impl FaceDofs {
                     true
                 };
                 if unknown {
-                    ydof[grid.yface(i, j)] = faces.len() as u32;
-                    faces.push(DofFace::Y { i, j });
+                    ydof[grid.yface(i, j)] = ij.len() as u32;
+                    ij.push([i as u32, j as u32]);
                 }
             }
         }
-        Self { xdof, ydof, faces }
+        Self {
+            xdof,
+            ydof,
+            ij,
+            n_x,
+        }
     }
     #[inline]
     pub fn n(&self) -> usize {
-        self.faces.len()
+        self.ij.len()
+    }
+    /// The number of x-face unknowns (numbered `0..n_x()`).
+    #[inline]
+    pub fn n_x(&self) -> usize {
+        self.n_x
+    }
+    /// The face of unknown `d`.
+    #[inline]
+    pub fn face(&self, d: usize) -> DofFace {
+        let [i, j] = self.ij[d];
+        let (i, j) = (i as usize, j as usize);
+        if d < self.n_x {
+            DofFace::X { i, j }
+        } else {
+            DofFace::Y { i, j }
+        }
+    }
+    /// The faces of the unknowns, in their order.
+    pub fn faces(&self) -> impl ExactSizeIterator<Item = DofFace> + '_ {
+        (0..self.n()).map(|d| self.face(d))
     }
     /// Gather the unknowns from a face velocity.
     pub fn gather(&self, grid: &Grid, u: &FaceVelocity) -> Vec<f64> {
-        self.faces
-            .iter()
-            .map(|f| match *f {
+        self.faces()
+            .map(|f| match f {
                 DofFace::X { i, j } => u.x[grid.xface(i, j)],
                 DofFace::Y { i, j } => u.y[grid.yface(i, j)],
             })
@@ -124,8 +153,8 @@ impl FaceDofs {
     }
     /// Scatter unknowns into a face velocity (walls keep their values).
     pub fn scatter(&self, grid: &Grid, vals: &[f64], u: &mut FaceVelocity) {
-        for (d, f) in self.faces.iter().enumerate() {
-            match *f {
+        for (d, f) in self.faces().enumerate() {
+            match f {
                 DofFace::X { i, j } => u.x[grid.xface(i, j)] = vals[d],
                 DofFace::Y { i, j } => u.y[grid.yface(i, j)] = vals[d],
             }
@@ -133,9 +162,8 @@ impl FaceDofs {
     }
     /// Gather two face fields into the unknown ordering.
     pub fn gather_fields(&self, grid: &Grid, x: &XFaceField, y: &YFaceField) -> Vec<f64> {
-        self.faces
-            .iter()
-            .map(|f| match *f {
+        self.faces()
+            .map(|f| match f {
                 DofFace::X { i, j } => x[grid.xface(i, j)],
                 DofFace::Y { i, j } => y[grid.yface(i, j)],
             })
@@ -190,8 +218,8 @@ impl FaceGeometry {
             ],
         };
         let cell = |c: Option<usize>| c.map_or(NO_CELL, |c| c as u32);
-        for (d, f) in dofs.faces.iter().enumerate() {
-            match *f {
+        for (d, f) in dofs.faces().enumerate() {
+            match f {
                 DofFace::X { i, j } => {
                     g.length[d] = grid.y.w(j);
                     g.volume[d] = grid.xface_area(i, j);

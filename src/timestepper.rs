@@ -211,17 +211,12 @@ impl Stepper {
         let dofs = Arc::new(FaceDofs::new(g, &model.bc));
         let geo = FaceGeometry::new(g, &model.bc, &dofs);
         let strain = Arc::new(StrainOperator::new(g, &model.bc, &dofs));
-        let nxd = dofs
-            .faces
-            .iter()
-            .take_while(|f| matches!(f, DofFace::X { .. }))
-            .count();
+        let nxd = dofs.n_x();
         let split = (num.viscous_coupling == ViscousCoupling::Split).then_some(nxd);
         let visc = ViscousOperator::new(g, &dofs, &strain, StressForm::FULL, split);
         let press = PressureOperator::new(&geo, g.ncells(), model.bc.has_outlet());
         let g_dof = dofs
-            .faces
-            .iter()
+            .faces()
             .map(|f| match f {
                 DofFace::X { .. } => model.gravity[0],
                 DofFace::Y { .. } => model.gravity[1],
@@ -249,9 +244,8 @@ impl Stepper {
         if num.nested_dissection {
             let d = Arc::clone(&dofs);
             mom_solver.set_coordinates(move || {
-                d.faces
-                    .iter()
-                    .map(|f| match *f {
+                d.faces()
+                    .map(|f| match f {
                         DofFace::X { i, j } => [i as f64, j as f64 + 0.5],
                         DofFace::Y { i, j } => [i as f64 + 0.5, j as f64],
                     })

@@ -512,7 +512,7 @@ impl TwoPhaseStepper {
         let g = &model.grid;
         let dofs = Arc::new(FaceDofs::new(g, &model.solid_bc));
         let dofs_f = FaceDofs::new(g, &model.fluid_bc);
-        if dofs_f.faces != dofs.faces {
+        if dofs_f != *dofs {
             return Err(Error::Other(
                 "walls: the solid and fluid walls number different velocity unknowns".into(),
             ));
@@ -565,8 +565,7 @@ impl TwoPhaseStepper {
         let press = TwoFieldProjection::new(&geo, g.ncells(), model.solid_bc.has_outlet());
         let ph = &model.phys;
         let g_dof = dofs
-            .faces
-            .iter()
+            .faces()
             .map(|f| match f {
                 DofFace::X { .. } if ph.tilted_tank => {
                     [model.gravity[0] * (1.0 - ph.rho_f / ph.rho_s), 0.0]
@@ -652,7 +651,7 @@ impl TwoPhaseStepper {
         (0..self.dofs.n())
             .map(|d| {
                 let (mut m, mut v) = (0.0, 0.0);
-                let y_face = matches!(self.dofs.faces[d], DofFace::Y { .. });
+                let y_face = matches!(self.dofs.face(d), DofFace::Y { .. });
                 for (c, upper) in [(self.geo.low(d), true), (self.geo.high(d), false)] {
                     let Some(c) = c else { continue };
                     let a = 0.5 * g.area(c % g.nx(), c / g.nx());
@@ -1588,7 +1587,7 @@ mod tests {
         assert!((lo[0] - phi_c).abs() < 1e-15 && (hi[0] - (0.6 - phi_c)).abs() < 1e-15);
         let faces = st.face_grains(&layer);
         let plain = st.face_phi(&layer);
-        for (d, f) in st.dofs.faces.iter().enumerate() {
+        for (d, f) in st.dofs.faces().enumerate() {
             if let DofFace::Y { j: 1, .. } = f {
                 assert!(
                     (faces[d] - 0.5 * (0.6 - phi_c)).abs() < 1e-15,
