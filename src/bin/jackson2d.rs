@@ -191,7 +191,25 @@ fn analyse(
     Ok(())
 }
 
+/// One malloc arena for the whole process (glibc; unless `MALLOC_ARENA_MAX` is set). glibc gives
+/// each thread that allocates its own arena, and the rayon worker's (the multigrid set-up's
+/// scratch, faer's parallel factorisation) holds freed memory the main thread's cannot reuse:
+/// peak RSS of the dry collapse at 94,080 cells 163 -> 156 MB with the multigrid, 354 -> 340 MB
+/// with the factor, CPU time unchanged within the noise (validation/benchmarks/README.md,
+/// "Memory trims, fourth session"). The threads allocate little inside their loops, so the shared
+/// arena's lock is not contended.
+fn one_malloc_arena() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if std::env::var_os("MALLOC_ARENA_MAX").is_none() {
+        // SAFETY: mallopt only sets an allocator parameter; called before any thread starts.
+        unsafe {
+            libc::mallopt(libc::M_ARENA_MAX, 1);
+        }
+    }
+}
+
 fn main() -> ExitCode {
+    one_malloc_arena();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run {
