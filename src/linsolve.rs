@@ -351,6 +351,11 @@ pub enum Precond {
     /// ([`crate::amg`]); the hierarchy is reused over solves like `cholesky`'s factor. Memory and
     /// work linear in the unknowns.
     Amg,
+    /// `cholesky` while its factor's values fit in `factor_limit_mb` (decided from the symbolic
+    /// analysis at the first solve, before any numeric work), `amg` above; a multigrid solve that
+    /// fails with a fresh hierarchy (a floating plug at a viscosity contrast of 1e6: the
+    /// hierarchy misses its rigid modes) switches the solver to the factor for the rest of the run.
+    Auto,
 }
 
 impl Precond {
@@ -361,6 +366,19 @@ impl Precond {
             Precond::Cholesky | Precond::BlockCholesky | Precond::Amg
         )
     }
+
+    /// The name a scene gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Precond::Cholesky => "cholesky",
+            Precond::Direct => "direct",
+            Precond::BlockCholesky => "block_cholesky",
+            Precond::Ic0 => "ic0",
+            Precond::Jacobi => "jacobi",
+            Precond::Amg => "amg",
+            Precond::Auto => "auto",
+        }
+    }
 }
 
 /// The speed of the multigrid set-up (sparse products: indirect, with markers) per counted
@@ -368,6 +386,10 @@ impl Precond {
 /// thread, 12 set-ups and 185 iterations of the momentum system: 2.1e8 against 4.3e8 counted
 /// operations per second; validation/benchmarks/README.md, multigrid).
 const AMG_SETUP_SPEED_RATIO: f64 = 0.5;
+
+/// The default `factor_limit_mb` of `auto`: see [`Precond::Auto`] and
+/// validation/benchmarks/README.md ("precond = auto").
+pub const DEFAULT_FACTOR_LIMIT_MB: f64 = 64.0;
 
 /// Parameters of one family of solves.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -389,6 +411,8 @@ pub struct SolverParams {
     pub factorisation: Factorisation,
     /// with `amg`: the hierarchy's parameters
     pub amg: AmgParams,
+    /// with `auto`: the largest Cholesky factor (its values, MB) kept; a larger one means `amg`
+    pub factor_limit_mb: f64,
 }
 
 /// Which sparse Cholesky kernel faer uses.
@@ -425,6 +449,7 @@ impl Default for SolverParams {
             cost_cutoff: true,
             factorisation: Factorisation::Supernodal,
             amg: AmgParams::default(),
+            factor_limit_mb: DEFAULT_FACTOR_LIMIT_MB,
         }
     }
 }
@@ -444,6 +469,8 @@ pub struct SolveInfo {
     pub backward_error: f64,
     /// a numeric factorisation was computed for this solve
     pub factorised: bool,
+    /// preconditioned by the multigrid
+    pub multigrid: bool,
     /// wall seconds in factorisation and in the Krylov iterations
     pub factor_seconds: f64,
     pub solve_seconds: f64,
@@ -480,6 +507,12 @@ pub struct SolverStats {
     pub max_rel_residual: f64,
     #[serde(flatten)]
     pub roundoff: RoundoffStats,
+    /// solves preconditioned by the multigrid
+    #[serde(default)]
+    pub multigrid_solves: u64,
+    /// with `auto`: switches from the multigrid to the factor after a failed solve
+    #[serde(default)]
+    pub precond_switches: u64,
 }
 
 /// The solves accepted at the round-off floor ([`SolveInfo::roundoff`]): how many, their largest
@@ -516,10 +549,13 @@ impl SolverStats {
             solve_seconds: self.solve_seconds + o.solve_seconds,
             max_rel_residual: self.max_rel_residual.max(o.max_rel_residual),
             roundoff: self.roundoff.merged(&o.roundoff),
+            multigrid_solves: self.multigrid_solves + o.multigrid_solves,
+            precond_switches: self.precond_switches + o.precond_switches,
         }
     }
     fn add(&mut self, info: &SolveInfo) {
         self.solves += 1;
+        self.multigrid_solves += info.multigrid as u64;
         self.iterations += info.iterations as u64;
         self.factorisations += info.factorised as u64;
         self.factor_seconds += info.factor_seconds;
@@ -547,9 +583,11 @@ impl SolverStats {
 #[derive(Debug)]
 struct BlockFactor {
     start: usize,
-    sub: SpdMatrix,
-    /// slot in the full matrix's values of each of `sub`'s values
-    map: Vec<usize>,
+    n: usize,
+    /// the block's matrix and the slot in the full matrix's values of each of its values; none
+    /// for a block that is the whole matrix, factorised from the operator itself (a copy and its
+    /// map were 12 + 8 bytes a stored entry: 35 MB beside the factor at 94,080 cells)
+    sub: Option<(SpdMatrix, Vec<usize>)>,
     symbolic: std::sync::Arc<SymbolicCholesky<u32>>,
     values: Vec<f64>,
 }
@@ -565,8 +603,7 @@ struct CholFactor {
 impl CholFactor {
     fn solve_in_place(&self, mut rhs: MatMut<'_, f64>, par: Par, stack: &mut MemStack) {
         for b in &self.blocks {
-            let part =
-                faer::reborrow::ReborrowMut::rb_mut(&mut rhs).subrows_mut(b.start, b.sub.n());
+            let part = faer::reborrow::ReborrowMut::rb_mut(&mut rhs).subrows_mut(b.start, b.n);
             faer::sparse::linalg::cholesky::LltRef::new(&b.symbolic, &b.values)
                 .solve_in_place_with_conj(Conj::No, part, par, stack);
         }
@@ -873,6 +910,8 @@ pub struct SpdSolver {
     /// work of the first solve after the last refresh: a multigrid solve takes its iterations
     /// (10-60) even with a fresh hierarchy, and a reused one is judged against that
     fresh_w: f64,
+    /// with `auto`: the preconditioner chosen (`cholesky` or `amg`), once decided
+    auto_choice: Option<Precond>,
     pub stats: SolverStats,
 }
 
@@ -894,8 +933,73 @@ impl SpdSolver {
             factor_w: 0.0,
             iter_w: 0.0,
             fresh_w: 0.0,
+            auto_choice: None,
             stats: SolverStats::default(),
         }
+    }
+
+    /// The preconditioner in use: the configured one, or what `auto` chose (`auto` itself
+    /// before the first solve).
+    pub fn precond(&self) -> Precond {
+        match (self.params.precond, self.auto_choice) {
+            (Precond::Auto, Some(p)) => p,
+            (p, _) => p,
+        }
+    }
+
+    /// The values of the Cholesky factor of `a` (with this solver's ordering) in MB, from its
+    /// symbolic analysis alone.
+    fn factor_mb(&self, a: &SpdMatrix) -> Result<f64> {
+        let sym = self.symbolic_factor(a, None)?;
+        Ok(sym.len_val() as f64 * 8.0 / 1e6)
+    }
+
+    /// The symbolic Cholesky factorisation of the block `sub` (at `start` in the unknowns'
+    /// positions `coords`, if any: nested dissection; else AMD).
+    fn symbolic_factor(
+        &self,
+        sub: &SpdMatrix,
+        coords: Option<(&[[f64; 2]], usize)>,
+    ) -> Result<SymbolicCholesky<u32>> {
+        let owned;
+        let coords = match (coords, &self.coords) {
+            (Some(c), _) => Some(c),
+            (None, Some(make)) => {
+                owned = make();
+                Some((&owned[..], 0))
+            }
+            (None, None) => None,
+        };
+        let perm = coords.map(|(c, start)| {
+            let fwd: Vec<u32> = nested_dissection(sub, &c[start..start + sub.n()])
+                .into_iter()
+                .map(|v| v as u32)
+                .collect();
+            let mut inv = vec![0u32; fwd.len()];
+            for (new, &old) in fwd.iter().enumerate() {
+                inv[old as usize] = new as u32;
+            }
+            (fwd, inv)
+        });
+        let ordering = match &perm {
+            Some((fwd, inv)) => {
+                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, inv, sub.n()))
+            }
+            None => SymmetricOrdering::Amd,
+        };
+        factorize_symbolic_cholesky(
+            sub.as_faer().symbolic(),
+            Side::Lower,
+            ordering,
+            CholeskySymbolicParams {
+                supernodal_flop_ratio_threshold: self.params.supernodal_threshold(),
+                ..Default::default()
+            },
+        )
+        .map_err(|e| Error::Solve {
+            system: self.name,
+            message: format!("{e:?}"),
+        })
     }
 
     /// Give the positions of the unknowns (a function that makes them), so that the
@@ -949,10 +1053,19 @@ impl SpdSolver {
     }
 
     fn factorise(&mut self, a: &SpdMatrix) -> Result<()> {
-        match self.params.precond {
+        if self.params.precond == Precond::Auto && self.auto_choice.is_none() {
+            let mb = self.factor_mb(a)?;
+            self.auto_choice = Some(if mb <= self.params.factor_limit_mb {
+                Precond::Cholesky
+            } else {
+                Precond::Amg
+            });
+        }
+        match self.precond() {
+            Precond::Auto => unreachable!("auto is resolved above"),
             Precond::Cholesky | Precond::Direct | Precond::BlockCholesky => {
                 let ranges: Vec<(usize, usize)> =
-                    if self.params.precond == Precond::BlockCholesky && !self.blocks.is_empty() {
+                    if self.precond() == Precond::BlockCholesky && !self.blocks.is_empty() {
                         self.blocks.clone()
                     } else {
                         vec![(0, a.n())]
@@ -967,50 +1080,28 @@ impl SpdSolver {
                 let mut coords: Option<Vec<[f64; 2]>> = None;
                 for &(start, end) in &ranges {
                     let prev = old_blocks.as_mut().and_then(|it| it.next());
-                    let (mut sub, map, symbolic, mut values) = match prev {
-                        Some(b) => (b.sub, b.map, b.symbolic, b.values),
+                    let whole = start == 0 && end == a.n();
+                    let (mut sub, symbolic, mut values) = match prev {
+                        Some(b) => (b.sub, b.symbolic, b.values),
                         None => {
-                            let (sub, map) = principal_block(a, start, end);
-                            let perm = self.coords.as_ref().map(|make| {
-                                let c = coords.get_or_insert_with(|| make());
-                                let fwd: Vec<u32> = nested_dissection(&sub, &c[start..end])
-                                    .into_iter()
-                                    .map(|v| v as u32)
-                                    .collect();
-                                let mut inv = vec![0u32; fwd.len()];
-                                for (new, &old) in fwd.iter().enumerate() {
-                                    inv[old as usize] = new as u32;
-                                }
-                                (fwd, inv)
-                            });
-                            let ordering = match &perm {
-                                Some((fwd, inv)) => SymmetricOrdering::Custom(
-                                    faer::perm::PermRef::new_checked(fwd, inv, sub.n()),
-                                ),
-                                None => SymmetricOrdering::Amd,
-                            };
-                            let sym = factorize_symbolic_cholesky(
-                                sub.as_faer().symbolic(),
-                                Side::Lower,
-                                ordering,
-                                CholeskySymbolicParams {
-                                    supernodal_flop_ratio_threshold: self
-                                        .params
-                                        .supernodal_threshold(),
-                                    ..Default::default()
-                                },
-                            )
-                            .map_err(|e| Error::Solve {
-                                system: self.name,
-                                message: format!("{e:?}"),
-                            })?;
+                            let sub = (!whole).then(|| principal_block(a, start, end));
+                            if let Some(make) = &self.coords {
+                                coords.get_or_insert_with(|| make());
+                            }
+                            let sym = self.symbolic_factor(
+                                sub.as_ref().map_or(a, |s| &s.0),
+                                coords.as_deref().map(|c| (c, start)),
+                            )?;
                             let len = sym.len_val();
-                            (sub, map, std::sync::Arc::new(sym), vec![0.0; len])
+                            (sub, std::sync::Arc::new(sym), vec![0.0; len])
                         }
                     };
-                    for (k, &m) in map.iter().enumerate() {
-                        sub.values[k] = a.values[m];
+                    if let Some((m, map)) = &mut sub {
+                        for (k, &s) in map.iter().enumerate() {
+                            m.values[k] = a.values[s];
+                        }
                     }
+                    let block = sub.as_ref().map_or(a, |s| &s.0);
                     let par = Self::par();
                     let req =
                         symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default());
@@ -1018,7 +1109,7 @@ impl SpdSolver {
                     symbolic
                         .factorize_numeric_llt(
                             &mut values,
-                            sub.as_faer(),
+                            block.as_faer(),
                             Side::Lower,
                             LltRegularization::default(),
                             par,
@@ -1031,8 +1122,8 @@ impl SpdSolver {
                         })?;
                     blocks.push(BlockFactor {
                         start,
+                        n: end - start,
                         sub,
-                        map,
                         symbolic,
                         values,
                     });
@@ -1056,13 +1147,23 @@ impl SpdSolver {
                     .near_null
                     .as_ref()
                     .map_or_else(NearNull::default, |f| f());
-                let m = Amg::new(&view, &near_null, &self.params.amg).map_err(|e| match e {
-                    Error::Solve { message, .. } => Error::Solve {
-                        system: self.name,
-                        message: format!("multigrid set-up: {message}"),
-                    },
-                    e => e,
-                })?;
+                let m = match Amg::new(&view, &near_null, &self.params.amg) {
+                    Ok(m) => m,
+                    Err(_) if self.auto_choice == Some(Precond::Amg) => {
+                        // `auto`: the factor instead, from now on
+                        drop(near_null);
+                        self.auto_choice = Some(Precond::Cholesky);
+                        self.stats.precond_switches += 1;
+                        return self.factorise(a);
+                    }
+                    Err(Error::Solve { message, .. }) => {
+                        return Err(Error::Solve {
+                            system: self.name,
+                            message: format!("multigrid set-up: {message}"),
+                        });
+                    }
+                    Err(e) => return Err(e),
+                };
                 self.factor_w = m.setup_work() / AMG_SETUP_SPEED_RATIO;
                 self.iter_w = m.cycle_work() + (a.nnz() + 5 * a.n()) as f64;
                 self.precond = PrecondState::Amg(m);
@@ -1213,7 +1314,7 @@ impl SpdSolver {
         let tol = self.params.rel_tol;
         let mut refreshed = false;
         if self.stale
-            || self.params.precond == Precond::Direct
+            || self.precond() == Precond::Direct
             || matches!(self.precond, PrecondState::None)
         {
             let t0 = Instant::now();
@@ -1224,13 +1325,15 @@ impl SpdSolver {
         }
         let x0: Vec<f64> = x.to_vec();
         let mut refactor_in_loop = 0.0;
+        // iterations spent by a multigrid that `auto` then replaced by the factor
+        let mut before_switch = 0;
         let t0 = Instant::now();
         loop {
             // a reused factor gets at most `refactor_iters` iterations: past that, refactorising
             // and solving again is cheaper than iterating on (measured: a stale factor at a
             // moving pile surface can need 800 iterations, each one a pair of triangular solves)
-            let reused = !refreshed && self.params.precond.reusable();
-            let cap = if reused && self.params.precond == Precond::Amg {
+            let reused = !refreshed && self.precond().reusable();
+            let cap = if reused && self.precond() == Precond::Amg {
                 // a reused hierarchy may take the iterations of a set-up and a fresh solve
                 let even = if self.params.cost_cutoff && self.iter_w > 0.0 {
                     ((self.factor_w + self.fresh_w) / self.iter_w).ceil() as usize
@@ -1251,7 +1354,7 @@ impl SpdSolver {
             } else {
                 self.params.max_iters
             };
-            let budget = cap.saturating_sub(info.iterations).max(1);
+            let budget = cap.saturating_sub(info.iterations - before_switch).max(1);
             let res = self.cg(a, b, x, 0.5 * tol, budget);
             let (iters, failed) = match res {
                 Ok(k) => (k, false),
@@ -1279,8 +1382,22 @@ impl SpdSolver {
                     break;
                 }
             }
-            let out_of_budget = failed || info.iterations >= cap;
+            let out_of_budget = failed || info.iterations - before_switch >= cap;
             if out_of_budget || !x.iter().all(|v| v.is_finite()) {
+                if refreshed && self.auto_choice == Some(Precond::Amg) {
+                    // `auto`: a fresh hierarchy failed; the factor from now on
+                    self.auto_choice = Some(Precond::Cholesky);
+                    self.stats.precond_switches += 1;
+                    self.precond = PrecondState::None;
+                    let tf = Instant::now();
+                    self.factorise(a)?;
+                    let f = tf.elapsed().as_secs_f64();
+                    info.factor_seconds += f;
+                    refactor_in_loop += f;
+                    before_switch = info.iterations;
+                    x.copy_from_slice(&x0);
+                    continue;
+                }
                 if refreshed {
                     info.solve_seconds += t0.elapsed().as_secs_f64() - refactor_in_loop;
                     self.stats.add(&info);
@@ -1311,21 +1428,22 @@ impl SpdSolver {
             // CG's recursive residual converged but the true one did not: restart from x
         }
         info.solve_seconds += t0.elapsed().as_secs_f64() - refactor_in_loop;
-        // the work of this solve's iterations
-        let solve_w = info.iterations as f64 * self.iter_w;
-        if self.params.precond.reusable() {
+        info.multigrid = self.precond() == Precond::Amg;
+        // the work of this solve's iterations (with the preconditioner that converged)
+        let solve_w = (info.iterations - before_switch) as f64 * self.iter_w;
+        if self.precond().reusable() {
             self.solves_done += 1;
             // amortised refresh: the cost per solve since the last factorisation, (F + S) / n, is
             // smallest when the factor is refreshed as soon as one solve costs more than that mean
             if info.factorised {
-                if refactor_in_loop > 0.0 {
+                if refactor_in_loop > 0.0 && before_switch == 0 {
                     // the reused factor was cut off: the operator drifts fast, so factorise
                     // directly for a while (16, 32, 64, ... solves while reuse keeps failing)
                     self.direct_span = (2 * self.direct_span).clamp(16, 256);
                     self.direct_until = self.solves_done + self.direct_span;
                 }
                 self.cycle = (self.factor_w + solve_w, 1);
-                if refactor_in_loop == 0.0 {
+                if refactor_in_loop == 0.0 || before_switch > 0 {
                     self.fresh_w = solve_w;
                 }
                 self.stale = self.solves_done < self.direct_until;
@@ -1345,7 +1463,7 @@ impl SpdSolver {
                 }
             }
             // (a multigrid solve is judged by its cost alone: it takes its iterations even fresh)
-            if info.iterations > self.params.refactor_iters && self.params.precond != Precond::Amg {
+            if info.iterations > self.params.refactor_iters && self.precond() != Precond::Amg {
                 self.stale = true;
             }
         }

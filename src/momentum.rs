@@ -768,6 +768,89 @@ mod tests {
         }
     }
 
+    /// `precond = "auto"` on the floating plug: with a limit above the factor's size it takes
+    /// the factor, below it the multigrid; at a contrast of 1e6, where the multigrid's CG stalls
+    /// above the tolerance, it switches to the factor within the solve and gives the direct
+    /// solution, and stays with the factor.
+    #[test]
+    fn auto_takes_the_factor_or_the_multigrid_and_falls_back_on_a_stiff_plug() {
+        use crate::linsolve::{Precond, SolverParams, SpdSolver};
+        let mut bc = Boundaries::closed_box();
+        bc.top = Wall::Outlet {
+            pressure: 0.0,
+            load: None,
+        };
+        let n = 48;
+        let (g, dofs, s) = setup(n, bc, false);
+        let h = 1.0 / n as f64;
+        let rhs: Vec<f64> = dofs
+            .faces()
+            .map(|f| match f {
+                DofFace::X { j, .. } => h * h * (g.y.c(j) - 0.4),
+                DofFace::Y { i, .. } => -h * h * (1.0 + g.x.c(i) - 0.5),
+            })
+            .collect();
+        for (contrast, limit, chosen, switches) in [
+            (1.0, 1e3, Precond::Cholesky, 0),
+            (1.0, 0.0, Precond::Amg, 0),
+            (1e6, 0.0, Precond::Cholesky, 1),
+        ] {
+            let mut op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL, None);
+            let eta_c = CellField::from_fn(&g, |x, y| {
+                if (x - 0.5).powi(2) + (y - 0.4).powi(2) < 0.09 {
+                    contrast
+                } else {
+                    1.0
+                }
+            });
+            let eta_n = crate::operators::interp_c2n(&g, &eta_c);
+            let m: Vec<f64> = vec![1e-4 * h * h; dofs.n()];
+            op.assemble(&m, &eta_c, &eta_n, None, 1.0);
+            let solver = |precond| {
+                let mut solver = SpdSolver::new(
+                    "plug",
+                    SolverParams {
+                        precond,
+                        rel_tol: 1e-8,
+                        max_iters: 400,
+                        factor_limit_mb: limit,
+                        ..Default::default()
+                    },
+                );
+                let nn = dofs.near_null(&g, 1);
+                solver.set_near_null(move || nn.clone());
+                solver
+            };
+            let mut direct = solver(Precond::Direct);
+            let mut xd = vec![0.0; dofs.n()];
+            direct.solve(&op.matrix, &rhs, &mut xd).unwrap();
+            let mut auto = solver(Precond::Auto);
+            assert_eq!(auto.precond(), Precond::Auto);
+            let mut x = vec![0.0; dofs.n()];
+            let info = auto.solve(&op.matrix, &rhs, &mut x).unwrap();
+            assert!(info.rel_residual <= 1e-8 || info.roundoff, "{info:?}");
+            assert_eq!(
+                auto.precond(),
+                chosen,
+                "contrast {contrast:e}, limit {limit}"
+            );
+            assert_eq!(auto.stats.precond_switches, switches);
+            assert_eq!(info.multigrid, chosen == Precond::Amg);
+            let scale = xd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = x
+                .iter()
+                .zip(&xd)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+                / scale;
+            assert!(err < 1e-6, "contrast {contrast:e}: difference {err:e}");
+            // the next solve keeps the choice
+            let info = auto.solve(&op.matrix, &rhs, &mut x).unwrap();
+            assert_eq!(auto.precond(), chosen);
+            assert_eq!(auto.stats.precond_switches, switches);
+            assert!(info.rel_residual <= 1e-8 || info.roundoff);
+        }
+    }
+
     #[test]
     fn operator_is_symmetric_positive_for_every_form() {
         let mut bc = Boundaries::closed_box();

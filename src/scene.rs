@@ -1412,6 +1412,14 @@ fn check_solver(f: &Path, key: &str, p: &SolverParams) -> Result<()> {
     if p.max_iters == 0 {
         return Err(value_err(f, &format!("{key}.max_iters"), 0, "must be >= 1"));
     }
+    if !(p.factor_limit_mb >= 0.0 && p.factor_limit_mb.is_finite()) {
+        return Err(value_err(
+            f,
+            &format!("{key}.factor_limit_mb"),
+            p.factor_limit_mb,
+            "must be a finite number >= 0 (MB)",
+        ));
+    }
     if let Some((k, allowed)) = p.amg.invalid() {
         let v = match k {
             "strength" => p.amg.strength.to_string(),

@@ -78,6 +78,17 @@ pub struct Summary {
     pub pressure_iters_per_solve: f64,
     pub momentum_factorisations: u64,
     pub pressure_factorisations: u64,
+    /// the preconditioner of each system at the end of the run (what `precond = "auto"` chose)
+    #[serde(default)]
+    pub momentum_precond: String,
+    #[serde(default)]
+    pub pressure_precond: String,
+    /// solves preconditioned by the multigrid (both systems)
+    #[serde(default)]
+    pub multigrid_solves: u64,
+    /// `auto`'s switches from the multigrid to the factor after a failed solve (both systems)
+    #[serde(default)]
+    pub precond_switches: u64,
     #[serde(deserialize_with = "nan_if_null")]
     pub momentum_solve_s: f64,
     #[serde(deserialize_with = "nan_if_null")]
@@ -107,6 +118,21 @@ impl Summary {
     /// The round-off-accepted solves of the momentum and pressure solvers together.
     pub fn set_roundoff(&mut self, ms: &SolverStats, ps: &SolverStats) {
         self.roundoff = ms.roundoff.merged(&ps.roundoff);
+    }
+
+    /// The preconditioners in use at the end (with `auto`, what it chose) and, over the whole
+    /// run, the multigrid's solves and `auto`'s switches.
+    pub fn set_preconds(
+        &mut self,
+        mom: &crate::linsolve::SpdSolver,
+        press: &crate::linsolve::SpdSolver,
+        ms: &SolverStats,
+        ps: &SolverStats,
+    ) {
+        self.momentum_precond = mom.precond().name().into();
+        self.pressure_precond = press.precond().name().into();
+        self.multigrid_solves = ms.multigrid_solves + ps.multigrid_solves;
+        self.precond_switches = ms.precond_switches + ps.precond_switches;
     }
 }
 
@@ -512,6 +538,7 @@ impl Runner<'_> {
         s.pressure_iters_per_solve = ps.mean_iterations();
         s.momentum_factorisations = ms.factorisations;
         s.pressure_factorisations = ps.factorisations;
+        s.set_preconds(&self.stepper.mom_solver, &self.stepper.p_solver, &ms, &ps);
         s.momentum_solve_s = ms.solve_seconds;
         s.momentum_factor_s = ms.factor_seconds;
         s.pressure_solve_s = ps.solve_seconds;

@@ -538,6 +538,7 @@ fn finish(
     let ps = before.pressure.merged(&st.p_solver.stats);
     summary.momentum_factorisations = ms.factorisations;
     summary.pressure_factorisations = ps.factorisations;
+    summary.set_preconds(&st.mom_solver, &st.p_solver, &ms, &ps);
     summary.momentum_solve_s = ms.solve_seconds;
     summary.momentum_factor_s = ms.factor_seconds;
     summary.pressure_solve_s = ps.solve_seconds;
