@@ -1258,7 +1258,8 @@ impl Amg {
 
     /// One V-cycle applied to `b`, on the hierarchy of the operator `a0` (the matrix it was
     /// built from, or one with the same pattern: a reused hierarchy smooths with the current
-    /// operator and its current diagonal).
+    /// operator and its current diagonal). The tests' entry; [`pcg`] makes its [`Fine`] once.
+    #[cfg(test)]
     pub(crate) fn apply_to(&self, a0: CsrView<'_>, b: &[f64], x: &mut [f64]) {
         self.apply_fine(&Fine::new(a0), b, x);
     }
@@ -1330,9 +1331,12 @@ pub(crate) fn pcg(
     // `MAX_RESTARTS` times
     const MAX_RESTARTS: usize = 8;
     let mut restarts = 0;
+    // the finest level's current inverse diagonal, once per solve (made at every iteration it
+    // was 4 % of a multigrid run: a search for the diagonal in every row)
+    let fine = Fine::new(a);
     let precondition =
         |r: &[f64], z: &mut [f64], restarts: &mut usize| -> std::result::Result<f64, PcgFailure> {
-            m.apply_to(a, r, z);
+            m.apply_fine(&fine, r, z);
             let rz = dot(r, z);
             if rz > 0.0 {
                 return Ok(rz);
@@ -1342,8 +1346,8 @@ pub(crate) fn pcg(
                 return Err(PcgFailure::Breakdown("preconditioner"));
             }
             for (i, zi) in z.iter_mut().enumerate() {
-                let d = a.diag(i);
-                *zi = if d > 0.0 { r[i] / d } else { r[i] };
+                let d = fine.inv_diag[i];
+                *zi = if d > 0.0 { r[i] * d } else { r[i] };
             }
             Ok(-dot(r, z))
         };
@@ -1352,6 +1356,7 @@ pub(crate) fn pcg(
     let mut rz = precondition(&r, &mut z, &mut restarts)?.abs();
     let mut p = z.clone();
     let mut q = vec![0.0; n];
+    let mut dr = vec![0.0; n];
     for it in 1..=max_iters {
         a.apply_columns(&p, &mut q);
         let pq = dot(&p, &q);
@@ -1363,7 +1368,6 @@ pub(crate) fn pcg(
         // robust to a preconditioner that is symmetric only to round-off (the V-cycle at a
         // viscosity contrast of 1e6 and more: its coarse rigid-body modes carry eigenvalues of
         // 1e-16 of the plug's, and the rounding of the rest is relative to them)
-        let mut dr = vec![0.0; n];
         for i in 0..n {
             x[i] += alpha * p[i];
             dr[i] = -alpha * q[i];
