@@ -83,6 +83,10 @@ impl Default for Numerics {
             momentum_solver: SolverParams::default(),
             pressure_solver: SolverParams {
                 rel_tol: 1e-10,
+                // `auto`'s budget for the factors of a run, 80 MB, a quarter of it for the
+                // pressure's (a fifth of the momentum's factor on the collapses: both switch at
+                // about 50,000 cells of the dry collapse)
+                factor_limit_mb: crate::linsolve::DEFAULT_FACTOR_LIMIT_MB / 4.0,
                 ..SolverParams::default()
             },
             picard_max_iters: 1,

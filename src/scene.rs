@@ -563,6 +563,34 @@ fn pathdiff(target: &Path, dir: &Path) -> String {
 }
 
 /// Apply `key=value` overrides to a parsed TOML document.
+/// The keys a scene's `[numerics.pressure_solver]` table leaves out take the pressure solver's
+/// defaults (`rel_tol` 1e-10, `factor_limit_mb` 16), not those of a solver table in general (the
+/// momentum's): serde's field defaults are the type's, so a table with `precond` alone (or a
+/// `--set numerics.pressure_solver.precond=...`) silently solved the pressure to 1e-9 before.
+fn fill_solver_defaults(doc: &mut toml::Table) {
+    let Some(toml::Value::Table(num)) = doc.get_mut("numerics") else {
+        return;
+    };
+    let defaults = crate::model::Numerics::default();
+    for (key, params) in [
+        ("momentum_solver", defaults.momentum_solver),
+        ("pressure_solver", defaults.pressure_solver),
+    ] {
+        let Some(toml::Value::Table(t)) = num.get_mut(key) else {
+            continue;
+        };
+        let Ok(toml::Value::Table(d)) = toml::Value::try_from(params) else {
+            continue;
+        };
+        for (k, v) in d {
+            // a nested table (`amg`) keeps serde's defaults for the keys it leaves out
+            if !v.is_table() {
+                t.entry(k).or_insert(v);
+            }
+        }
+    }
+}
+
 pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path) -> Result<()> {
     for o in overrides {
         let Some((key, raw)) = o.split_once('=') else {
@@ -642,6 +670,7 @@ impl Scene {
             },
             other => other,
         })?;
+        fill_solver_defaults(&mut doc);
         let spec: SceneFile =
             SceneFile::deserialize(toml::Value::Table(doc)).map_err(|e| serde_err(path, &e))?;
         let mesh = match (&spec.mesh.file, &spec.mesh.x, &spec.mesh.y) {
@@ -1595,6 +1624,36 @@ mod tests {
         assert_eq!(doc["c"]["d"].as_str(), Some("x"));
         assert_eq!(doc["e"].as_str(), Some("word"));
         assert!(apply_overrides(&mut doc, &["a.b.c=1".into()], Path::new("s.toml")).is_err());
+    }
+
+    /// A pressure-solver table (or a `--set` into one) that names only the preconditioner keeps
+    /// the pressure's own defaults for the rest, and a key it gives stays.
+    #[test]
+    fn a_partial_solver_table_keeps_its_systems_defaults() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("validation/dry_collapse/collapse_a0.5.toml");
+        let defaults = crate::model::Numerics::default();
+        let s = Scene::load(
+            &path,
+            &[
+                "numerics.pressure_solver.precond=\"amg\"".into(),
+                "numerics.momentum_solver.precond=\"auto\"".into(),
+                "numerics.momentum_solver.rel_tol=1e-7".into(),
+            ],
+        )
+        .unwrap();
+        let (p, m) = (
+            &s.spec.numerics.pressure_solver,
+            &s.spec.numerics.momentum_solver,
+        );
+        assert_eq!(p.precond, crate::linsolve::Precond::Amg);
+        assert_eq!(p.rel_tol, defaults.pressure_solver.rel_tol);
+        assert_eq!(p.factor_limit_mb, defaults.pressure_solver.factor_limit_mb);
+        assert_eq!(p.rel_tol, 1e-10);
+        assert_eq!(m.precond, crate::linsolve::Precond::Auto);
+        assert_eq!(m.rel_tol, 1e-7);
+        assert_eq!(m.factor_limit_mb, defaults.momentum_solver.factor_limit_mb);
+        assert!(p.factor_limit_mb < m.factor_limit_mb);
     }
 
     #[test]
