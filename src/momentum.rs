@@ -689,6 +689,70 @@ mod tests {
         }
     }
 
+    /// The floating plug of the solver tests on an `n x n` box with an open top: the viscous
+    /// operator with viscosity `contrast` times that around it in a disc and a mass term 1e-4 of
+    /// the viscous one, its load (gravity and a torque), and a solver of the given parameters
+    /// that knows the operator's near-null space.
+    struct Plug {
+        dofs: FaceDofs,
+        op: ViscousOperator,
+        rhs: Vec<f64>,
+        near_null: crate::amg::NearNull,
+    }
+
+    impl Plug {
+        fn new(n: usize, contrast: f64) -> Self {
+            let mut bc = Boundaries::closed_box();
+            bc.top = Wall::Outlet {
+                pressure: 0.0,
+                load: None,
+            };
+            let (g, dofs, s) = setup(n, bc, false);
+            let mut op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL, None);
+            let eta_c = CellField::from_fn(&g, |x, y| {
+                if (x - 0.5).powi(2) + (y - 0.4).powi(2) < 0.09 {
+                    contrast
+                } else {
+                    1.0
+                }
+            });
+            let eta_n = crate::operators::interp_c2n(&g, &eta_c);
+            let h = 1.0 / n as f64;
+            let m: Vec<f64> = vec![1e-4 * h * h; dofs.n()];
+            op.assemble(&m, &eta_c, &eta_n, None, 1.0);
+            let rhs: Vec<f64> = dofs
+                .faces()
+                .map(|f| match f {
+                    DofFace::X { j, .. } => h * h * (g.y.c(j) - 0.4),
+                    DofFace::Y { i, .. } => -h * h * (1.0 + g.x.c(i) - 0.5),
+                })
+                .collect();
+            let near_null = dofs.near_null(&g, 1);
+            Self {
+                dofs,
+                op,
+                rhs,
+                near_null,
+            }
+        }
+
+        fn solver(&self, params: crate::linsolve::SolverParams) -> crate::linsolve::SpdSolver {
+            let mut solver = crate::linsolve::SpdSolver::new("plug", params);
+            let nn = self.near_null.clone();
+            solver.set_near_null(move || nn.clone());
+            solver
+        }
+
+        /// The largest difference of `x` to `reference`, relative to `reference`'s largest value.
+        fn difference(x: &[f64], reference: &[f64]) -> f64 {
+            let scale = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            x.iter()
+                .zip(reference)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+                / scale
+        }
+    }
+
     /// The multigrid preconditioner on the viscous operator of a floating plug (viscosity `c`
     /// times that around it in a disc, a mass term 1e-4 of the viscous one) in a box with an
     /// open top, loaded by gravity and a torque, to a true relative residual of 1e-8. At
@@ -698,58 +762,24 @@ mod tests {
     /// is the direct factor's.
     #[test]
     fn multigrid_on_a_stiff_plug_matches_the_direct_solve() {
-        use crate::linsolve::{Precond, SolverParams, SpdSolver};
-        let mut bc = Boundaries::closed_box();
-        bc.top = Wall::Outlet {
-            pressure: 0.0,
-            load: None,
-        };
+        use crate::linsolve::{Precond, SolverParams};
         for contrast in [1.0, 1e2, 1e4] {
             let mut table = Vec::new();
             for n in [32, 64, 128] {
-                let (g, dofs, s) = setup(n, bc, false);
-                let mut op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL, None);
-                let eta_c = CellField::from_fn(&g, |x, y| {
-                    if (x - 0.5).powi(2) + (y - 0.4).powi(2) < 0.09 {
-                        contrast
-                    } else {
-                        1.0
-                    }
-                });
-                let eta_n = crate::operators::interp_c2n(&g, &eta_c);
-                let h = 1.0 / n as f64;
-                let m: Vec<f64> = vec![1e-4 * h * h; dofs.n()];
-                op.assemble(&m, &eta_c, &eta_n, None, 1.0);
-                let rhs: Vec<f64> = dofs
-                    .faces()
-                    .map(|f| match f {
-                        DofFace::X { j, .. } => h * h * (g.y.c(j) - 0.4),
-                        DofFace::Y { i, .. } => -h * h * (1.0 + g.x.c(i) - 0.5),
-                    })
-                    .collect();
+                let plug = Plug::new(n, contrast);
                 let solve = |precond| {
-                    let mut solver = SpdSolver::new(
-                        "plug",
-                        SolverParams {
-                            precond,
-                            rel_tol: 1e-8,
-                            ..Default::default()
-                        },
-                    );
-                    let nn = dofs.near_null(&g, 1);
-                    solver.set_near_null(move || nn.clone());
-                    let mut x = vec![0.0; dofs.n()];
-                    let info = solver.solve(&op.matrix, &rhs, &mut x).unwrap();
+                    let mut solver = plug.solver(SolverParams {
+                        precond,
+                        rel_tol: 1e-8,
+                        ..Default::default()
+                    });
+                    let mut x = vec![0.0; plug.dofs.n()];
+                    let info = solver.solve(&plug.op.matrix, &plug.rhs, &mut x).unwrap();
                     (x, info.iterations, solver.amg_shape())
                 };
                 let (xd, _, _) = solve(Precond::Direct);
                 let (xa, it, shape) = solve(Precond::Amg);
-                let scale = xd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-                let err = xa
-                    .iter()
-                    .zip(&xd)
-                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
-                    / scale;
+                let err = Plug::difference(&xa, &xd);
                 eprintln!(
                     "plug contrast {contrast:.0e}, {n}^2: {it} iterations, (depth, complexity) {shape:?}, difference {err:.1e}"
                 );
@@ -774,60 +804,30 @@ mod tests {
     /// solution, and stays with the factor.
     #[test]
     fn auto_takes_the_factor_or_the_multigrid_and_falls_back_on_a_stiff_plug() {
-        use crate::linsolve::{Precond, SolverParams, SpdSolver};
-        let mut bc = Boundaries::closed_box();
-        bc.top = Wall::Outlet {
-            pressure: 0.0,
-            load: None,
-        };
-        let n = 48;
-        let (g, dofs, s) = setup(n, bc, false);
-        let h = 1.0 / n as f64;
-        let rhs: Vec<f64> = dofs
-            .faces()
-            .map(|f| match f {
-                DofFace::X { j, .. } => h * h * (g.y.c(j) - 0.4),
-                DofFace::Y { i, .. } => -h * h * (1.0 + g.x.c(i) - 0.5),
-            })
-            .collect();
+        use crate::linsolve::{Precond, SolverParams};
         for (contrast, limit, chosen, switches) in [
             (1.0, 1e3, Precond::Cholesky, 0),
             (1.0, 0.0, Precond::Amg, 0),
             (1e6, 0.0, Precond::Cholesky, 1),
         ] {
-            let mut op = ViscousOperator::new(&g, &dofs, &s, StressForm::FULL, None);
-            let eta_c = CellField::from_fn(&g, |x, y| {
-                if (x - 0.5).powi(2) + (y - 0.4).powi(2) < 0.09 {
-                    contrast
-                } else {
-                    1.0
-                }
-            });
-            let eta_n = crate::operators::interp_c2n(&g, &eta_c);
-            let m: Vec<f64> = vec![1e-4 * h * h; dofs.n()];
-            op.assemble(&m, &eta_c, &eta_n, None, 1.0);
+            let plug = Plug::new(48, contrast);
+            let (dofs, op, rhs) = (&plug.dofs, &plug.op, &plug.rhs);
             let solver = |precond| {
-                let mut solver = SpdSolver::new(
-                    "plug",
-                    SolverParams {
-                        precond,
-                        rel_tol: 1e-8,
-                        max_iters: 400,
-                        factor_limit_mb: limit,
-                        ..Default::default()
-                    },
-                );
-                let nn = dofs.near_null(&g, 1);
-                solver.set_near_null(move || nn.clone());
-                solver
+                plug.solver(SolverParams {
+                    precond,
+                    rel_tol: 1e-8,
+                    max_iters: 400,
+                    factor_limit_mb: limit,
+                    ..Default::default()
+                })
             };
             let mut direct = solver(Precond::Direct);
             let mut xd = vec![0.0; dofs.n()];
-            direct.solve(&op.matrix, &rhs, &mut xd).unwrap();
+            direct.solve(&op.matrix, rhs, &mut xd).unwrap();
             let mut auto = solver(Precond::Auto);
             assert_eq!(auto.precond(), Precond::Auto);
             let mut x = vec![0.0; dofs.n()];
-            let info = auto.solve(&op.matrix, &rhs, &mut x).unwrap();
+            let info = auto.solve(&op.matrix, rhs, &mut x).unwrap();
             assert!(info.rel_residual <= 1e-8 || info.roundoff, "{info:?}");
             assert_eq!(
                 auto.precond(),
@@ -836,15 +836,10 @@ mod tests {
             );
             assert_eq!(auto.stats.precond_switches, switches);
             assert_eq!(info.multigrid, chosen == Precond::Amg);
-            let scale = xd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let err = x
-                .iter()
-                .zip(&xd)
-                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
-                / scale;
+            let err = Plug::difference(&x, &xd);
             assert!(err < 1e-6, "contrast {contrast:e}: difference {err:e}");
             // the next solve keeps the choice
-            let info = auto.solve(&op.matrix, &rhs, &mut x).unwrap();
+            let info = auto.solve(&op.matrix, rhs, &mut x).unwrap();
             assert_eq!(auto.precond(), chosen);
             assert_eq!(auto.stats.precond_switches, switches);
             assert!(info.rel_residual <= 1e-8 || info.roundoff);
