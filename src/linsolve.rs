@@ -353,8 +353,9 @@ pub enum Precond {
     Amg,
     /// `cholesky` while its factor's values fit in `factor_limit_mb` (decided from the symbolic
     /// analysis at the first solve, before any numeric work), `amg` above; a multigrid solve that
-    /// fails with a fresh hierarchy (a floating plug at a viscosity contrast of 1e6: the
-    /// hierarchy misses its rigid modes) switches the solver to the factor for the rest of the run.
+    /// fails with a fresh hierarchy (a floating plug at a viscosity contrast of 1e6, where its CG
+    /// stalls above the tolerance), or a failed set-up, switches the solver to the factor for the
+    /// rest of the run.
     Auto,
 }
 
