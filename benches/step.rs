@@ -428,6 +428,8 @@ fn delta(a: &SolverStats, b: &SolverStats) -> SolverStats {
         solve_seconds: b.solve_seconds - a.solve_seconds,
         max_rel_residual: b.max_rel_residual,
         roundoff: b.roundoff,
+        multigrid_solves: b.multigrid_solves - a.multigrid_solves,
+        precond_switches: b.precond_switches - a.precond_switches,
     }
 }
 
