@@ -884,6 +884,8 @@ type Source<T> = Box<dyn Fn() -> T + Send + Sync>;
 pub struct SpdSolver {
     name: &'static str,
     pub params: SolverParams,
+    /// the symbolic analysis of the whole operator that `auto`'s decision made, kept for the
+    /// first factorisation when it chose the factor (so the analysis is not done twice)
     symbolic: Option<std::sync::Arc<SymbolicCholesky<u32>>>,
     precond: PrecondState,
     stale: bool,
@@ -946,13 +948,6 @@ impl SpdSolver {
             (Precond::Auto, Some(p)) => p,
             (p, _) => p,
         }
-    }
-
-    /// The values of the Cholesky factor of `a` (with this solver's ordering) in MB, from its
-    /// symbolic analysis alone.
-    fn factor_mb(&self, a: &SpdMatrix) -> Result<f64> {
-        let sym = self.symbolic_factor(a, None)?;
-        Ok(sym.len_val() as f64 * 8.0 / 1e6)
     }
 
     /// The symbolic Cholesky factorisation of the block `sub` (at `start` in the unknowns'
@@ -1055,12 +1050,14 @@ impl SpdSolver {
 
     fn factorise(&mut self, a: &SpdMatrix) -> Result<()> {
         if self.params.precond == Precond::Auto && self.auto_choice.is_none() {
-            let mb = self.factor_mb(a)?;
-            self.auto_choice = Some(if mb <= self.params.factor_limit_mb {
-                Precond::Cholesky
+            let sym = self.symbolic_factor(a, None)?;
+            let mb = sym.len_val() as f64 * 8.0 / 1e6;
+            if mb <= self.params.factor_limit_mb {
+                self.auto_choice = Some(Precond::Cholesky);
+                self.symbolic = Some(std::sync::Arc::new(sym));
             } else {
-                Precond::Amg
-            });
+                self.auto_choice = Some(Precond::Amg);
+            }
         }
         match self.precond() {
             Precond::Auto => unreachable!("auto is resolved above"),
@@ -1086,15 +1083,20 @@ impl SpdSolver {
                         Some(b) => (b.sub, b.symbolic, b.values),
                         None => {
                             let sub = (!whole).then(|| principal_block(a, start, end));
-                            if let Some(make) = &self.coords {
-                                coords.get_or_insert_with(|| make());
-                            }
-                            let sym = self.symbolic_factor(
-                                sub.as_ref().map_or(a, |s| &s.0),
-                                coords.as_deref().map(|c| (c, start)),
-                            )?;
+                            let sym = match self.symbolic.take().filter(|_| whole) {
+                                Some(sym) => sym,
+                                None => {
+                                    if let Some(make) = &self.coords {
+                                        coords.get_or_insert_with(|| make());
+                                    }
+                                    std::sync::Arc::new(self.symbolic_factor(
+                                        sub.as_ref().map_or(a, |s| &s.0),
+                                        coords.as_deref().map(|c| (c, start)),
+                                    )?)
+                                }
+                            };
                             let len = sym.len_val();
-                            (sub, std::sync::Arc::new(sym), vec![0.0; len])
+                            (sub, sym, vec![0.0; len])
                         }
                     };
                     if let Some((m, map)) = &mut sub {
@@ -1704,6 +1706,18 @@ mod tests {
     /// far above any tolerance, while its backward error is 1e-16. The solve is accepted at the
     /// round-off floor (before: CG restarted to its iteration limit and the solve failed), says
     /// so, and counts it.
+    /// The names summary.json reports are the names a scene gives.
+    #[test]
+    fn a_preconditioners_name_is_its_scene_name() {
+        use Precond::*;
+        for p in [Cholesky, Direct, BlockCholesky, Ic0, Jacobi, Amg, Auto] {
+            assert_eq!(
+                serde_json::to_string(&p).unwrap(),
+                format!("\"{}\"", p.name())
+            );
+        }
+    }
+
     #[test]
     fn a_badly_scaled_system_is_accepted_at_the_round_off_floor() {
         let n = 40;

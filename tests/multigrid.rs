@@ -3,7 +3,7 @@
 //! solve to the scenes' tolerances), no rejected step, bounded iterations. The dry collapse
 //! a = 0.5 (one-velocity operator, eight decades of viscosity) and the Rondon loose column
 //! (the two-phase operators: four velocity fields coupled by the drag, and the two-field
-//! projection).
+//! projection); and the nested-dissection ordering of the two-phase factors against AMD.
 
 mod common;
 
@@ -99,4 +99,37 @@ fn two_phase_column_with_multigrid_matches_cholesky() {
     assert!(dphi < 1e-4, "phi difference {dphi:e}");
     // measured 57.5 and 17.2 (the drag-coupled momentum is the multigrid's hardest system here)
     assert!(sa.momentum_iters_per_solve < 100.0 && sa.pressure_iters_per_solve < 40.0);
+}
+
+/// The two-phase solvers honour `numerics.nested_dissection` (the geometric ordering of the
+/// factors: both phases' unknowns of a face at its position, the two pressures of a cell at its
+/// centre): the same run as with AMD to the solvers' tolerances (the velocity to 1e-3 of its
+/// maximum as in the multigrid test above: measured 1.5e-4, a near-rigid column's velocity is
+/// ill-conditioned at a residual of 1e-9; the pore pressure 6e-8).
+#[test]
+fn two_phase_column_with_nested_dissection_matches_amd() {
+    let base = ["time.t_end=0.05"];
+    let (_, _, s0, sum0, _d1) = common::run_two_phase_state("validation/rondon/loose.toml", &base);
+    let ov: Vec<&str> = base
+        .iter()
+        .copied()
+        .chain(["numerics.nested_dissection=true"])
+        .collect();
+    let (_, _, s1, sum1, _d2) = common::run_two_phase_state("validation/rondon/loose.toml", &ov);
+    let vmax = max_abs(s0.v.x.as_slice()).max(max_abs(s0.v.y.as_slice()));
+    let dv = max_diff(s1.v.x.as_slice(), s0.v.x.as_slice())
+        .max(max_diff(s1.v.y.as_slice(), s0.v.y.as_slice()))
+        / vmax;
+    let dp = max_diff(s1.p_f.as_slice(), s0.p_f.as_slice()) / max_abs(s0.p_f.as_slice());
+    println!(
+        "Rondon loose 75 x 24, 0.05 s, nested dissection against AMD: velocity {dv:.2e}, \
+         pore pressure {dp:.2e}; steps {} / {}, cpu {:.2} / {:.2} s",
+        sum0.steps, sum1.steps, sum0.cpu_time_s, sum1.cpu_time_s
+    );
+    assert_eq!(sum1.steps, sum0.steps);
+    assert_eq!(sum1.rejected_steps, 0);
+    assert!(
+        dv < 1e-3 && dp < 1e-6,
+        "velocity {dv:e}, pore pressure {dp:e}"
+    );
 }
