@@ -1,5 +1,8 @@
 //! A CSV time series written line by line (each row in one `write` and flushed), so a killed run
-//! leaves a readable file. On restart the rows after the checkpoint time are dropped.
+//! leaves a readable file. On restart the rows after the checkpoint time are dropped; a file
+//! whose header is not this version's (a run of an older jackson2d restarted by a newer one,
+//! whose columns differ) is kept beside the new one as `NAME.N` (the first free N), never
+//! overwritten.
 
 use crate::error::{Error, Result};
 use std::fs::{File, OpenOptions};
@@ -27,14 +30,33 @@ impl CsvSeries {
     }
 
     /// Reopen for appending after a restart at time `t`: rows whose first column (time) exceeds
-    /// `t` are dropped, as is a truncated last line.
+    /// `t` are dropped, as is a truncated last line. A file with another header is moved to
+    /// `NAME.N` (with a warning on stderr) and a new one is started.
     pub fn resume(path: &Path, header: &[&str], t: f64) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::output(path, e))?;
         let mut keep = String::new();
         let mut lines = text.split_inclusive('\n');
         match lines.next() {
             Some(h) if h.trim_end() == header.join(",") => keep.push_str(h),
-            _ => return Self::create(path, header),
+            None => return Self::create(path, header),
+            Some(_) => {
+                let kept = (1..)
+                    .map(|n| {
+                        let mut name = path.as_os_str().to_owned();
+                        name.push(format!(".{n}"));
+                        PathBuf::from(name)
+                    })
+                    .find(|p| !p.exists())
+                    .expect("a free name");
+                std::fs::rename(path, &kept).map_err(|e| Error::output(&kept, e))?;
+                eprintln!(
+                    "warning: {} has the columns of another jackson2d version: kept as {}, \
+                     a new one starts at the restart",
+                    path.display(),
+                    kept.display()
+                );
+                return Self::create(path, header);
+            }
         }
         for l in lines {
             if !l.ends_with('\n') || l.split(',').count() != header.len() {
@@ -166,6 +188,26 @@ mod tests {
         let rows: Vec<&str> = text.lines().collect();
         assert_eq!(rows.len(), 5, "{text}");
         assert_eq!(rows[4], "3,-1");
+    }
+
+    /// A file of other columns is kept, not overwritten, and a new one started.
+    #[test]
+    fn resume_keeps_a_file_of_other_columns() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("d.csv");
+        std::fs::write(&p, "t,x\n0,1\n1,2\n").unwrap();
+        std::fs::write(dir.path().join("d.csv.1"), "older\n").unwrap();
+        let mut c = CsvSeries::resume(&p, &["t", "x", "y"], 1.0).unwrap();
+        c.row(&[2.0, 3.0, 4.0]).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(dir.path().join("d.csv.2")).unwrap(),
+            "t,x\n0,1\n1,2\n"
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.path().join("d.csv.1")).unwrap(),
+            "older\n"
+        );
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "t,x,y\n2,3,4\n");
     }
 
     /// Whole numbers as integers, the rest in the shortest form that reads back exactly.
