@@ -1699,13 +1699,6 @@ mod tests {
         assert!(s.solve(&a, &[1.0, 0.0], &mut x).is_err());
     }
 
-    /// A system whose rows carry scales ten decades apart (as the pore-pressure and closure rows
-    /// of the two-field projection do): a chain of 40 unknowns whose links alternate between
-    /// conductances 1e10 and 1, plus 1e-2 on the diagonal. The relative residual of its exact
-    /// solution rounded to f64 is about eps |A| |x| / |b| = 6e-6 (LAPACK's Cholesky gives 5.8e-6),
-    /// far above any tolerance, while its backward error is 1e-16. The solve is accepted at the
-    /// round-off floor (before: CG restarted to its iteration limit and the solve failed), says
-    /// so, and counts it.
     /// The names summary.json reports are the names a scene gives.
     #[test]
     fn a_preconditioners_name_is_its_scene_name() {
@@ -1718,6 +1711,13 @@ mod tests {
         }
     }
 
+    /// A system whose rows carry scales ten decades apart (as the pore-pressure and closure rows
+    /// of the two-field projection do): a chain of 40 unknowns whose links alternate between
+    /// conductances 1e10 and 1, plus 1e-2 on the diagonal. The relative residual of its exact
+    /// solution rounded to f64 is about eps |A| |x| / |b| = 6e-6 (LAPACK's Cholesky gives 5.8e-6),
+    /// far above any tolerance, while its backward error is 1e-16. The solve is accepted at the
+    /// round-off floor (before: CG restarted to its iteration limit and the solve failed), says
+    /// so, and counts it.
     #[test]
     fn a_badly_scaled_system_is_accepted_at_the_round_off_floor() {
         let n = 40;
