@@ -41,6 +41,17 @@ pub struct FaceDofs {
     n_x: usize,
 }
 
+/// The centres of the cells of an `nx`-wide grid in cell units, each repeated `per_cell` times
+/// (the unknowns of a cell numbered together): the nested-dissection ordering's input.
+pub fn cell_positions(nx: usize, ncells: usize, per_cell: usize) -> Vec<[f64; 2]> {
+    (0..ncells * per_cell)
+        .map(|k| {
+            let c = k / per_cell;
+            [(c % nx) as f64 + 0.5, (c / nx) as f64 + 0.5]
+        })
+        .collect()
+}
+
 impl FaceDofs {
     /// The near-null space of a viscous operator on these unknowns for the multigrid
     /// ([`crate::amg::NearNull::velocity`]), for `phases` copies of them numbered one after the
@@ -141,6 +152,16 @@ impl FaceDofs {
     /// The faces of the unknowns, in their order.
     pub fn faces(&self) -> impl ExactSizeIterator<Item = DofFace> + '_ {
         (0..self.n()).map(|d| self.face(d))
+    }
+    /// The positions of the unknowns in cell units (face `i` of column `i`, mid-height of row
+    /// `j` for an x-face), once per phase: the geometric nested-dissection ordering's input.
+    pub fn positions(&self, phases: usize) -> Vec<[f64; 2]> {
+        let one = self.faces().map(|f| match f {
+            DofFace::X { i, j } => [i as f64, j as f64 + 0.5],
+            DofFace::Y { i, j } => [i as f64 + 0.5, j as f64],
+        });
+        let one: Vec<[f64; 2]> = one.collect();
+        one.repeat(phases)
     }
     /// Gather the unknowns from a face velocity.
     pub fn gather(&self, grid: &Grid, u: &FaceVelocity) -> Vec<f64> {

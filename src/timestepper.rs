@@ -243,20 +243,9 @@ impl Stepper {
         }
         if num.nested_dissection {
             let d = Arc::clone(&dofs);
-            mom_solver.set_coordinates(move || {
-                d.faces()
-                    .map(|f| match f {
-                        DofFace::X { i, j } => [i as f64, j as f64 + 0.5],
-                        DofFace::Y { i, j } => [i as f64 + 0.5, j as f64],
-                    })
-                    .collect()
-            });
+            mom_solver.set_coordinates(move || d.positions(1));
             let (nx, ncells) = (g.nx(), g.ncells());
-            p_solver.set_coordinates(move || {
-                (0..ncells)
-                    .map(|c| [(c % nx) as f64 + 0.5, (c / nx) as f64 + 0.5])
-                    .collect()
-            });
+            p_solver.set_coordinates(move || crate::operators::cell_positions(nx, ncells, 1));
         }
         Self {
             mom_solver,

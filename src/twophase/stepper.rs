@@ -609,22 +609,9 @@ impl TwoPhaseStepper {
         p_solver.set_near_null(move || crate::amg::NearNull::interleaved(ncells, 2));
         if num.nested_dissection {
             let d = Arc::clone(&dofs);
-            mom_solver.set_coordinates(move || {
-                let one: Vec<[f64; 2]> = d
-                    .faces()
-                    .map(|f| match f {
-                        DofFace::X { i, j } => [i as f64, j as f64 + 0.5],
-                        DofFace::Y { i, j } => [i as f64 + 0.5, j as f64],
-                    })
-                    .collect();
-                one.iter().chain(one.iter()).copied().collect()
-            });
+            mom_solver.set_coordinates(move || d.positions(2));
             let nx = g.nx();
-            p_solver.set_coordinates(move || {
-                (0..2 * ncells)
-                    .map(|k| [((k / 2) % nx) as f64 + 0.5, ((k / 2) / nx) as f64 + 0.5])
-                    .collect()
-            });
+            p_solver.set_coordinates(move || crate::operators::cell_positions(nx, ncells, 2));
         }
         Ok(Self {
             mom_solver,
