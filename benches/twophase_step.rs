@@ -3,6 +3,7 @@
 //!
 //!     cargo bench --bench twophase_step                # 5 timed steps after 40 warm-up steps
 //!     BENCH_WARM=20 BENCH_STEPS=3 BENCH_NX=150 cargo bench --bench twophase_step
+//!     BENCH_SET='numerics.momentum_solver.elimination="off"' cargo bench --bench twophase_step
 //!
 //! The column is run from rest with the run loop's dt rule for `BENCH_WARM` steps (the grains are
 //! then accelerating: a liquefied, contracting column), then `BENCH_STEPS` steps are timed, each
@@ -48,11 +49,12 @@ fn main() {
     let steps = env_usize("BENCH_STEPS", 5).max(1);
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/rondon/loose.toml");
-    let scene = Scene::load(
-        &path,
-        &[format!("mesh.x.cells={nx}"), format!("mesh.y.cells={ny}")],
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    // scene overrides, `;`-separated (`BENCH_SET`)
+    let mut set = vec![format!("mesh.x.cells={nx}"), format!("mesh.y.cells={ny}")];
+    if let Ok(extra) = std::env::var("BENCH_SET") {
+        set.extend(extra.split(';').filter(|s| !s.is_empty()).map(String::from));
+    }
+    let scene = Scene::load(&path, &set).unwrap_or_else(|e| panic!("{e}"));
     let model = scene.two_phase_model().unwrap().unwrap();
     let grid = model.grid.clone();
     let p_top = match model.fluid_bc.top {

@@ -21,6 +21,11 @@
 //!   Measured on the real operators (see `benches/step.rs` and the README), this is the fastest
 //!   option by one to two orders of magnitude at the viscosity contrasts of granular flows
 //!   (1e5 and more), where Jacobi and IC(0) need hundreds to thousands of iterations.
+//! * With `Cholesky` (or `Direct`) on a *split* operator ([`SpdSolver::set_split`]: the
+//!   two-phase momentum, whose fluid unknowns couple to the grains' only through the drag of
+//!   their own face), the factor may be that of the first half's Schur complement with the
+//!   second half's diagonal ([`Elimination`]): a quarter of the values, CG iterating on the
+//!   fluid's viscous coupling; chosen at every factorisation by counted work.
 //! * `Amg`: smoothed-aggregation algebraic multigrid ([`crate::amg`]), one symmetric V-cycle
 //!   per iteration of a CG of this module's own (faer's CG calls a dense product whose kernel
 //!   keeps a 64 MiB per-thread buffer, which the multigrid path exists to avoid); the hierarchy
@@ -414,6 +419,46 @@ pub struct SolverParams {
     pub amg: AmgParams,
     /// with `auto`: the largest Cholesky factor (its values, MB) kept; a larger one means `amg`
     pub factor_limit_mb: f64,
+    /// with `cholesky` on a system whose second half couples to the first only on the diagonal
+    /// (the two-phase momentum: fluid to grains through the drag, [`SpdSolver::set_split`]):
+    /// factorise the first half's Schur complement with the second half's diagonal instead of
+    /// the whole operator ([`Elimination`])
+    pub elimination: Elimination,
+}
+
+/// Whether a split operator ([`SpdSolver::set_split`]) is factorised whole or through the
+/// elimination of its second half by that half's diagonal.
+///
+/// With `A = [[A_11, C], [C, A_22]]`, `C` diagonal, and `D = diag(A_22)`, the preconditioner is
+/// the exact inverse of `P = [[A_11, C], [C, D]]`, through the Cholesky factor of
+/// `S = A_11 - C D^-1 C` (the pattern of `A_11`: for the two-phase momentum about a quarter of
+/// the whole factor's values and an eighth to a quarter of its operations, since the whole
+/// operator's separators hold both phases' unknowns):
+///
+/// ```text
+///   P^-1 r:  S y_1 = r_1 - C D^-1 r_2,   y_2 = D^-1 (r_2 - C y_1)
+/// ```
+///
+/// `P` is SPD when `D > 0` and `S` is; for the two-phase momentum `A_11 = M_s + K_s + B`,
+/// `C = -B`, `D = M_f + B + diag(K_f) > B` (masses over dt, viscous operators, drag per face),
+/// so `S = M_s + K_s + B (1 - B / D)` is (a factorisation that fails falls back to the whole
+/// operator). `A - P = [[0, 0], [0, A_22 - D]]`: CG converges at the rate of the off-diagonal
+/// part of `A_22` against its diagonal. With `g` the largest row sum of `|A_22 - D|` scaled
+/// symmetrically by `D`, the condition number is about
+/// `(1 + g) / (1 - g)` (measured on the Rondon column at 300 x 96: `g` = 0.23, 8-11 iterations
+/// for a residual reduction of 1e-10, a rate of 0.1 per iteration, which that bound predicts).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Elimination {
+    /// at every factorisation, whichever costs fewer counted operations for a fresh factor's
+    /// solve: the whole factor and one iteration, or the eliminated factor and the iterations
+    /// the bound on `g` predicts (the whole factor where `g >= 1`)
+    #[default]
+    Auto,
+    /// always the whole operator
+    Off,
+    /// always eliminated (where the operator is split and its `D` is positive)
+    On,
 }
 
 /// Which sparse Cholesky kernel faer uses.
@@ -451,6 +496,7 @@ impl Default for SolverParams {
             factorisation: Factorisation::Supernodal,
             amg: AmgParams::default(),
             factor_limit_mb: DEFAULT_FACTOR_LIMIT_MB,
+            elimination: Elimination::Auto,
         }
     }
 }
@@ -514,6 +560,9 @@ pub struct SolverStats {
     /// with `auto`: switches from the multigrid to the factor after a failed solve
     #[serde(default)]
     pub precond_switches: u64,
+    /// factorisations of a split operator through its eliminated half ([`Elimination`])
+    #[serde(default)]
+    pub eliminated_factorisations: u64,
 }
 
 /// The solves accepted at the round-off floor ([`SolveInfo::roundoff`]): how many, their largest
@@ -552,6 +601,7 @@ impl SolverStats {
             roundoff: self.roundoff.merged(&o.roundoff),
             multigrid_solves: self.multigrid_solves + o.multigrid_solves,
             precond_switches: self.precond_switches + o.precond_switches,
+            eliminated_factorisations: self.eliminated_factorisations + o.eliminated_factorisations,
         }
     }
     fn add(&mut self, info: &SolveInfo) {
@@ -599,10 +649,44 @@ struct BlockFactor {
 struct CholFactor {
     n: usize,
     blocks: Vec<BlockFactor>,
+    /// the second half eliminated by its diagonal ([`Elimination`]): the one block is the
+    /// factor of the first half's Schur complement
+    elim: Option<Eliminated>,
+}
+
+/// The eliminated half of a split operator: `C` and `D^-1` per unknown of the second half.
+#[derive(Debug)]
+struct Eliminated {
+    split: usize,
+    c: Vec<f64>,
+    dinv: Vec<f64>,
 }
 
 impl CholFactor {
     fn solve_in_place(&self, mut rhs: MatMut<'_, f64>, par: Par, stack: &mut MemStack) {
+        if let Some(e) = &self.elim {
+            // P^-1 r: S y_1 = r_1 - C D^-1 r_2, y_2 = D^-1 (r_2 - C y_1)
+            let b = &self.blocks[0];
+            for j in 0..rhs.ncols() {
+                for d in 0..e.c.len() {
+                    let r2 = rhs[(e.split + d, j)];
+                    rhs[(d, j)] -= e.c[d] * e.dinv[d] * r2;
+                }
+            }
+            {
+                let top = faer::reborrow::ReborrowMut::rb_mut(&mut rhs).subrows_mut(0, e.split);
+                faer::sparse::linalg::cholesky::LltRef::new(&b.symbolic, &b.values)
+                    .solve_in_place_with_conj(Conj::No, top, par, stack);
+            }
+            for j in 0..rhs.ncols() {
+                for d in 0..e.c.len() {
+                    let y1 = rhs[(d, j)];
+                    let r2 = rhs[(e.split + d, j)];
+                    rhs[(e.split + d, j)] = e.dinv[d] * (r2 - e.c[d] * y1);
+                }
+            }
+            return;
+        }
         for b in &self.blocks {
             let part = faer::reborrow::ReborrowMut::rb_mut(&mut rhs).subrows_mut(b.start, b.n);
             faer::sparse::linalg::cholesky::LltRef::new(&b.symbolic, &b.values)
@@ -705,6 +789,35 @@ impl FaerPrecond<f64> for CholFactor {
     fn conj_apply_in_place(&self, rhs: MatMut<'_, f64>, par: Par, stack: &mut MemStack) {
         self.solve_in_place(rhs, par, stack);
     }
+}
+
+/// The numeric Cholesky factorisation of `m` into `values` (one thread or the global setting).
+fn llt_numeric(
+    name: &'static str,
+    symbolic: &SymbolicCholesky<u32>,
+    values: &mut [f64],
+    m: &SpdMatrix,
+) -> Result<()> {
+    let par = SpdSolver::par();
+    let req = symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default());
+    let mut buf = MemBuffer::new(req);
+    symbolic
+        .factorize_numeric_llt(
+            values,
+            m.as_faer(),
+            Side::Lower,
+            LltRegularization::default(),
+            par,
+            MemStack::new(&mut buf),
+            Default::default(),
+        )
+        .map(|_| ())
+        .map_err(|e| Error::Solve {
+            system: name,
+            message: format!(
+                "Cholesky factorisation failed ({e:?}): the operator is not positive definite"
+            ),
+        })
 }
 
 /// The principal submatrix on rows and columns `start..end`, and the slots of its values in `a`.
@@ -915,7 +1028,77 @@ pub struct SpdSolver {
     fresh_w: f64,
     /// with `auto`: the preconditioner chosen (`cholesky` or `amg`), once decided
     auto_choice: Option<Precond>,
+    /// the first unknown of an operator's second half that couples to the first only on the
+    /// diagonal ([`Elimination`]), and what its factorisations keep
+    split: Option<usize>,
+    split_cache: SplitCache,
     pub stats: SolverStats,
+}
+
+/// What the factorisations of a split operator keep: both symbolic analyses (the whole operator
+/// and the first half's Schur complement, which has the first half's pattern), and the first
+/// half's block with its slots in the whole operator and the slot of each of its diagonal values.
+#[derive(Default)]
+struct SplitCache {
+    whole: Option<std::sync::Arc<SymbolicCholesky<u32>>>,
+    schur: Option<std::sync::Arc<SymbolicCholesky<u32>>>,
+    sub: Option<(SpdMatrix, Vec<usize>, Vec<usize>)>,
+}
+
+/// The coupling `C` and diagonal `D` of the second half of `a` from `split` on, and `g`, the
+/// largest row sum of the second half's off-diagonal values scaled by `D` symmetrically
+/// (`sum_j |a_ij| / sqrt(d_i d_j)`); `None` unless `a` is split there as [`Elimination`] needs
+/// (two halves of one size, each unknown of the second coupled to the first only through its
+/// own counterpart, a positive `D`).
+fn split_coupling(a: &SpdMatrix, split: usize) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+    let n = a.n();
+    if n != 2 * split || split == 0 {
+        return None;
+    }
+    let mut c = vec![0.0; split];
+    let mut d = vec![0.0; split];
+    for j in split..n {
+        for k in a.col_range(j) {
+            let i = a.row_idx[k] as usize;
+            if i < split {
+                if i != j - split {
+                    return None;
+                }
+                c[i] = a.values[k];
+            } else if i == j {
+                d[j - split] = a.values[k];
+            }
+        }
+    }
+    if !d.iter().all(|&x| x > 0.0 && x.is_finite()) {
+        return None;
+    }
+    let mut g: f64 = 0.0;
+    for j in split..n {
+        let mut row = 0.0;
+        for k in a.col_range(j) {
+            let i = a.row_idx[k] as usize;
+            if i >= split && i != j {
+                row += a.values[k].abs() / (d[i - split] * d[j - split]).sqrt();
+            }
+        }
+        g = g.max(row);
+    }
+    Some((c, d, g))
+}
+
+/// The CG iterations that a relative residual reduction `tol` takes at the condition number
+/// `(1 + g) / (1 - g)` of an eliminated factor ([`Elimination`]); `None` for `g >= 1`.
+fn eliminated_iterations(g: f64, tol: f64) -> Option<f64> {
+    if !(g < 1.0) {
+        return None;
+    }
+    let kappa = (1.0 + g) / (1.0 - g);
+    let rho = (kappa.sqrt() - 1.0) / (kappa.sqrt() + 1.0);
+    if rho <= f64::EPSILON {
+        return Some(1.0);
+    }
+    Some((tol.ln() / rho.ln()).ceil().max(1.0))
 }
 
 impl SpdSolver {
@@ -937,6 +1120,8 @@ impl SpdSolver {
             iter_w: 0.0,
             fresh_w: 0.0,
             auto_choice: None,
+            split: None,
+            split_cache: SplitCache::default(),
             stats: SolverStats::default(),
         }
     }
@@ -1003,7 +1188,115 @@ impl SpdSolver {
     pub fn set_coordinates(&mut self, coords: impl Fn() -> Vec<[f64; 2]> + Send + Sync + 'static) {
         self.coords = Some(Box::new(coords));
         self.symbolic = None;
+        self.split_cache = SplitCache::default();
         self.stale = true;
+    }
+
+    /// Declare the operator split at `split` (of `2 split` unknowns): each unknown `split + d`
+    /// of the second half couples to the first half only through unknown `d`, so that
+    /// `cholesky` may eliminate the second half by its diagonal ([`Elimination`]). Checked at
+    /// every factorisation: an operator that is not split so is factorised whole.
+    pub fn set_split(&mut self, split: usize) {
+        self.split = Some(split);
+        self.split_cache = SplitCache::default();
+        self.stale = true;
+    }
+
+    /// Factorise a split operator ([`SpdSolver::set_split`]) whole or eliminated, as
+    /// `params.elimination` says ([`Elimination`]).
+    fn factorise_split(&mut self, a: &SpdMatrix, split: usize) -> Result<()> {
+        use std::sync::Arc;
+        // the old factor's values, reused as storage when the new factor has their length
+        let mut old = match std::mem::replace(&mut self.precond, PrecondState::None) {
+            PrecondState::Chol(f) => f.blocks.into_iter().next().map(|b| b.values),
+            _ => None,
+        };
+        let mut storage = |len: usize| match old.take() {
+            Some(v) if v.len() == len => v,
+            _ => vec![0.0; len],
+        };
+        let coupling = split_coupling(a, split);
+        if self.split_cache.whole.is_none() {
+            self.split_cache.whole = match self.symbolic.take() {
+                Some(s) => Some(s),
+                None => Some(Arc::new(self.symbolic_factor(a, None)?)),
+            };
+        }
+        let whole = Arc::clone(self.split_cache.whole.as_ref().expect("made above"));
+        let mut eliminated = None;
+        if let Some((c, d, g)) = coupling {
+            if self.split_cache.sub.is_none() {
+                let (m, map) = principal_block(a, 0, split);
+                let diag = (0..split)
+                    .map(|j| m.slot(j, j).expect("an SPD operator stores its diagonal"))
+                    .collect();
+                self.split_cache.schur = Some(Arc::new(self.symbolic_factor(&m, None)?));
+                self.split_cache.sub = Some((m, map, diag));
+            }
+            let schur = Arc::clone(self.split_cache.schur.as_ref().expect("made above"));
+            let w_whole = factor_work(&whole) + iteration_work(a, whole.len_val());
+            let it_s = iteration_work(a, schur.len_val()) + 4.0 * split as f64;
+            let take = match (
+                self.params.elimination,
+                eliminated_iterations(g, 0.5 * self.params.rel_tol),
+            ) {
+                (Elimination::Off, _) => false,
+                (Elimination::On, _) => true,
+                (Elimination::Auto, Some(k)) => factor_work(&schur) + k * it_s < w_whole,
+                (Elimination::Auto, None) => false,
+            };
+            if take {
+                let (m, map, diag) = self.split_cache.sub.as_mut().expect("made above");
+                for (k, &s) in map.iter().enumerate() {
+                    m.values[k] = a.values[s];
+                }
+                for j in 0..split {
+                    m.values[diag[j]] -= c[j] * c[j] / d[j];
+                }
+                let mut values = storage(schur.len_val());
+                if llt_numeric(self.name, &schur, &mut values, m).is_ok() {
+                    self.factor_w = factor_work(&schur);
+                    self.iter_w = it_s;
+                    let dinv = d.iter().map(|x| 1.0 / x).collect();
+                    eliminated = Some(CholFactor {
+                        n: a.n(),
+                        blocks: vec![BlockFactor {
+                            start: 0,
+                            n: split,
+                            sub: None,
+                            symbolic: schur,
+                            values,
+                        }],
+                        elim: Some(Eliminated { split, c, dinv }),
+                    });
+                }
+            }
+        }
+        let f = match eliminated {
+            Some(f) => {
+                self.stats.eliminated_factorisations += 1;
+                f
+            }
+            None => {
+                let mut values = storage(whole.len_val());
+                llt_numeric(self.name, &whole, &mut values, a)?;
+                self.factor_w = factor_work(&whole);
+                self.iter_w = iteration_work(a, whole.len_val());
+                CholFactor {
+                    n: a.n(),
+                    blocks: vec![BlockFactor {
+                        start: 0,
+                        n: a.n(),
+                        sub: None,
+                        symbolic: whole,
+                        values,
+                    }],
+                    elim: None,
+                }
+            }
+        };
+        self.precond = PrecondState::Chol(f);
+        Ok(())
     }
 
     /// Split the unknowns into contiguous diagonal blocks for the `block_cholesky` preconditioner
@@ -1061,6 +1354,12 @@ impl SpdSolver {
         }
         match self.precond() {
             Precond::Auto => unreachable!("auto is resolved above"),
+            Precond::Cholesky | Precond::Direct
+                if self.params.elimination != Elimination::Off && self.split.is_some() =>
+            {
+                let split = self.split.expect("matched");
+                self.factorise_split(a, split)?;
+            }
             Precond::Cholesky | Precond::Direct | Precond::BlockCholesky => {
                 let ranges: Vec<(usize, usize)> =
                     if self.precond() == Precond::BlockCholesky && !self.blocks.is_empty() {
@@ -1105,24 +1404,7 @@ impl SpdSolver {
                         }
                     }
                     let block = sub.as_ref().map_or(a, |s| &s.0);
-                    let par = Self::par();
-                    let req =
-                        symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default());
-                    let mut buf = MemBuffer::new(req);
-                    symbolic
-                        .factorize_numeric_llt(
-                            &mut values,
-                            block.as_faer(),
-                            Side::Lower,
-                            LltRegularization::default(),
-                            par,
-                            MemStack::new(&mut buf),
-                            Default::default(),
-                        )
-                        .map_err(|e| Error::Solve {
-                            system: self.name,
-                            message: format!("Cholesky factorisation failed ({e:?}): the operator is not positive definite"),
-                        })?;
+                    llt_numeric(self.name, &symbolic, &mut values, block)?;
                     blocks.push(BlockFactor {
                         start,
                         n: end - start,
@@ -1134,7 +1416,11 @@ impl SpdSolver {
                 self.factor_w = blocks.iter().map(|b| factor_work(&b.symbolic)).sum();
                 self.iter_w =
                     iteration_work(a, blocks.iter().map(|b| b.values.len()).sum::<usize>());
-                self.precond = PrecondState::Chol(CholFactor { n: a.n(), blocks });
+                self.precond = PrecondState::Chol(CholFactor {
+                    n: a.n(),
+                    blocks,
+                    elim: None,
+                });
             }
             Precond::Ic0 => self.precond = PrecondState::Ic0(Ic0::new(a)?),
             Precond::Amg => {
@@ -1567,6 +1853,105 @@ mod tests {
             rf > 1.4 * ri && ri > 4.0,
             "work ratios from 24^2 to 48^2: factorisation {rf:.2}, iteration {ri:.2}"
         );
+    }
+
+    /// A split operator as the two-phase momentum makes it: `[[A_1 + B, -B], [-B, A_2 + B]]`
+    /// with `A_1` the Poisson operator of contrast 1e6 (a stiff grain viscosity) plus a mass,
+    /// `A_2 = M + nu L` (a fluid: mass over dt and a weak viscosity `nu`), `B` a drag per unknown
+    /// (strong on one half of the grid, weak on the other); `coupling` adds one off-diagonal
+    /// value between the halves (an operator that is not split).
+    fn split_operator(m: usize, nu: f64, coupling: bool) -> SpdMatrix {
+        let p = poisson(m, 1e6);
+        let l = poisson(m, 1.0);
+        let n = p.n();
+        let mut pairs = Vec::new();
+        let mut vals = Vec::new();
+        let drag = |k: usize| if k < n / 2 { 1e3 } else { 1e-2 };
+        for c in 0..n {
+            for k in p.col_range(c) {
+                let r = p.row_idx[k] as usize;
+                pairs.push((r, c));
+                vals.push(p.values[k] + if r == c { 1.0 + drag(c) } else { 0.0 });
+            }
+            for k in l.col_range(c) {
+                let r = l.row_idx[k] as usize;
+                pairs.push((n + r, n + c));
+                vals.push(nu * l.values[k] + if r == c { 1.0 + drag(c) } else { 0.0 });
+            }
+            pairs.push((c, n + c));
+            vals.push(-drag(c));
+            pairs.push((n + c, c));
+            vals.push(-drag(c));
+        }
+        if coupling {
+            pairs.push((0, n + 1));
+            vals.push(-0.1);
+            pairs.push((n + 1, 0));
+            vals.push(-0.1);
+        }
+        let (mut a, slots) = SpdMatrix::from_pairs(2 * n, &pairs);
+        for (s, v) in slots.iter().zip(vals) {
+            a.values_mut()[*s] += v;
+        }
+        a
+    }
+
+    /// The eliminated factor of a split operator ([`Elimination`]) preconditions it to the
+    /// tolerance within the iterations its bound predicts and gives the whole factor's solution;
+    /// `auto` eliminates where the second half's off-diagonal part is weak (`g` small), factorises
+    /// whole where it is strong or where the operator is not split as declared.
+    #[test]
+    fn an_eliminated_factor_solves_a_split_operator() {
+        let params = |e| SolverParams {
+            rel_tol: 1e-10,
+            elimination: e,
+            ..Default::default()
+        };
+        let solve = |a: &SpdMatrix, e| {
+            let xs: Vec<f64> = (0..a.n()).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
+            let mut b = vec![0.0; a.n()];
+            a.apply(&xs, &mut b);
+            let mut s = SpdSolver::new("split", params(e));
+            s.set_split(a.n() / 2);
+            let mut x = vec![0.0; a.n()];
+            let info = s.solve(a, &b, &mut x).unwrap();
+            assert!(info.rel_residual <= 1e-10, "{e:?}: {info:?}");
+            let err = x
+                .iter()
+                .zip(&xs)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            (info, s.stats.eliminated_factorisations, err)
+        };
+        for nu in [0.02, 0.05] {
+            let a = split_operator(40, nu, false);
+            let (_, _, g) = split_coupling(&a, a.n() / 2).expect("split");
+            let bound = eliminated_iterations(g, 0.5e-10).expect("g < 1");
+            let (on, k_on, e_on) = solve(&a, Elimination::On);
+            let (off, k_off, e_off) = solve(&a, Elimination::Off);
+            eprintln!(
+                "nu {nu}: g {g:.3}, eliminated {} iterations (bound {bound}), whole {}; errors {e_on:.1e} {e_off:.1e}",
+                on.iterations, off.iterations
+            );
+            assert_eq!((k_on, k_off), (1, 0));
+            assert!(on.iterations as f64 <= bound && on.iterations > off.iterations);
+            assert!(off.iterations <= 2);
+            assert!(e_on < 1e-3 && e_off < 1e-3, "{e_on} {e_off}");
+        }
+        // auto: eliminated at a weak fluid viscosity (a factor of a quarter of the values),
+        // whole at a strong one (g near 1: the bound's iterations cost more than the whole
+        // factor) and for an operator not split as declared
+        let (_, k, _) = solve(&split_operator(40, 0.02, false), Elimination::Auto);
+        assert_eq!(k, 1);
+        let strong = split_operator(40, 10.0, false);
+        assert!(split_coupling(&strong, strong.n() / 2).unwrap().2 > 0.9);
+        assert!(eliminated_iterations(1.0, 1e-10).is_none());
+        let (info, k, _) = solve(&strong, Elimination::Auto);
+        assert_eq!(k, 0);
+        assert!(info.iterations <= 2);
+        let coupled = split_operator(40, 0.02, true);
+        assert!(split_coupling(&coupled, coupled.n() / 2).is_none());
+        let (_, k, _) = solve(&coupled, Elimination::On);
+        assert_eq!(k, 0);
     }
 
     #[test]

@@ -89,6 +89,10 @@ pub struct Summary {
     /// `auto`'s switches from the multigrid to the factor after a failed solve (both systems)
     #[serde(default)]
     pub precond_switches: u64,
+    /// momentum factorisations through the eliminated fluid block (two-phase;
+    /// [`crate::linsolve::Elimination`])
+    #[serde(default)]
+    pub momentum_eliminated: u64,
     #[serde(deserialize_with = "nan_if_null")]
     pub momentum_solve_s: f64,
     #[serde(deserialize_with = "nan_if_null")]
@@ -121,7 +125,7 @@ impl Summary {
     }
 
     /// The preconditioners in use at the end (with `auto`, what it chose) and, over the whole
-    /// run, the multigrid's solves and `auto`'s switches.
+    /// run, the multigrid's solves, `auto`'s switches and the eliminated momentum factorisations.
     pub fn set_preconds(
         &mut self,
         mom: &crate::linsolve::SpdSolver,
@@ -133,6 +137,7 @@ impl Summary {
         self.pressure_precond = press.precond().name().into();
         self.multigrid_solves = ms.multigrid_solves + ps.multigrid_solves;
         self.precond_switches = ms.precond_switches + ps.precond_switches;
+        self.momentum_eliminated = ms.eliminated_factorisations;
     }
 }
 

@@ -104,11 +104,16 @@ fn two_phase_column_with_multigrid_matches_cholesky() {
 /// The two-phase solvers honour `numerics.nested_dissection` (the geometric ordering of the
 /// factors: both phases' unknowns of a face at its position, the two pressures of a cell at its
 /// centre): the same run as with AMD to the solvers' tolerances (the velocity to 1e-3 of its
-/// maximum as in the multigrid test above: measured 1.5e-4, a near-rigid column's velocity is
-/// ill-conditioned at a residual of 1e-9; the pore pressure 6e-8).
+/// maximum as in the multigrid test above, the pore pressure to 1e-6). The momentum solves at
+/// 1e-12: with the fluid eliminated (`elimination`, the default) CG iterates to its tolerance
+/// instead of solving with one exact factor, and at the default 1e-9 the near-rigid column's
+/// ill-conditioned velocity differs by 1.7e-3 of its maximum after 45 steps (2.7e-4 for two
+/// runs that differ only in elimination; L2 1.5e-4 and 2.7e-5); at 1e-12 the two orderings
+/// agree to 2.9e-4 (L2 3.5e-5), as the whole factor's do (2.7e-4 and 3.7e-5, measured
+/// 2026-12-22), so that this compares the orderings, not the tolerance.
 #[test]
 fn two_phase_column_with_nested_dissection_matches_amd() {
-    let base = ["time.t_end=0.05"];
+    let base = ["time.t_end=0.05", "numerics.momentum_solver.rel_tol=1e-12"];
     let (_, _, s0, sum0, _d1) = common::run_two_phase_state("validation/rondon/loose.toml", &base);
     let ov: Vec<&str> = base
         .iter()
@@ -128,6 +133,56 @@ fn two_phase_column_with_nested_dissection_matches_amd() {
     );
     assert_eq!(sum1.steps, sum0.steps);
     assert_eq!(sum1.rejected_steps, 0);
+    assert!(
+        dv < 1e-3 && dp < 1e-6,
+        "velocity {dv:e}, pore pressure {dp:e}"
+    );
+}
+
+/// The two-phase momentum through its eliminated fluid block (`numerics.momentum_solver.
+/// elimination`, the default `auto`: the grains' Schur complement factorised with the fluid
+/// block's diagonal, CG on the fluid's viscous coupling; src/linsolve.rs `Elimination`) gives
+/// the run of the whole coupled factor to the solvers' tolerances (velocity 1e-3 of its maximum
+/// as above: measured 2.9e-4; pore pressure 1e-6: 4.5e-10), with every momentum factorisation
+/// eliminated at this scene's dilute viscosity, and for less CPU (printed, not asserted: a
+/// timed test is not a benchmark; measured 1.3 against 2.2 s).
+#[test]
+fn two_phase_column_with_the_fluid_eliminated_matches_the_whole_factor() {
+    let run = |e: &str| {
+        let ov = [
+            "time.t_end=0.05".to_string(),
+            format!("numerics.momentum_solver.elimination=\"{e}\""),
+        ];
+        let ov: Vec<&str> = ov.iter().map(|s| s.as_str()).collect();
+        let (_, _, s, sum, _d) = common::run_two_phase_state("validation/rondon/loose.toml", &ov);
+        (s, sum)
+    };
+    let (s0, sum0) = run("off");
+    let (s1, sum1) = run("auto");
+    let vmax = max_abs(s0.v.x.as_slice()).max(max_abs(s0.v.y.as_slice()));
+    let dv = max_diff(s1.v.x.as_slice(), s0.v.x.as_slice())
+        .max(max_diff(s1.v.y.as_slice(), s0.v.y.as_slice()))
+        / vmax;
+    let dp = max_diff(s1.p_f.as_slice(), s0.p_f.as_slice()) / max_abs(s0.p_f.as_slice());
+    println!(
+        "Rondon loose 75 x 24, 0.05 s, fluid eliminated against the whole factor: velocity \
+         {dv:.2e}, pore pressure {dp:.2e}; steps {} / {}, momentum factorisations {} ({} \
+         eliminated) / {}, CG iterations per solve {:.2} / {:.2}, cpu {:.2} / {:.2} s",
+        sum1.steps,
+        sum0.steps,
+        sum1.momentum_factorisations,
+        sum1.momentum_eliminated,
+        sum0.momentum_factorisations,
+        sum1.momentum_iters_per_solve,
+        sum0.momentum_iters_per_solve,
+        sum1.cpu_time_s,
+        sum0.cpu_time_s
+    );
+    assert_eq!(sum1.steps, sum0.steps);
+    assert_eq!(sum1.rejected_steps, 0);
+    assert_eq!(sum0.momentum_eliminated, 0);
+    assert_eq!(sum1.momentum_eliminated, sum1.momentum_factorisations);
+    assert!(sum1.max_momentum_residual <= 1e-9);
     assert!(
         dv < 1e-3 && dp < 1e-6,
         "velocity {dv:e}, pore pressure {dp:e}"

@@ -604,6 +604,9 @@ impl TwoPhaseStepper {
             let (d, grid) = (Arc::clone(&dofs), g.clone());
             mom_solver.set_near_null(move || d.near_null(&grid, 2));
         }
+        // the fluid's unknowns couple to the grains' only through the drag of their own face:
+        // the factor may eliminate them by their diagonal (linsolve::Elimination)
+        mom_solver.set_split(dofs.n());
         let mut p_solver = SpdSolver::new("pore pressure", num.pressure_solver);
         let ncells = g.ncells();
         p_solver.set_near_null(move || crate::amg::NearNull::interleaved(ncells, 2));
