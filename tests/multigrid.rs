@@ -23,6 +23,20 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Steps, the multigrid's iterations and both runs' cost, for the printed line.
+/// The largest change of the grains' velocity from `s0` to `s1`, relative to its largest value
+/// in `s0`, and the same of the pore pressure.
+fn grains_velocity_and_pore_pressure_change(
+    s0: &jackson2d::twophase::stepper::TwoPhaseState,
+    s1: &jackson2d::twophase::stepper::TwoPhaseState,
+) -> (f64, f64) {
+    let vmax = max_abs(s0.v.x.as_slice()).max(max_abs(s0.v.y.as_slice()));
+    let dv = max_diff(s1.v.x.as_slice(), s0.v.x.as_slice())
+        .max(max_diff(s1.v.y.as_slice(), s0.v.y.as_slice()))
+        / vmax;
+    let dp = max_diff(s1.p_f.as_slice(), s0.p_f.as_slice()) / max_abs(s0.p_f.as_slice());
+    (dv, dp)
+}
+
 fn cost(sc: &jackson2d::simulation::Summary, sa: &jackson2d::simulation::Summary) -> String {
     format!(
         "steps {} / {}, amg iterations {:.1} / {:.1} per solve, cpu {:.2} / {:.2} s, peak RSS {:.0} / {:.0} MB",
@@ -121,11 +135,7 @@ fn two_phase_column_with_nested_dissection_matches_amd() {
         .chain(["numerics.nested_dissection=true"])
         .collect();
     let (_, _, s1, sum1, _d2) = common::run_two_phase_state("validation/rondon/loose.toml", &ov);
-    let vmax = max_abs(s0.v.x.as_slice()).max(max_abs(s0.v.y.as_slice()));
-    let dv = max_diff(s1.v.x.as_slice(), s0.v.x.as_slice())
-        .max(max_diff(s1.v.y.as_slice(), s0.v.y.as_slice()))
-        / vmax;
-    let dp = max_diff(s1.p_f.as_slice(), s0.p_f.as_slice()) / max_abs(s0.p_f.as_slice());
+    let (dv, dp) = grains_velocity_and_pore_pressure_change(&s0, &s1);
     println!(
         "Rondon loose 75 x 24, 0.05 s, nested dissection against AMD: velocity {dv:.2e}, \
          pore pressure {dp:.2e}; steps {} / {}, cpu {:.2} / {:.2} s",
@@ -159,11 +169,7 @@ fn two_phase_column_with_the_fluid_eliminated_matches_the_whole_factor() {
     };
     let (s0, sum0) = run("off");
     let (s1, sum1) = run("auto");
-    let vmax = max_abs(s0.v.x.as_slice()).max(max_abs(s0.v.y.as_slice()));
-    let dv = max_diff(s1.v.x.as_slice(), s0.v.x.as_slice())
-        .max(max_diff(s1.v.y.as_slice(), s0.v.y.as_slice()))
-        / vmax;
-    let dp = max_diff(s1.p_f.as_slice(), s0.p_f.as_slice()) / max_abs(s0.p_f.as_slice());
+    let (dv, dp) = grains_velocity_and_pore_pressure_change(&s0, &s1);
     println!(
         "Rondon loose 75 x 24, 0.05 s, fluid eliminated against the whole factor: velocity \
          {dv:.2e}, pore pressure {dp:.2e}; steps {} / {}, momentum factorisations {} ({} \
