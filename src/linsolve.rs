@@ -432,8 +432,8 @@ pub struct SolverParams {
 /// With `A = [[A_11, C], [C, A_22]]`, `C` diagonal, and `D = diag(A_22)`, the preconditioner is
 /// the exact inverse of `P = [[A_11, C], [C, D]]`, through the Cholesky factor of
 /// `S = A_11 - C D^-1 C` (the pattern of `A_11`: for the two-phase momentum about a quarter of
-/// the whole factor's values and an eighth to a quarter of its operations, since the whole
-/// operator's separators hold both phases' unknowns):
+/// the whole factor's values and 3.5-4.6x less time to factorise, measured at 28,800 and 89,856
+/// cells, since the whole operator's separators hold both phases' unknowns):
 ///
 /// ```text
 ///   P^-1 r:  S y_1 = r_1 - C D^-1 r_2,   y_2 = D^-1 (r_2 - C y_1)
@@ -444,9 +444,9 @@ pub struct SolverParams {
 /// so `S = M_s + K_s + B (1 - B / D)` is (a factorisation that fails falls back to the whole
 /// operator). `A - P = [[0, 0], [0, A_22 - D]]`: CG converges at the rate of the off-diagonal
 /// part of `A_22` against its diagonal. With `g` the largest row sum of `|A_22 - D|` scaled
-/// symmetrically by `D`, the condition number is about
-/// `(1 + g) / (1 - g)` (measured on the Rondon column at 300 x 96: `g` = 0.23, 8-11 iterations
-/// for a residual reduction of 1e-10, a rate of 0.1 per iteration, which that bound predicts).
+/// symmetrically by `D`, the condition number is about `(1 + g) / (1 - g)` (measured on the
+/// Rondon column at 300 x 96: `g` = 0.23, 8-11 iterations for a residual reduction of 1e-10, a
+/// rate of 0.1 per iteration, where that bound predicts 0.12).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Elimination {
