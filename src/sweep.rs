@@ -123,7 +123,8 @@ pub struct Run {
     pub values: Vec<(String, toml::Value)>,
     /// the sweep's `set`, then `key=value` for every axis key: the `--set` arguments of the run
     pub overrides: Vec<String>,
-    /// the scene can continue from a checkpoint (a two-phase scene cannot)
+    /// the scene can continue from a checkpoint (every scene can, since the two-phase restart of
+    /// 2026-12-17; kept in the manifest)
     pub restartable: bool,
     /// FNV-1a hash of the resolved scene (the scene file, its bases, mesh and the overrides)
     pub fingerprint: String,
