@@ -1332,6 +1332,25 @@ impl SpdSolver {
         }
     }
 
+    /// With `auto`: the preconditioner chosen so far (none before the first solve; `cholesky`
+    /// after a switch from the multigrid), for a checkpoint.
+    pub fn auto_choice(&self) -> Option<Precond> {
+        self.auto_choice
+    }
+
+    /// With `auto`: go on with the choice of an earlier segment of the run (a restart) instead
+    /// of deciding again, so that a system switched to the factor after a failed multigrid solve
+    /// does not fail once more; ignored for another preconditioner or choice.
+    pub fn resume_auto_choice(&mut self, choice: Option<Precond>) {
+        if self.params.precond == Precond::Auto
+            && matches!(choice, Some(Precond::Cholesky | Precond::Amg))
+        {
+            self.auto_choice = choice;
+            self.symbolic = None;
+            self.stale = true;
+        }
+    }
+
     /// Ask for a fresh preconditioner at the next solve (e.g. after dt changed a lot).
     pub fn invalidate(&mut self) {
         self.stale = true;

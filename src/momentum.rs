@@ -801,7 +801,7 @@ mod tests {
     /// `precond = "auto"` on the floating plug: with a limit above the factor's size it takes
     /// the factor, below it the multigrid; at a contrast of 1e6, where the multigrid's CG stalls
     /// above the tolerance, it switches to the factor within the solve and gives the direct
-    /// solution, and stays with the factor.
+    /// solution, and stays with the factor, also after a restart that resumes its choice.
     #[test]
     fn auto_takes_the_factor_or_the_multigrid_and_falls_back_on_a_stiff_plug() {
         use crate::linsolve::{Precond, SolverParams};
@@ -843,7 +843,25 @@ mod tests {
             assert_eq!(auto.precond(), chosen);
             assert_eq!(auto.stats.precond_switches, switches);
             assert!(info.rel_residual <= 1e-8 || info.roundoff);
+            // and so does a restarted run's solver, given the choice from the checkpoint: no
+            // second failed multigrid solve and switch
+            let mut resumed = solver(Precond::Auto);
+            resumed.resume_auto_choice(auto.auto_choice());
+            let mut x = vec![0.0; dofs.n()];
+            let info = resumed.solve(&op.matrix, rhs, &mut x).unwrap();
+            assert_eq!(resumed.precond(), chosen);
+            assert_eq!(resumed.stats.precond_switches, 0);
+            assert_eq!(info.multigrid, chosen == Precond::Amg);
+            assert!(Plug::difference(&x, &xd) < 1e-6);
         }
+        // a choice given to a solver that is not `auto` changes nothing
+        let plug = Plug::new(16, 1.0);
+        let mut amg = plug.solver(SolverParams {
+            precond: Precond::Amg,
+            ..Default::default()
+        });
+        amg.resume_auto_choice(Some(Precond::Cholesky));
+        assert_eq!(amg.precond(), Precond::Amg);
     }
 
     #[test]

@@ -268,6 +268,9 @@ struct Carry {
     /// the friction walls' rate factors of the last iterate (a restart goes on with them)
     #[serde(default)]
     wall_scale: Vec<f64>,
+    /// `precond = "auto"`'s choice for the momentum and the pressure (a restart goes on with it)
+    #[serde(default)]
+    auto_choice: [Option<crate::linsolve::Precond>; 2],
 }
 
 /// The front series of a collapse summary rebuilt from the rows of a diagnostics.csv with the
@@ -393,6 +396,10 @@ impl Runner<'_> {
             arrest: self.arrest.clone(),
             next_out: self.next_out,
             wall_scale: self.stepper.walls.saved_scale(),
+            auto_choice: [
+                self.stepper.mom_solver.auto_choice(),
+                self.stepper.p_solver.auto_choice(),
+            ],
         }
     }
 
@@ -595,6 +602,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         if before.wall_scale.len() == stepper.walls.nodes.len() {
             stepper.walls.restore_scale(before.wall_scale.clone());
         }
+        stepper.mom_solver.resume_auto_choice(before.auto_choice[0]);
+        stepper.p_solver.resume_auto_choice(before.auto_choice[1]);
     } else {
         let phi = scene.initial_phi(&grid);
         let p = match scene.spec.initial.pressure {

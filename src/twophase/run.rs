@@ -126,6 +126,9 @@ struct Carry {
     /// the grains' friction walls' rate factors of the last iterate (a restart goes on with them)
     #[serde(default)]
     wall_scale: Vec<f64>,
+    /// `precond = "auto"`'s choice for the momentum and the pressure (a restart goes on with it)
+    #[serde(default)]
+    auto_choice: [Option<crate::linsolve::Precond>; 2],
 }
 
 /// Run a scene with `[two_phase]`; with `opts.restart`, continue the run in `opts.out_dir` from
@@ -184,6 +187,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     if restarting && before.wall_scale.len() == st.walls_s.nodes.len() {
         st.walls_s.restore_scale(before.wall_scale.clone());
     }
+    st.mom_solver.resume_auto_choice(before.auto_choice[0]);
+    st.p_solver.resume_auto_choice(before.auto_choice[1]);
     let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
     atomic_write(
         &out.join("scene.resolved.toml"),
@@ -366,6 +371,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             wall_s: before.wall_s + t0.elapsed().as_secs_f64(),
             next_out,
             wall_scale: st.walls_s.saved_scale(),
+            auto_choice: [st.mom_solver.auto_choice(), st.p_solver.auto_choice()],
         };
         let c = serde_json::to_value(c).unwrap_or(serde_json::Value::Null);
         s.write_checkpoint(&grid, &ckpt_path, c)
