@@ -64,6 +64,9 @@ pub struct Numerics {
     pub picard_max_iters: usize,
     /// relative change of the velocity that ends the Picard iterations
     pub picard_tol: f64,
+    /// two-phase: passes beyond `picard_max_iters` while the solid-pressure active set changes
+    /// (a cell released from contact by a tension, or re-engaged)
+    pub tension_passes: usize,
     /// order the sparse factorisations by geometric nested dissection (else AMD)
     pub nested_dissection: bool,
 }
@@ -91,6 +94,7 @@ impl Default for Numerics {
             },
             picard_max_iters: 1,
             picard_tol: 1e-4,
+            tension_passes: 2,
             nested_dissection: false,
         }
     }

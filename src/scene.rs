@@ -895,6 +895,14 @@ impl Scene {
             return Err(value_err(f, "numerics.picard_max_iters", 0, "must be >= 1"));
         }
         pos("numerics.picard_tol", n.picard_tol, "-")?;
+        if n.tension_passes > 16 {
+            return Err(value_err(
+                f,
+                "numerics.tension_passes",
+                n.tension_passes,
+                "must be an integer in [0, 16]",
+            ));
+        }
         pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),

@@ -387,6 +387,18 @@ fn impossible_cfl() {
 }
 
 #[test]
+fn too_many_tension_passes() {
+    scene_case(
+        &base_scene(),
+        &["numerics.tension_passes=17"],
+        &[
+            "key `numerics.tension_passes` = 17",
+            "must be an integer in [0, 16]",
+        ],
+    );
+}
+
+#[test]
 fn zero_or_negative_resolution() {
     scene_case(
         &scene_with(

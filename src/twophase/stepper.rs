@@ -87,7 +87,8 @@
 //! 5. solid pressure: `p_s = p_s* + dp_s` in the contact cells (the multiplier itself, not
 //!    `P - lambda div v`); a cell where it comes out negative (a tension: no cohesion) is released
 //!    from contact for the rest of the step and the pass is repeated without it (at most two
-//!    passes beyond `picard_max_iters`), so the accepted velocity never felt a tension;
+//!    passes beyond `picard_max_iters`, `numerics.tension_passes`), so the accepted velocity
+//!    never felt a tension (unless that cap ends the passes);
 //! 6. Picard: repeat 2-5 with the new iterate (and its pore pressure in the predictor) until the
 //!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached; then
 //!    transport `phi^{n+1}` by FCT with the new solid velocity (bounded, conservative;
@@ -1126,7 +1127,8 @@ impl TwoPhaseStepper {
         let mut vel_u = state.u.clone();
         // the active set: a contact cell whose multiplier comes out as a tension is released (no
         // cohesion) for the rest of the step, and the pass is repeated without it, so that the
-        // accepted velocity never felt a tension; at most two passes beyond picard_max_iters
+        // accepted velocity never felt a tension; at most `tension_passes` (2) passes beyond
+        // picard_max_iters
         let mut released = vec![false; nc];
         let mut x_star: Vec<f64>;
         let max_passes = self.num.picard_max_iters.max(1);
@@ -1323,7 +1325,7 @@ impl TwoPhaseStepper {
             it += 1;
             let set_settled = newly_released == 0 && re_engaged == 0;
             if (set_settled && (report.picard_change < self.num.picard_tol || it >= max_passes))
-                || it >= max_passes + 2
+                || it >= max_passes + self.num.tension_passes
             {
                 break;
             }
