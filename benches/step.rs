@@ -430,6 +430,7 @@ fn delta(a: &SolverStats, b: &SolverStats) -> SolverStats {
         roundoff: b.roundoff,
         multigrid_solves: b.multigrid_solves - a.multigrid_solves,
         precond_switches: b.precond_switches - a.precond_switches,
+        eliminated_factorisations: b.eliminated_factorisations - a.eliminated_factorisations,
     }
 }
 
