@@ -86,9 +86,9 @@
 //!    `p_f = p_f,k + dp_f`;
 //! 5. solid pressure: `p_s = p_s* + dp_s` in the contact cells (the multiplier itself, not
 //!    `P - lambda div v`); a cell where it comes out negative (a tension: no cohesion) is released
-//!    from contact for the rest of the step and the pass is repeated without it (at most two
-//!    passes beyond `picard_max_iters`, `numerics.tension_passes`), so the accepted velocity
-//!    never felt a tension (unless that cap ends the passes);
+//!    from contact for the rest of the step and the pass is repeated without it (at most
+//!    `numerics.tension_passes`, default 2, passes beyond `picard_max_iters`), so the accepted
+//!    velocity never felt a tension unless that cap ends the passes;
 //! 6. Picard: repeat 2-5 with the new iterate (and its pore pressure in the predictor) until the
 //!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached; then
 //!    transport `phi^{n+1}` by FCT with the new solid velocity (bounded, conservative;
