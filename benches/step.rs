@@ -431,6 +431,10 @@ fn delta(a: &SolverStats, b: &SolverStats) -> SolverStats {
         multigrid_solves: b.multigrid_solves - a.multigrid_solves,
         precond_switches: b.precond_switches - a.precond_switches,
         eliminated_factorisations: b.eliminated_factorisations - a.eliminated_factorisations,
+        core_factorisations: b.core_factorisations - a.core_factorisations,
+        core_rebuilds: b.core_rebuilds - a.core_rebuilds,
+        core_kept: b.core_kept - a.core_kept,
+        core_unknowns: b.core_unknowns - a.core_unknowns,
     }
 }
 

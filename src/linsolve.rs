@@ -26,6 +26,13 @@
 //!   their own face), the factor may be that of the first half's Schur complement with the
 //!   second half's diagonal ([`Elimination`]): a quarter of the values, CG iterating on the
 //!   fluid's viscous coupling; chosen at every factorisation by counted work.
+//! * With `Cholesky` (or `Direct`) and unknowns declared *reducible*
+//!   ([`SpdSolver::set_reducible`], `reduce = true`: the two-phase grains' velocities and solid
+//!   pressures), the factor is that of the *core* ([`Core`]): the unknowns whose rows couple to
+//!   others, with a halo; the rest, whose rows hold their diagonal alone (grains outside
+//!   contact), are solved by that diagonal, exactly. The same preconditioner as the whole
+//!   factor; on the Rondon column a sixth of the grains' velocities and half the projection's
+//!   unknowns are kept.
 //! * `Amg`: smoothed-aggregation algebraic multigrid ([`crate::amg`]), one symmetric V-cycle
 //!   per iteration of a CG of this module's own (faer's CG calls a dense product whose kernel
 //!   keeps a 64 MiB per-thread buffer, which the multigrid path exists to avoid); the hierarchy
@@ -424,6 +431,12 @@ pub struct SolverParams {
     /// factorise the first half's Schur complement with the second half's diagonal instead of
     /// the whole operator ([`Elimination`])
     pub elimination: Elimination,
+    /// with `cholesky` on an operator with unknowns declared reducible
+    /// ([`SpdSolver::set_reducible`]: the two-phase grains' velocities and solid pressures):
+    /// factorise only the *core*, the unknowns that couple to others (and a halo of
+    /// [`CORE_HALO`] layers of reducible ones around them), and solve the decoupled rest by
+    /// their diagonal, which is exact for them ([`Core`])
+    pub reduce: bool,
 }
 
 /// Whether a split operator ([`SpdSolver::set_split`]) is factorised whole or through the
@@ -497,6 +510,7 @@ impl Default for SolverParams {
             amg: AmgParams::default(),
             factor_limit_mb: DEFAULT_FACTOR_LIMIT_MB,
             elimination: Elimination::Auto,
+            reduce: true,
         }
     }
 }
@@ -563,6 +577,16 @@ pub struct SolverStats {
     /// factorisations of a split operator through its eliminated half ([`Elimination`])
     #[serde(default)]
     pub eliminated_factorisations: u64,
+    /// factorisations of a core ([`Core`]), the symbolic analyses of a new core, and over the
+    /// core factorisations the unknowns kept and the unknowns of the matrices factorised
+    #[serde(default)]
+    pub core_factorisations: u64,
+    #[serde(default)]
+    pub core_rebuilds: u64,
+    #[serde(default)]
+    pub core_kept: u64,
+    #[serde(default)]
+    pub core_unknowns: u64,
 }
 
 /// The solves accepted at the round-off floor ([`SolveInfo::roundoff`]): how many, their largest
@@ -602,6 +626,10 @@ impl SolverStats {
             multigrid_solves: self.multigrid_solves + o.multigrid_solves,
             precond_switches: self.precond_switches + o.precond_switches,
             eliminated_factorisations: self.eliminated_factorisations + o.eliminated_factorisations,
+            core_factorisations: self.core_factorisations + o.core_factorisations,
+            core_rebuilds: self.core_rebuilds + o.core_rebuilds,
+            core_kept: self.core_kept + o.core_kept,
+            core_unknowns: self.core_unknowns + o.core_unknowns,
         }
     }
     fn add(&mut self, info: &SolveInfo) {
@@ -619,6 +647,15 @@ impl SolverStats {
             });
         } else {
             self.max_rel_residual = self.max_rel_residual.max(info.rel_residual);
+        }
+    }
+    /// The mean fraction of its matrix's unknowns that a core factorisation kept (1 without
+    /// one).
+    pub fn core_fraction(&self) -> f64 {
+        if self.core_unknowns == 0 {
+            1.0
+        } else {
+            self.core_kept as f64 / self.core_unknowns as f64
         }
     }
     pub fn mean_iterations(&self) -> f64 {
@@ -641,6 +678,42 @@ struct BlockFactor {
     sub: Option<(SpdMatrix, Vec<usize>)>,
     symbolic: std::sync::Arc<SymbolicCholesky<u32>>,
     values: Vec<f64>,
+    /// the block factorised through its core ([`Core`]): `symbolic` and `values` are the core's
+    core: Option<CoreMap>,
+}
+
+/// How a block factorised through its core is applied: the kept unknowns (positions in the
+/// block) and, for each decoupled one, its position and inverse diagonal.
+#[derive(Debug)]
+struct CoreMap {
+    keep: Vec<u32>,
+    outside: Vec<(u32, f64)>,
+}
+
+impl BlockFactor {
+    /// `rows <- M^-1 rows` for the block's matrix `M`.
+    fn solve_rows(&self, mut rows: MatMut<'_, f64>, par: Par, stack: &mut MemStack) {
+        let llt = faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic, &self.values);
+        let Some(c) = &self.core else {
+            llt.solve_in_place_with_conj(Conj::No, rows, par, stack);
+            return;
+        };
+        let mut t = faer::Mat::<f64>::zeros(c.keep.len(), rows.ncols());
+        for j in 0..rows.ncols() {
+            for (p, &i) in c.keep.iter().enumerate() {
+                t[(p, j)] = rows[(i as usize, j)];
+            }
+        }
+        llt.solve_in_place_with_conj(Conj::No, t.as_mut(), par, stack);
+        for j in 0..rows.ncols() {
+            for (p, &i) in c.keep.iter().enumerate() {
+                rows[(i as usize, j)] = t[(p, j)];
+            }
+            for &(i, inv) in &c.outside {
+                rows[(i as usize, j)] *= inv;
+            }
+        }
+    }
 }
 
 /// A reusable Cholesky factor, of the whole operator or of each of its diagonal blocks (block
@@ -675,8 +748,7 @@ impl CholFactor {
             }
             {
                 let top = faer::reborrow::ReborrowMut::rb_mut(&mut rhs).subrows_mut(0, e.split);
-                faer::sparse::linalg::cholesky::LltRef::new(&b.symbolic, &b.values)
-                    .solve_in_place_with_conj(Conj::No, top, par, stack);
+                b.solve_rows(top, par, stack);
             }
             for j in 0..rhs.ncols() {
                 for d in 0..e.c.len() {
@@ -689,8 +761,7 @@ impl CholFactor {
         }
         for b in &self.blocks {
             let part = faer::reborrow::ReborrowMut::rb_mut(&mut rhs).subrows_mut(b.start, b.n);
-            faer::sparse::linalg::cholesky::LltRef::new(&b.symbolic, &b.values)
-                .solve_in_place_with_conj(Conj::No, part, par, stack);
+            b.solve_rows(part, par, stack);
         }
     }
     fn scratch(&self, rhs_ncols: usize, par: Par) -> StackReq {
@@ -839,6 +910,127 @@ fn principal_block(a: &SpdMatrix, start: usize, end: usize) -> (SpdMatrix, Vec<u
         map[s] = src[t];
     }
     (sub, map)
+}
+
+/// Layers of reducible unknowns (neighbours in the operator's pattern) that a core keeps around
+/// its coupled unknowns, so that the coupled set can move by that much (a grain front by two
+/// cells) before the core is analysed again.
+pub const CORE_HALO: usize = 2;
+
+/// A core is analysed again (smaller) once its coupled unknowns with their halo fill less than
+/// this fraction of it.
+const CORE_SHRINK: f64 = 0.7;
+
+/// The largest fraction of a matrix's unknowns that a core keeps; above it the whole matrix is
+/// factorised (a core copies its values, and saves little there).
+const CORE_MAX_FRACTION: f64 = 0.85;
+
+/// The core of a matrix `M` whose unknowns split into the *coupled* ones (a non-zero value off
+/// the diagonal of their row, or not declared reducible: [`SpdSolver::set_reducible`]) and the
+/// *decoupled* rest, whose rows hold their diagonal only. Ordering the decoupled ones last,
+///
+/// ```text
+///   M = [[M_kk, 0], [0, D_oo]],   M^-1 r = [M_kk^-1 r_k; D_oo^-1 r_o]
+/// ```
+///
+/// exactly, for any kept set `k` that contains the coupled unknowns: the core factorises `M_kk`
+/// alone (its own symbolic analysis, made again only when a coupled unknown leaves the kept set
+/// or the kept set has become too large, [`CORE_HALO`], [`CORE_SHRINK`]). For the two-phase
+/// model the decoupled unknowns are the grains' velocities outside contact in the momentum's
+/// Schur complement (no solid stress there: `eta_s = 0`, no bulk term) and the solid pressures
+/// outside contact in the two-field projection (held at zero, [`crate::twophase::projection`]):
+/// on the Rondon column about three quarters of the grains' unknowns.
+struct Core {
+    /// the kept unknowns (ascending) and a flag per unknown of `M`
+    keep: Vec<u32>,
+    in_keep: Vec<bool>,
+    /// `M_kk` and the slot in `M`'s values of each of its values
+    sub: SpdMatrix,
+    map: Vec<usize>,
+    symbolic: std::sync::Arc<SymbolicCholesky<u32>>,
+    /// factorisations since the core was made (its size is checked every
+    /// [`CORE_SHRINK_EVERY`]th)
+    uses: u32,
+}
+
+/// How often (in factorisations) a core that still holds its coupled unknowns is checked for
+/// having become too large for them ([`CORE_SHRINK`]): the check grows the coupled set by the
+/// halo, a pass over the matrix per layer.
+const CORE_SHRINK_EVERY: u32 = 8;
+
+/// A core as a checkpoint keeps it ([`SpdSolver::core_states`]), so that a restarted run
+/// factorises the same kept unknowns in the same order as the run it continues (bit for bit):
+/// the size of the matrix, the kept unknowns as runs `[first, count]`, and the factorisations
+/// since the core was made.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct CoreState {
+    pub n: usize,
+    pub runs: Vec<[u32; 2]>,
+    pub uses: u32,
+}
+
+/// The principal submatrix on the ascending unknowns `keep` of `a`, and the slots of its values
+/// in `a`.
+fn principal_subset(a: &SpdMatrix, keep: &[u32]) -> (SpdMatrix, Vec<usize>) {
+    let mut pos = vec![u32::MAX; a.n()];
+    for (p, &i) in keep.iter().enumerate() {
+        pos[i as usize] = p as u32;
+    }
+    let mut pairs = Vec::new();
+    let mut src = Vec::new();
+    for (pc, &c) in keep.iter().enumerate() {
+        for k in a.col_range(c as usize) {
+            let pr = pos[a.row_idx[k] as usize];
+            if pr != u32::MAX {
+                pairs.push((pr as usize, pc));
+                src.push(k);
+            }
+        }
+    }
+    let (sub, slots) = SpdMatrix::from_pairs(keep.len(), &pairs);
+    let mut map = vec![0usize; sub.nnz()];
+    for (t, &s) in slots.iter().enumerate() {
+        map[s] = src[t];
+    }
+    (sub, map)
+}
+
+/// The unknowns of `m` that couple: not reducible (`mask`), a non-zero value off the diagonal,
+/// or a diagonal that is not positive (left to the factorisation to report).
+fn coupled_unknowns(m: &SpdMatrix, mask: &[bool]) -> Vec<bool> {
+    (0..m.n())
+        .map(|j| {
+            !mask[j]
+                || m.col_range(j).any(|k| {
+                    let v = m.values[k];
+                    if m.row_idx[k] as usize == j {
+                        !(v > 0.0 && v.is_finite())
+                    } else {
+                        v != 0.0
+                    }
+                })
+        })
+        .collect()
+}
+
+/// `set` grown by `layers` layers of reducible unknowns through the pattern of `m` (from a
+/// reducible member to a reducible neighbour only, so that a non-reducible unknown, coupled to
+/// everything around it, does not take the whole matrix in).
+fn grow(m: &SpdMatrix, mask: &[bool], set: &mut [bool], layers: usize) {
+    let mut front: Vec<usize> = (0..m.n()).filter(|&j| set[j] && mask[j]).collect();
+    for _ in 0..layers {
+        let mut next = Vec::new();
+        for &j in &front {
+            for k in m.col_range(j) {
+                let i = m.row_idx[k] as usize;
+                if mask[i] && !set[i] {
+                    set[i] = true;
+                    next.push(i);
+                }
+            }
+        }
+        front = next;
+    }
 }
 
 /// Inverse-diagonal preconditioner.
@@ -1032,6 +1224,13 @@ pub struct SpdSolver {
     /// diagonal ([`Elimination`]), and what its factorisations keep
     split: Option<usize>,
     split_cache: SplitCache,
+    /// the unknowns that may be left out of a factor where their rows are decoupled
+    /// ([`SpdSolver::set_reducible`]), and the cores made so far (one per size of matrix
+    /// factorised: the whole operator, a split operator's Schur complement)
+    reducible: Option<Vec<bool>>,
+    cores: Vec<Core>,
+    /// the cores of the run a restart continues, made again at their first use
+    resumed_cores: Vec<CoreState>,
     pub stats: SolverStats,
 }
 
@@ -1073,16 +1272,17 @@ fn split_coupling(a: &SpdMatrix, split: usize) -> Option<(Vec<f64>, Vec<f64>, f6
     if !d.iter().all(|&x| x > 0.0 && x.is_finite()) {
         return None;
     }
+    let isd: Vec<f64> = d.iter().map(|x| 1.0 / x.sqrt()).collect();
     let mut g: f64 = 0.0;
     for j in split..n {
         let mut row = 0.0;
         for k in a.col_range(j) {
             let i = a.row_idx[k] as usize;
             if i >= split && i != j {
-                row += a.values[k].abs() / (d[i - split] * d[j - split]).sqrt();
+                row += a.values[k].abs() * isd[i - split];
             }
         }
-        g = g.max(row);
+        g = g.max(row * isd[j - split]);
     }
     Some((c, d, g))
 }
@@ -1122,6 +1322,9 @@ impl SpdSolver {
             auto_choice: None,
             split: None,
             split_cache: SplitCache::default(),
+            reducible: None,
+            cores: Vec::new(),
+            resumed_cores: Vec::new(),
             stats: SolverStats::default(),
         }
     }
@@ -1189,6 +1392,7 @@ impl SpdSolver {
         self.coords = Some(Box::new(coords));
         self.symbolic = None;
         self.split_cache = SplitCache::default();
+        self.cores.clear();
         self.stale = true;
     }
 
@@ -1234,43 +1438,60 @@ impl SpdSolver {
                 self.split_cache.sub = Some((m, map, diag));
             }
             let schur = Arc::clone(self.split_cache.schur.as_ref().expect("made above"));
+            // S = A_11 - C D^-1 C, and its core (the grains' unknowns that couple)
+            // (taken out of the cache while the core borrows the solver)
+            let (mut m, map, diag) = self.split_cache.sub.take().expect("made above");
+            for (k, &s) in map.iter().enumerate() {
+                m.values[k] = a.values[s];
+            }
+            for j in 0..split {
+                m.values[diag[j]] -= c[j] * c[j] / d[j];
+            }
+            let core = self.core_of(&m)?.map(|c| Arc::clone(&c.symbolic));
+            let (s_work, s_nnz) = match &core {
+                Some(sym) => (factor_work(sym), sym.len_val()),
+                None => (factor_work(&schur), schur.len_val()),
+            };
             let w_whole = factor_work(&whole) + iteration_work(a, whole.len_val());
-            let it_s = iteration_work(a, schur.len_val()) + 4.0 * split as f64;
+            let it_s = iteration_work(a, s_nnz) + 4.0 * split as f64;
             let take = match (
                 self.params.elimination,
                 eliminated_iterations(g, 0.5 * self.params.rel_tol),
             ) {
                 (Elimination::Off, _) => false,
                 (Elimination::On, _) => true,
-                (Elimination::Auto, Some(k)) => factor_work(&schur) + k * it_s < w_whole,
+                (Elimination::Auto, Some(k)) => s_work + k * it_s < w_whole,
                 (Elimination::Auto, None) => false,
             };
             if take {
-                let (m, map, diag) = self.split_cache.sub.as_mut().expect("made above");
-                for (k, &s) in map.iter().enumerate() {
-                    m.values[k] = a.values[s];
-                }
-                for j in 0..split {
-                    m.values[diag[j]] -= c[j] * c[j] / d[j];
-                }
-                let mut values = storage(schur.len_val());
-                if llt_numeric(self.name, &schur, &mut values, m).is_ok() {
-                    self.factor_w = factor_work(&schur);
+                let block = match core {
+                    Some(_) => self.core_factor(&m).ok().flatten().map(|(b, _)| b),
+                    None => {
+                        let mut values = storage(schur.len_val());
+                        llt_numeric(self.name, &schur, &mut values, &m)
+                            .ok()
+                            .map(|_| BlockFactor {
+                                start: 0,
+                                n: split,
+                                sub: None,
+                                symbolic: schur,
+                                values,
+                                core: None,
+                            })
+                    }
+                };
+                if let Some(block) = block {
+                    self.factor_w = s_work;
                     self.iter_w = it_s;
                     let dinv = d.iter().map(|x| 1.0 / x).collect();
                     eliminated = Some(CholFactor {
                         n: a.n(),
-                        blocks: vec![BlockFactor {
-                            start: 0,
-                            n: split,
-                            sub: None,
-                            symbolic: schur,
-                            values,
-                        }],
+                        blocks: vec![block],
                         elim: Some(Eliminated { split, c, dinv }),
                     });
                 }
             }
+            self.split_cache.sub = Some((m, map, diag));
         }
         let f = match eliminated {
             Some(f) => {
@@ -1290,6 +1511,7 @@ impl SpdSolver {
                         sub: None,
                         symbolic: whole,
                         values,
+                        core: None,
                     }],
                     elim: None,
                 }
@@ -1297,6 +1519,170 @@ impl SpdSolver {
         };
         self.precond = PrecondState::Chol(f);
         Ok(())
+    }
+
+    /// Declare which unknowns may be left out of a Cholesky factor (`mask[i]`), as the core of
+    /// [`Core`] does wherever such an unknown's row is decoupled (its diagonal alone); with
+    /// `reduce`. For a split operator the mask's first half applies to the Schur complement.
+    pub fn set_reducible(&mut self, mask: Vec<bool>) {
+        self.reducible = Some(mask);
+        self.cores.clear();
+        self.stale = true;
+    }
+
+    /// The cores in use, for a checkpoint ([`CoreState`]).
+    pub fn core_states(&self) -> Vec<CoreState> {
+        self.cores
+            .iter()
+            .map(|c| {
+                let mut runs: Vec<[u32; 2]> = Vec::new();
+                for &j in &c.keep {
+                    match runs.last_mut() {
+                        Some(r) if r[0] + r[1] == j => r[1] += 1,
+                        _ => runs.push([j, 1]),
+                    }
+                }
+                CoreState {
+                    n: c.in_keep.len(),
+                    runs,
+                    uses: c.uses,
+                }
+            })
+            .collect()
+    }
+
+    /// Go on with the cores of an earlier segment of the run (a restart): each is made again,
+    /// with its kept unknowns, at the first factorisation of its size.
+    pub fn resume_cores(&mut self, cores: Vec<CoreState>) {
+        self.resumed_cores = cores;
+    }
+
+    /// Make the core of the given kept unknowns of `m`.
+    fn make_core(&self, m: &SpdMatrix, in_keep: Vec<bool>, uses: u32) -> Result<Core> {
+        let keep: Vec<u32> = (0..m.n())
+            .filter(|&j| in_keep[j])
+            .map(|j| j as u32)
+            .collect();
+        let (sub, map) = principal_subset(m, &keep);
+        let pos = self.coords.as_ref().map(|make| {
+            let all = make();
+            keep.iter().map(|&j| all[j as usize]).collect::<Vec<_>>()
+        });
+        let symbolic =
+            std::sync::Arc::new(self.symbolic_factor(&sub, pos.as_deref().map(|c| (c, 0)))?);
+        Ok(Core {
+            keep,
+            in_keep,
+            sub,
+            map,
+            symbolic,
+            uses,
+        })
+    }
+
+    /// The core of `m` ([`Core`]; `m` the operator or its first unknowns, as the mask's first
+    /// `m.n()` entries say), analysed again if its coupled unknowns left it or it is too large
+    /// for them; `None` without a mask, with `reduce` off, or where the core would keep more
+    /// than [`CORE_MAX_FRACTION`] of the unknowns.
+    fn core_of(&mut self, m: &SpdMatrix) -> Result<Option<&Core>> {
+        let n = m.n();
+        let Some(mask) = self
+            .reducible
+            .as_ref()
+            .filter(|mask| self.params.reduce && mask.len() >= n)
+            .map(|mask| mask[..n].to_vec())
+        else {
+            return Ok(None);
+        };
+        let mask = &mask[..];
+        if let Some(i) = self.resumed_cores.iter().position(|c| c.n == n) {
+            let r = self.resumed_cores.swap_remove(i);
+            let mut in_keep = vec![false; n];
+            for [first, count] in r.runs {
+                for j in first..first + count {
+                    if let Some(k) = in_keep.get_mut(j as usize) {
+                        *k = true;
+                    }
+                }
+            }
+            let core = self.make_core(m, in_keep, r.uses)?;
+            self.cores.retain(|c| c.in_keep.len() != n);
+            self.cores.push(core);
+        }
+        let mut need = coupled_unknowns(m, mask);
+        let limit = (CORE_MAX_FRACTION * n as f64) as usize;
+        if need.iter().filter(|&&c| c).count() > limit {
+            self.cores.retain(|c| c.in_keep.len() != n);
+            return Ok(None);
+        }
+        let at = self.cores.iter().position(|c| c.in_keep.len() == n);
+        if let Some(p) = at {
+            let c = &mut self.cores[p];
+            if (0..n).all(|j| !need[j] || c.in_keep[j]) {
+                c.uses += 1;
+                if c.uses % CORE_SHRINK_EVERY != 0 {
+                    return Ok(Some(&self.cores[p]));
+                }
+                let mut grown = need.clone();
+                grow(m, mask, &mut grown, CORE_HALO);
+                let wanted = grown.iter().filter(|&&c| c).count();
+                if wanted as f64 >= CORE_SHRINK * c.keep.len() as f64 {
+                    return Ok(Some(&self.cores[p]));
+                }
+            }
+        }
+        grow(m, mask, &mut need, CORE_HALO);
+        let wanted = need.iter().filter(|&&c| c).count();
+        if let Some(p) = at {
+            self.cores.swap_remove(p);
+        }
+        if wanted > limit {
+            return Ok(None);
+        }
+        let core = self.make_core(m, need, 0)?;
+        self.stats.core_rebuilds += 1;
+        self.cores.push(core);
+        Ok(self.cores.last())
+    }
+
+    /// Factorise `m` through the core that [`Self::core_of`] made for it (called first): the
+    /// block factor (unknowns `0..m.n()`) and its counted work; `None` without a core.
+    fn core_factor(&mut self, m: &SpdMatrix) -> Result<Option<(BlockFactor, f64)>> {
+        let name = self.name;
+        let n = m.n();
+        let Some(core) = self.cores.iter_mut().find(|c| c.in_keep.len() == n) else {
+            return Ok(None);
+        };
+        for (k, &s) in core.map.iter().enumerate() {
+            core.sub.values[k] = m.values[s];
+        }
+        let mut values = vec![0.0; core.symbolic.len_val()];
+        llt_numeric(name, &core.symbolic, &mut values, &core.sub)?;
+        let outside = (0..n)
+            .filter(|&j| !core.in_keep[j])
+            .map(|j| {
+                let d = m.values[m.slot(j, j).expect("an SPD operator stores its diagonal")];
+                (j as u32, 1.0 / d)
+            })
+            .collect();
+        let work = factor_work(&core.symbolic);
+        self.stats.core_factorisations += 1;
+        self.stats.core_kept += core.keep.len() as u64;
+        self.stats.core_unknowns += n as u64;
+        Ok(Some((
+            BlockFactor {
+                start: 0,
+                n,
+                sub: None,
+                symbolic: std::sync::Arc::clone(&core.symbolic),
+                values,
+                core: Some(CoreMap {
+                    keep: core.keep.clone(),
+                    outside,
+                }),
+            },
+            work,
+        )))
     }
 
     /// Split the unknowns into contiguous diagonal blocks for the `block_cholesky` preconditioner
@@ -1371,6 +1757,34 @@ impl SpdSolver {
                 self.auto_choice = Some(Precond::Amg);
             }
         }
+        // one factor of the whole operator: through its core where it has one ([`Core`])
+        let whole_factor = match self.precond() {
+            Precond::Cholesky | Precond::Direct => true,
+            Precond::BlockCholesky => self.blocks.is_empty(),
+            _ => false,
+        } && !(self.params.elimination != Elimination::Off
+            && self.split.is_some());
+        if whole_factor && self.reducible.is_some() {
+            // the old factor is out while its successor is made (and back for the whole
+            // operator's factorisation, which reuses its analysis)
+            let old = std::mem::replace(&mut self.precond, PrecondState::None);
+            if self.core_of(a)?.is_none() {
+                self.precond = old;
+            } else {
+                drop(old);
+            }
+            if let Some((block, work)) = self.core_factor(a)? {
+                self.factor_w = work;
+                self.iter_w = iteration_work(a, block.values.len());
+                self.precond = PrecondState::Chol(CholFactor {
+                    n: a.n(),
+                    blocks: vec![block],
+                    elim: None,
+                });
+                self.stale = false;
+                return Ok(());
+            }
+        }
         match self.precond() {
             Precond::Auto => unreachable!("auto is resolved above"),
             Precond::Cholesky | Precond::Direct
@@ -1387,7 +1801,13 @@ impl SpdSolver {
                         vec![(0, a.n())]
                     };
                 let old = match std::mem::replace(&mut self.precond, PrecondState::None) {
-                    PrecondState::Chol(f) if f.blocks.len() == ranges.len() => Some(f),
+                    PrecondState::Chol(f)
+                        if f.blocks.len() == ranges.len()
+                            && f.elim.is_none()
+                            && f.blocks.iter().all(|b| b.core.is_none()) =>
+                    {
+                        Some(f)
+                    }
                     _ => None,
                 };
                 let mut blocks = Vec::with_capacity(ranges.len());
@@ -1430,6 +1850,7 @@ impl SpdSolver {
                         sub,
                         symbolic,
                         values,
+                        core: None,
                     });
                 }
                 self.factor_w = blocks.iter().map(|b| factor_work(&b.symbolic)).sum();
@@ -1971,6 +2392,135 @@ mod tests {
         assert!(split_coupling(&coupled, coupled.n() / 2).is_none());
         let (_, k, _) = solve(&coupled, Elimination::On);
         assert_eq!(k, 0);
+    }
+
+    /// `a` with the off-diagonal values of its first `n1` unknowns zeroed wherever one of the
+    /// pair is not `inside` (those unknowns' rows keep their diagonal: decoupled).
+    fn decouple(mut a: SpdMatrix, n1: usize, inside: impl Fn(usize) -> bool) -> SpdMatrix {
+        for c in 0..a.n() {
+            for k in a.col_range(c) {
+                let r = a.row_idx[k] as usize;
+                let first = r < n1 && c < n1;
+                if first && r != c && !(inside(r) && inside(c)) {
+                    a.values[k] = 0.0;
+                }
+            }
+        }
+        a
+    }
+
+    /// A factor through its core ([`Core`]) solves an operator whose rows outside a region
+    /// hold their diagonal alone as the whole factor does (one iteration, the same solution),
+    /// keeps the region and its halo only, is analysed again only when the coupled region
+    /// leaves its halo or shrinks, and is not used where nearly everything couples; and on a
+    /// split operator the eliminated factor's Schur complement goes through its core.
+    #[test]
+    fn a_core_factor_solves_an_operator_with_decoupled_rows() {
+        let m = 30;
+        let n = m * m;
+        let band = |w: usize| move |k: usize| k % m < w;
+        let solve = |s: &mut SpdSolver, a: &SpdMatrix| {
+            let xs: Vec<f64> = (0..a.n()).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
+            let mut b = vec![0.0; a.n()];
+            a.apply(&xs, &mut b);
+            let mut x = vec![0.0; a.n()];
+            let info = s.solve(a, &b, &mut x).unwrap();
+            assert!(info.rel_residual <= 1e-10, "{info:?}");
+            let scale = xs.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let err = x
+                .iter()
+                .zip(&xs)
+                .fold(0.0f64, |e, (p, q)| e.max((p - q).abs()));
+            (info, x, err / scale)
+        };
+        let params = |reduce| SolverParams {
+            precond: Precond::Direct,
+            rel_tol: 1e-10,
+            reduce,
+            ..Default::default()
+        };
+        let mut on = SpdSolver::new("core", params(true));
+        on.set_reducible(vec![true; n]);
+        let mut off = SpdSolver::new("whole", params(false));
+        off.set_reducible(vec![true; n]);
+        let a = decouple(poisson(m, 1e4), n, band(8));
+        let (i_on, x_on, e_on) = solve(&mut on, &a);
+        let (i_off, x_off, e_off) = solve(&mut off, &a);
+        let diff = x_on
+            .iter()
+            .zip(&x_off)
+            .fold(0.0f64, |e, (p, q)| e.max((p - q).abs()));
+        eprintln!(
+            "core: {} it, error {e_on:.1e}; whole: {} it, error {e_off:.1e}; kept {} of {n}",
+            i_on.iterations, i_off.iterations, on.stats.core_kept
+        );
+        assert_eq!((i_on.iterations, i_off.iterations), (1, 1));
+        assert!(e_on < 1e-9 && diff < 1e-9 * 5.0, "{e_on} {diff}");
+        // the band of 8 columns and two more of halo
+        assert_eq!(on.stats.core_kept, (10 * m) as u64);
+        assert_eq!(
+            (on.stats.core_factorisations, on.stats.core_rebuilds),
+            (1, 1)
+        );
+        assert_eq!(off.stats.core_factorisations, 0);
+        assert!(on.factor_nnz() < off.factor_nnz() / 2);
+        // the band moves by a column (within the halo): the same analysis; by three: a new one
+        solve(&mut on, &decouple(poisson(m, 1e4), n, band(9)));
+        assert_eq!(on.stats.core_rebuilds, 1);
+        let (info, _, err) = solve(&mut on, &decouple(poisson(m, 1e4), n, band(12)));
+        assert_eq!((on.stats.core_rebuilds, info.iterations), (2, 1));
+        assert!(err < 1e-9);
+        // it shrinks to two columns: a smaller core, at the next check of its size
+        for k in 1..=CORE_SHRINK_EVERY {
+            solve(&mut on, &decouple(poisson(m, 1e4), n, band(2)));
+            let expected = if k < CORE_SHRINK_EVERY { 2 } else { 3 };
+            assert_eq!(on.stats.core_rebuilds, expected, "after {k} solves");
+        }
+        // everything couples: the whole factor
+        let f = on.stats.core_factorisations;
+        let (info, _, err) = solve(&mut on, &poisson(m, 1e4));
+        assert_eq!((on.stats.core_factorisations, info.iterations), (f, 1));
+        assert!(err < 1e-9);
+        // a split operator: the grains' half decoupled outside the band, the Schur complement
+        // factorised through its core, the same iterations and solution as without it
+        let split = |reduce| {
+            let a = decouple(split_operator(m, 0.02, false), n, band(8));
+            let mut s = SpdSolver::new(
+                "split",
+                SolverParams {
+                    precond: Precond::Direct,
+                    rel_tol: 1e-10,
+                    elimination: Elimination::On,
+                    reduce,
+                    ..Default::default()
+                },
+            );
+            s.set_split(n);
+            s.set_reducible((0..2 * n).map(|i| i < n).collect());
+            let (info, x, err) = solve(&mut s, &a);
+            (info.iterations, x, err, s.stats)
+        };
+        let (k1, x1, e1, st1) = split(true);
+        let (k0, x0, e0, st0) = split(false);
+        let diff = x1
+            .iter()
+            .zip(&x0)
+            .fold(0.0f64, |e, (p, q)| e.max((p - q).abs()));
+        eprintln!(
+            "split: {k1} / {k0} iterations, errors {e1:.1e} / {e0:.1e}, difference {diff:.1e}"
+        );
+        assert_eq!(
+            (st1.eliminated_factorisations, st1.core_factorisations),
+            (1, 1)
+        );
+        assert_eq!(
+            (st0.eliminated_factorisations, st0.core_factorisations),
+            (1, 0)
+        );
+        assert_eq!(st1.core_kept, (10 * m) as u64);
+        assert_eq!(k1, k0);
+        // (the operator is ill-conditioned, contrast 1e6: the error of either solve is 3e-5)
+        assert!(e1 < 1e-3 && diff < 1e-10, "{e1} {diff}");
     }
 
     #[test]

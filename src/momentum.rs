@@ -265,6 +265,9 @@ pub struct ViscousOperator {
     /// with a split: unknowns below this index form the first block; pairs across the blocks are
     /// not in the matrix (their slot is `CROSS`) and go to the right-hand side
     split: Option<usize>,
+    /// the terms whose row has a constant (a wall's known velocity): without a split and with
+    /// `theta = 1` the only ones [`Self::add_rhs_fields`] needs
+    constant_terms: Vec<u32>,
 }
 
 const CROSS: u8 = u8::MAX;
@@ -366,6 +369,10 @@ impl ViscousOperator {
                 }
             })
             .collect();
+        let constant_terms = (0..terms.len())
+            .filter(|&k| row_of(&strains, &terms[k]).constant != 0.0)
+            .map(|k| k as u32)
+            .collect();
         Self {
             strains,
             terms,
@@ -375,6 +382,7 @@ impl ViscousOperator {
             matrix,
             form,
             split,
+            constant_terms,
         }
     }
 
@@ -420,11 +428,25 @@ impl ViscousOperator {
 
     /// Fill the matrix `diag(mass_over_dt) + theta K(fields)`.
     pub fn assemble_fields(&mut self, mass_over_dt: &[f64], fields: &[&[f64]], theta: f64) {
-        let (col_ptr, _, vals) = self.matrix.parts_mut();
+        let (_, _, vals) = self.matrix.parts_mut();
         vals.iter_mut().for_each(|v| *v = 0.0);
         for (d, &s) in self.mass_slots.iter().enumerate() {
             vals[s as usize] += mass_over_dt[d];
         }
+        self.add_fields(fields, theta);
+    }
+
+    /// Fill the matrix with `base` (the values of an earlier assembly, [`SpdMatrix::values`])
+    /// plus `theta K(fields)`: the terms that change within a time step added to those that do
+    /// not (the two-phase Picard passes: the fluid's stress and the masses once a step).
+    pub fn assemble_onto(&mut self, base: &[f64], fields: &[&[f64]], theta: f64) {
+        self.matrix.values_mut().copy_from_slice(base);
+        self.add_fields(fields, theta);
+    }
+
+    /// Add `theta K(fields)` to the matrix.
+    fn add_fields(&mut self, fields: &[&[f64]], theta: f64) {
+        let (col_ptr, _, vals) = self.matrix.parts_mut();
         for (k, t) in self.terms.iter().enumerate() {
             let w = theta * Self::weight(t, fields);
             if w == 0.0 {
@@ -476,6 +498,21 @@ impl ViscousOperator {
         theta: f64,
         rhs: &mut [f64],
     ) {
+        if self.split.is_none() && theta == 1.0 {
+            // only the rows' constants contribute
+            for &k in &self.constant_terms {
+                let t = &self.terms[k as usize];
+                let w = Self::weight(t, fields);
+                if w == 0.0 {
+                    continue;
+                }
+                let row = row_of(&self.strains, t);
+                for (d, c) in row.entries() {
+                    rhs[d] -= w * row.constant * c;
+                }
+            }
+            return;
+        }
         for (k, t) in self.terms.iter().enumerate() {
             let w = Self::weight(t, fields);
             if w == 0.0 {

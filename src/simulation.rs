@@ -93,6 +93,16 @@ pub struct Summary {
     /// [`crate::linsolve::Elimination`])
     #[serde(default)]
     pub momentum_eliminated: u64,
+    /// the mean fraction of its matrix's unknowns that a factorisation through a core kept
+    /// (two-phase: the grains' unknowns that couple; 1 without a core,
+    /// [`crate::linsolve::SpdSolver::set_reducible`]), and the cores' symbolic analyses (both
+    /// systems)
+    #[serde(default = "one")]
+    pub momentum_core_fraction: f64,
+    #[serde(default = "one")]
+    pub pressure_core_fraction: f64,
+    #[serde(default)]
+    pub core_rebuilds: u64,
     #[serde(deserialize_with = "nan_if_null")]
     pub momentum_solve_s: f64,
     #[serde(deserialize_with = "nan_if_null")]
@@ -138,6 +148,9 @@ impl Summary {
         self.multigrid_solves = ms.multigrid_solves + ps.multigrid_solves;
         self.precond_switches = ms.precond_switches + ps.precond_switches;
         self.momentum_eliminated = ms.eliminated_factorisations;
+        self.momentum_core_fraction = ms.core_fraction();
+        self.pressure_core_fraction = ps.core_fraction();
+        self.core_rebuilds = ms.core_rebuilds + ps.core_rebuilds;
     }
 }
 
@@ -181,6 +194,11 @@ pub struct CollapseSummary {
     pub h_wall_end: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub deposit_slope_end: f64,
+}
+
+/// The default of a fraction that a summary written before it existed did not record.
+fn one() -> f64 {
+    1.0
 }
 
 /// `null` (how serde_json writes NaN) reads back as NaN.

@@ -33,7 +33,9 @@
 //! unchanged and moves the fluid through the grains (Darcy), which a correction of the pore
 //! pressure alone cannot do: it would split the correction between the phases by their masses and
 //! drag only, and compact the grains against their bulk stiffness. Outside contact the solid
-//! pressure is zero: its increment is held at zero by a diagonal `1e6` times the cell's coupling.
+//! pressure is zero: its increment's row and column keep their diagonal alone (so `dp_s = 0`
+//! exactly; until 2026-12-22 a diagonal `1e6` times the cell's coupling held it near zero), which
+//! lets the factor leave these unknowns out ([`crate::linsolve::SpdSolver::set_reducible`]).
 
 use crate::linsolve::SpdMatrix;
 use crate::operators::FaceGeometry;
@@ -98,7 +100,7 @@ impl TwoFieldProjection {
     /// Fill `G^T A G + diag(0, A_c / lambda)`; `a[d] = [A_ww, A_wv, A_vv]`, `closure[c] =
     /// Some(A_c / lambda)` in contact cells, `None` where the solid pressure is zero.
     pub fn assemble(&mut self, geo: &FaceGeometry, a: &[[f64; 3]], closure: &[Option<f64>]) {
-        let (col_ptr, _, vals) = self.matrix.parts_mut();
+        let (col_ptr, row_idx, vals) = self.matrix.parts_mut();
         vals.iter_mut().for_each(|v| *v = 0.0);
         for (d, s) in self.slots.iter().enumerate() {
             let l2 = geo.length[d] * geo.length[d];
@@ -118,9 +120,21 @@ impl TwoFieldProjection {
             let ds = self.diag_s[c] as usize;
             match cl {
                 Some(w) => vals[ds] += w,
-                None => {
-                    let coupling = vals[ds].abs().max(1e-300);
-                    vals[ds] += 1e6 * coupling;
+                // (a cell without faces has no coupling: any positive diagonal holds it)
+                None if !(vals[ds] > 0.0) => vals[ds] = 1.0,
+                None => {}
+            }
+        }
+        // outside contact the increment of the solid pressure is zero: its row and column keep
+        // their diagonal alone (with the zero right-hand side of every closure row, dp_s = 0
+        // exactly, and the pore pressure's rows do not see it), so that a factor may leave these
+        // unknowns out (linsolve::Core)
+        let free = |r: usize| r % 2 == 1 && closure[r / 2].is_none();
+        for col in 0..col_ptr.len() - 1 {
+            for k in col_ptr[col] as usize..col_ptr[col + 1] as usize {
+                let row = row_idx[k] as usize;
+                if row != col && (free(row) || free(col)) {
+                    vals[k] = 0.0;
                 }
             }
         }
@@ -142,7 +156,8 @@ mod tests {
 
     /// After the correction the mixture flux is discretely divergence free and the closure holds
     /// for the increments, `D (v - v*) = -A_c dp_s / lambda`, in the contact cells (the predictor
-    /// satisfies it with `p_s*`), `dp_s = 0` elsewhere; with an
+    /// satisfies it with `p_s*`), `dp_s = 0` exactly elsewhere (also through a factor that
+    /// leaves those unknowns out); with an
     /// incompressible packing (`lambda -> inf`) the correction leaves `D v` unchanged.
     #[test]
     fn correction_satisfies_the_constraint_and_the_closure() {
@@ -154,7 +169,7 @@ mod tests {
                     load: None,
                 };
             }
-            let g = Grid::uniform(1.0, 0.6, 10, 6, false).unwrap();
+            let g = Grid::uniform(1.0, 1.2, 10, 12, false).unwrap();
             let dofs = FaceDofs::new(&g, &bc);
             let geo = FaceGeometry::new(&g, &bc, &dofs);
             let n = dofs.n();
@@ -178,11 +193,11 @@ mod tests {
                     ]
                 })
                 .collect();
-            // contact in the lower half: lambda 1 there, 1e12 in one cell, none above
+            // contact in the lower quarter: lambda 1 there, 1e12 in one cell, none above
             let lambda: Vec<Option<f64>> = (0..nc)
                 .map(|c| match c {
                     3 => Some(1e12),
-                    c if c < nc / 2 => Some(1.0),
+                    c if c < nc / 4 => Some(1.0),
                     _ => None,
                 })
                 .collect();
@@ -212,6 +227,23 @@ mod tests {
                 },
             );
             s.solve(&op.matrix, &rhs, &mut z).unwrap();
+            // and through the factor of the unknowns that couple (the solid pressures outside
+            // contact left out): the same increments
+            let mut core = SpdSolver::new(
+                "core",
+                SolverParams {
+                    rel_tol: 1e-13,
+                    ..Default::default()
+                },
+            );
+            core.set_reducible((0..2 * nc).map(|i| i % 2 == 1).collect());
+            let mut zc = vec![0.0; 2 * nc];
+            core.solve(&op.matrix, &rhs, &mut zc).unwrap();
+            assert_eq!(core.stats.core_factorisations, 1);
+            let zmax = z.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for (p, q) in z.iter().zip(&zc) {
+                assert!((p - q).abs() <= 1e-10 * zmax, "{p} {q}");
+            }
             let dpf: Vec<f64> = (0..nc).map(|c| z[2 * c]).collect();
             let dps: Vec<f64> = (0..nc).map(|c| z[2 * c + 1]).collect();
             let (mut gf, mut gs) = (vec![0.0; n], vec![0.0; n]);
@@ -238,9 +270,7 @@ mod tests {
                         (div_v[c] - div_v0[c]).abs() < 1e-8,
                         "an incompressible packing compacted"
                     ),
-                    None => assert!(
-                        dps[c].abs() < 1e-5 * dps.iter().fold(0.0f64, |m, x| m.max(x.abs()))
-                    ),
+                    None => assert_eq!(dps[c], 0.0, "cell {c} outside contact"),
                 }
             }
         }

@@ -129,6 +129,10 @@ struct Carry {
     /// `precond = "auto"`'s choice for the momentum and the pressure (a restart goes on with it)
     #[serde(default)]
     auto_choice: [Option<crate::linsolve::Precond>; 2],
+    /// the factors' cores (momentum, pressure; [`crate::linsolve::CoreState`]): a restart
+    /// factorises the same unknowns in the same order
+    #[serde(default)]
+    cores: [Vec<crate::linsolve::CoreState>; 2],
 }
 
 /// Run a scene with `[two_phase]`; with `opts.restart`, continue the run in `opts.out_dir` from
@@ -189,6 +193,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     }
     st.mom_solver.resume_auto_choice(before.auto_choice[0]);
     st.p_solver.resume_auto_choice(before.auto_choice[1]);
+    st.mom_solver.resume_cores(before.cores[0].clone());
+    st.p_solver.resume_cores(before.cores[1].clone());
     let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
     atomic_write(
         &out.join("scene.resolved.toml"),
@@ -372,6 +378,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             next_out,
             wall_scale: st.walls_s.saved_scale(),
             auto_choice: [st.mom_solver.auto_choice(), st.p_solver.auto_choice()],
+            cores: [st.mom_solver.core_states(), st.p_solver.core_states()],
         };
         let c = serde_json::to_value(c).unwrap_or(serde_json::Value::Null);
         s.write_checkpoint(&grid, &ckpt_path, c)

@@ -608,8 +608,13 @@ impl TwoPhaseStepper {
         // the fluid's unknowns couple to the grains' only through the drag of their own face:
         // the factor may eliminate them by their diagonal (linsolve::Elimination)
         mom_solver.set_split(dofs.n());
+        // and the grains' unknowns outside contact are decoupled in the Schur complement of
+        // that elimination (no solid stress there), the solid pressures outside contact in the
+        // projection (held at zero): the factors leave them out (linsolve::Core)
+        mom_solver.set_reducible((0..2 * dofs.n()).map(|i| i < dofs.n()).collect());
         let mut p_solver = SpdSolver::new("pore pressure", num.pressure_solver);
         let ncells = g.ncells();
+        p_solver.set_reducible((0..2 * ncells).map(|i| i % 2 == 1).collect());
         p_solver.set_near_null(move || crate::amg::NearNull::interleaved(ncells, 2));
         if num.nested_dissection {
             let d = Arc::clone(&dofs);
@@ -1101,6 +1106,23 @@ impl TwoPhaseStepper {
         // a Navier wall's series viscosity (linear: the old velocity only records the slip)
         self.walls_f.apply(&xu_n, 0, &mut eta_fn, |_| 0.0);
 
+        // the masses and the fluid's stress do not change within the step: assembled once, and
+        // each pass adds the grains' stress and the drag to them
+        let base = {
+            let fluid: [&[f64]; 9] = [
+                &[],
+                &[],
+                &[],
+                eta_fc.as_slice(),
+                eta_fn.as_slice(),
+                &[],
+                &[],
+                &[],
+                eta_fn.as_slice(),
+            ];
+            self.op.assemble_fields(&mass_dt, &fluid, 1.0);
+            self.op.matrix.values().to_vec()
+        };
         let mut report = TwoPhaseReport {
             dt,
             ..Default::default()
@@ -1209,7 +1231,12 @@ impl TwoPhaseStepper {
                 eta_sn.as_slice(),
                 eta_fn.as_slice(),
             ];
-            self.op.assemble_fields(&mass_dt, &fields, 1.0);
+            {
+                let [s_cell, s_node, s_bulk, _, _, f_bulk, drag, s_wall, _] = fields;
+                let changing: [&[f64]; 9] =
+                    [s_cell, s_node, s_bulk, &[], &[], f_bulk, drag, s_wall, &[]];
+                self.op.assemble_onto(&base, &changing, 1.0);
+            }
             // the pore pressure of the iterate (p_f^n on the first pass): later passes converge
             // the splitting of the projection
             let mut rhs = rhs_base.clone();
