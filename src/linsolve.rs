@@ -918,7 +918,7 @@ fn principal_block(a: &SpdMatrix, start: usize, end: usize) -> (SpdMatrix, Vec<u
 pub const CORE_HALO: usize = 2;
 
 /// A core is analysed again (smaller) once its coupled unknowns with their halo fill less than
-/// this fraction of it.
+/// this fraction of its reducible unknowns.
 const CORE_SHRINK: f64 = 0.7;
 
 /// The largest fraction of a matrix's unknowns that a core keeps; above it the whole matrix is
@@ -1465,7 +1465,10 @@ impl SpdSolver {
             };
             if take {
                 let block = match core {
-                    Some(_) => self.core_factor(&m).ok().flatten().map(|(b, _)| b),
+                    Some(sym) => {
+                        let old = storage(sym.len_val());
+                        self.core_factor(&m, Some(old)).ok().flatten().map(|(b, _)| b)
+                    }
                     None => {
                         let mut values = storage(schur.len_val());
                         llt_numeric(self.name, &schur, &mut values, &m)
@@ -1623,10 +1626,11 @@ impl SpdSolver {
                 if c.uses % CORE_SHRINK_EVERY != 0 {
                     return Ok(Some(&self.cores[p]));
                 }
+                // (of the reducible unknowns: the others are always kept)
                 let mut grown = need.clone();
                 grow(m, mask, &mut grown, CORE_HALO);
-                let wanted = grown.iter().filter(|&&c| c).count();
-                if wanted as f64 >= CORE_SHRINK * c.keep.len() as f64 {
+                let count = |set: &[bool]| (0..n).filter(|&j| set[j] && mask[j]).count();
+                if count(&grown) as f64 >= CORE_SHRINK * count(&c.in_keep) as f64 {
                     return Ok(Some(&self.cores[p]));
                 }
             }
@@ -1646,8 +1650,13 @@ impl SpdSolver {
     }
 
     /// Factorise `m` through the core that [`Self::core_of`] made for it (called first): the
-    /// block factor (unknowns `0..m.n()`) and its counted work; `None` without a core.
-    fn core_factor(&mut self, m: &SpdMatrix) -> Result<Option<(BlockFactor, f64)>> {
+    /// block factor (unknowns `0..m.n()`) and its counted work; `None` without a core. `old`:
+    /// the values of the factor it replaces, reused as storage when they have the length.
+    fn core_factor(
+        &mut self,
+        m: &SpdMatrix,
+        old: Option<Vec<f64>>,
+    ) -> Result<Option<(BlockFactor, f64)>> {
         let name = self.name;
         let n = m.n();
         let Some(core) = self.cores.iter_mut().find(|c| c.in_keep.len() == n) else {
@@ -1656,7 +1665,11 @@ impl SpdSolver {
         for (k, &s) in core.map.iter().enumerate() {
             core.sub.values[k] = m.values[s];
         }
-        let mut values = vec![0.0; core.symbolic.len_val()];
+        let len = core.symbolic.len_val();
+        let mut values = match old {
+            Some(v) if v.len() == len => v,
+            _ => vec![0.0; len],
+        };
         llt_numeric(name, &core.symbolic, &mut values, &core.sub)?;
         let outside = (0..n)
             .filter(|&j| !core.in_keep[j])
@@ -1768,12 +1781,14 @@ impl SpdSolver {
             // the old factor is out while its successor is made (and back for the whole
             // operator's factorisation, which reuses its analysis)
             let old = std::mem::replace(&mut self.precond, PrecondState::None);
+            let mut storage = None;
             if self.core_of(a)?.is_none() {
                 self.precond = old;
-            } else {
-                drop(old);
+            } else if let PrecondState::Chol(f) = old {
+                // only the values are kept, as storage for the new ones
+                storage = f.blocks.into_iter().next().map(|b| b.values);
             }
-            if let Some((block, work)) = self.core_factor(a)? {
+            if let Some((block, work)) = self.core_factor(a, storage)? {
                 self.factor_w = work;
                 self.iter_w = iteration_work(a, block.values.len());
                 self.precond = PrecondState::Chol(CholFactor {
