@@ -476,17 +476,46 @@ pub fn momentum_advection_of_phase(
             (None, None) => 0.0,
         }
     };
+    // the control volumes' fractions, tabulated once per face (each is the donor of up to
+    // three sides); an x face's by its index (i wrapped), a y face's likewise
+    let nfx = grid.nfx() as i64;
+    let (fx_tab, fy_tab): (Vec<f64>, Vec<f64>) = if frac.is_some() {
+        let mut tx = vec![0.0; grid.n_xfaces()];
+        for j in 0..ny as i64 {
+            for i in 0..nfx {
+                tx[grid.xface(i as usize, j as usize)] = mean2(
+                    cell_f(i - 1, j).map(|(f, w, _)| (f, w)),
+                    cell_f(i, j).map(|(f, w, _)| (f, w)),
+                );
+            }
+        }
+        let mut ty = vec![0.0; grid.n_yfaces()];
+        for j in 0..=ny as i64 {
+            for i in 0..nx as i64 {
+                ty[grid.yface(i as usize, j as usize)] = mean2(
+                    cell_f(i, j - 1).map(|(f, _, h)| (f, h)),
+                    cell_f(i, j).map(|(f, _, h)| (f, h)),
+                );
+            }
+        }
+        (tx, ty)
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    // (called on faces inside the domain, i wrapped when periodic; without fractions unused)
     let fx = |i: i64, j: i64| -> f64 {
-        mean2(
-            cell_f(i - 1, j).map(|(f, w, _)| (f, w)),
-            cell_f(i, j).map(|(f, w, _)| (f, w)),
-        )
+        if frac.is_none() {
+            return 0.0;
+        }
+        let i = if per { i.rem_euclid(nx as i64) } else { i };
+        fx_tab[grid.xface(i as usize, j as usize)]
     };
     let fy = |i: i64, j: i64| -> f64 {
-        mean2(
-            cell_f(i, j - 1).map(|(f, _, h)| (f, h)),
-            cell_f(i, j).map(|(f, _, h)| (f, h)),
-        )
+        if frac.is_none() {
+            return 0.0;
+        }
+        let i = if per { i.rem_euclid(nx as i64) } else { i };
+        fy_tab[grid.yface(i as usize, j as usize)]
     };
     let weight = |f_s: f64, f_d: f64| -> f64 {
         if frac.is_none() || f_s >= f_d || f_d <= 0.0 {

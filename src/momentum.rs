@@ -586,8 +586,12 @@ impl ViscousOperator {
     pub fn dissipation_by_field(&self, x: &[f64], fields: &[&[f64]]) -> Vec<f64> {
         let mut out = vec![0.0; fields.len()];
         for t in &self.terms {
+            let w = Self::weight(t, fields);
+            if w == 0.0 {
+                continue;
+            }
             let s = row_of(&self.strains, t).eval(x);
-            out[t.field as usize] += Self::weight(t, fields) * s * s;
+            out[t.field as usize] += w * s * s;
         }
         out
     }
@@ -598,8 +602,13 @@ impl ViscousOperator {
     pub fn work_by_field(&self, x: &[f64], y: &[f64], fields: &[&[f64]]) -> Vec<f64> {
         let mut out = vec![0.0; fields.len()];
         for t in &self.terms {
+            // (a term without weight, such as the grains' outside contact, adds nothing)
+            let w = Self::weight(t, fields);
+            if w == 0.0 {
+                continue;
+            }
             let row = row_of(&self.strains, t);
-            out[t.field as usize] += Self::weight(t, fields) * row.eval(x) * row.eval(y);
+            out[t.field as usize] += w * row.eval(x) * row.eval(y);
         }
         out
     }
