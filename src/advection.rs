@@ -566,6 +566,19 @@ pub fn momentum_advection_of_phase(
             side_value(b, a, bb, c, lim)
         }
     };
+    // a side is shared by the two control volumes it separates, which take the same advecting
+    // velocity and advected value on it: each is computed once, kept for the neighbour that
+    // comes later in the unknowns' row-major order (the next face of the row: `east`, the face
+    // of the next row: `north[i]`) under the key of its cell or node, and recomputed on a miss
+    type Side = Option<(i64, i64, f64, f64)>;
+    let mut east: Side = None;
+    let mut north: Vec<Side> = vec![None; grid.nfx() + 1];
+    // (the y faces' own: an x face's keys name other sides)
+    let mut east_y: Side = None;
+    let mut north_y: Vec<Side> = vec![None; nx];
+    let shared = |s: Side, i: i64, j: i64| -> Option<(f64, f64)> {
+        s.and_then(|(si, sj, vel, val)| (si == i && sj == j).then_some((vel, val)))
+    };
     let mut out = vec![0.0; dofs.n()];
     for (d, face) in dofs.faces().enumerate() {
         match face {
@@ -577,18 +590,26 @@ pub fn momentum_advection_of_phase(
                 let mut acc = 0.0;
                 // east side: the centre of cell i
                 let cell_e_exists = per || (i as usize) < nx;
+                // (the west side may be the east side of the face before)
+                let before = east;
                 if cell_e_exists {
                     let ue = ux(i + 1, j).unwrap();
                     let vel = 0.5 * (ud + ue);
                     let val = recon(vel, ux(i - 1, j), ud, ue, ux(i + 2, j), xw(i));
                     acc += weight(cf(i, j), f_d) * vel * vol_h * (val - ud);
+                    east = Some((i, j, vel, val));
                 }
                 // west side: the centre of cell i - 1
                 let cell_w_exists = per || i > 0;
                 if cell_w_exists {
-                    let uw = ux(i - 1, j).unwrap();
-                    let vel = 0.5 * (uw + ud);
-                    let val = recon(vel, ux(i - 2, j), uw, ud, ux(i + 1, j), xw(i - 1));
+                    let (vel, val) = shared(before, i - 1, j).unwrap_or_else(|| {
+                        let uw = ux(i - 1, j).unwrap();
+                        let vel = 0.5 * (uw + ud);
+                        (
+                            vel,
+                            recon(vel, ux(i - 2, j), uw, ud, ux(i + 1, j), xw(i - 1)),
+                        )
+                    });
                     acc -= weight(cf(i - 1, j), f_d) * vel * vol_h * (val - ud);
                 }
                 // north and south sides: nodes (i, j+1) and (i, j)
@@ -611,6 +632,8 @@ pub fn momentum_advection_of_phase(
                 };
                 let len_x = grid.x.dc(i as usize);
                 // north
+                let slot = i as usize;
+                let below = north[slot];
                 if (j as usize) + 1 < ny {
                     let vel = vnode(j + 1);
                     let un = ux(i, j + 1).unwrap();
@@ -624,19 +647,23 @@ pub fn momentum_advection_of_phase(
                     );
                     let f_s = if vel >= 0.0 { f_d } else { fx(i, j + 1) };
                     acc += weight(f_s, f_d) * vel * len_x * (val - ud);
+                    north[slot] = Some((i, j + 1, vel, val));
                 }
                 // south
                 if j > 0 {
-                    let vel = vnode(j);
-                    let us = ux(i, j - 1).unwrap();
-                    let val = recon(
-                        vel,
-                        ux(i, j - 2),
-                        us,
-                        ud,
-                        ux(i, j + 1),
-                        grid.y.dc(j as usize),
-                    );
+                    let (vel, val) = shared(below, i, j).unwrap_or_else(|| {
+                        let vel = vnode(j);
+                        let us = ux(i, j - 1).unwrap();
+                        let val = recon(
+                            vel,
+                            ux(i, j - 2),
+                            us,
+                            ud,
+                            ux(i, j + 1),
+                            grid.y.dc(j as usize),
+                        );
+                        (vel, val)
+                    });
                     let f_s = if vel >= 0.0 { fx(i, j - 1) } else { f_d };
                     acc -= weight(f_s, f_d) * vel * len_x * (val - ud);
                 }
@@ -649,6 +676,8 @@ pub fn momentum_advection_of_phase(
                 let f_d = fy(i, j);
                 let mut acc = 0.0;
                 // north side: centre of cell j (exists if j < ny)
+                let slot = i as usize;
+                let below = north_y[slot];
                 if (j as usize) < ny {
                     let vn = vy(i, j + 1).unwrap();
                     let vel = 0.5 * (vd + vn);
@@ -661,18 +690,22 @@ pub fn momentum_advection_of_phase(
                         grid.y.w(j as usize),
                     );
                     acc += weight(cf(i, j), f_d) * vel * w * (val - vd);
+                    north_y[slot] = Some((i, j, vel, val));
                 }
                 if j > 0 {
-                    let vs = vy(i, j - 1).unwrap();
-                    let vel = 0.5 * (vs + vd);
-                    let val = recon(
-                        vel,
-                        vy(i, j - 2),
-                        vs,
-                        vd,
-                        vy(i, j + 1),
-                        grid.y.w(j as usize - 1),
-                    );
+                    let (vel, val) = shared(below, i, j - 1).unwrap_or_else(|| {
+                        let vs = vy(i, j - 1).unwrap();
+                        let vel = 0.5 * (vs + vd);
+                        let val = recon(
+                            vel,
+                            vy(i, j - 2),
+                            vs,
+                            vd,
+                            vy(i, j + 1),
+                            grid.y.w(j as usize - 1),
+                        );
+                        (vel, val)
+                    });
                     acc -= weight(cf(i, j - 1), f_d) * vel * w * (val - vd);
                 }
                 // east and west sides: nodes (i+1, j) and (i, j); u interpolated in y
@@ -690,6 +723,7 @@ pub fn momentum_advection_of_phase(
                 };
                 let len_y = grid.y.dc(j as usize);
                 let east_exists = per || (i as usize) + 1 < nx;
+                let before = east_y;
                 if east_exists {
                     let vel = unode(i + 1);
                     let ve = vy(i + 1, j).unwrap();
@@ -703,19 +737,23 @@ pub fn momentum_advection_of_phase(
                     );
                     let f_s = if vel >= 0.0 { f_d } else { fy(i + 1, j) };
                     acc += weight(f_s, f_d) * vel * len_y * (val - vd);
+                    east_y = Some((i + 1, j, vel, val));
                 }
                 let west_exists = per || i > 0;
                 if west_exists {
-                    let vel = unode(i);
-                    let vw = vy(i - 1, j).unwrap();
-                    let val = recon(
-                        vel,
-                        vy(i - 2, j),
-                        vw,
-                        vd,
-                        vy(i + 1, j),
-                        grid.x.dc(i as usize),
-                    );
+                    let (vel, val) = shared(before, i, j).unwrap_or_else(|| {
+                        let vel = unode(i);
+                        let vw = vy(i - 1, j).unwrap();
+                        let val = recon(
+                            vel,
+                            vy(i - 2, j),
+                            vw,
+                            vd,
+                            vy(i + 1, j),
+                            grid.x.dc(i as usize),
+                        );
+                        (vel, val)
+                    });
                     let f_s = if vel >= 0.0 { fy(i - 1, j) } else { f_d };
                     acc -= weight(f_s, f_d) * vel * len_y * (val - vd);
                 }

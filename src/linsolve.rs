@@ -1467,7 +1467,10 @@ impl SpdSolver {
                 let block = match core {
                     Some(sym) => {
                         let old = storage(sym.len_val());
-                        self.core_factor(&m, Some(old)).ok().flatten().map(|(b, _)| b)
+                        self.core_factor(&m, Some(old))
+                            .ok()
+                            .flatten()
+                            .map(|(b, _)| b)
                     }
                     None => {
                         let mut values = storage(schur.len_val());
