@@ -675,7 +675,7 @@ struct BlockFactor {
     /// the block's matrix and the slot in the full matrix's values of each of its values; none
     /// for a block that is the whole matrix, factorised from the operator itself (a copy and its
     /// map were 12 + 8 bytes a stored entry: 35 MB beside the factor at 94,080 cells)
-    sub: Option<(SpdMatrix, Vec<usize>)>,
+    sub: Option<(SpdMatrix, Vec<u32>)>,
     symbolic: std::sync::Arc<SymbolicCholesky<u32>>,
     values: Vec<f64>,
     /// the block factorised through its core ([`Core`]): `symbolic` and `values` are the core's
@@ -892,24 +892,9 @@ fn llt_numeric(
 }
 
 /// The principal submatrix on rows and columns `start..end`, and the slots of its values in `a`.
-fn principal_block(a: &SpdMatrix, start: usize, end: usize) -> (SpdMatrix, Vec<usize>) {
-    let mut pairs = Vec::new();
-    let mut src = Vec::new();
-    for c in start..end {
-        for k in a.col_range(c) {
-            let r = a.row_idx[k] as usize;
-            if r >= start && r < end {
-                pairs.push((r - start, c - start));
-                src.push(k);
-            }
-        }
-    }
-    let (sub, slots) = SpdMatrix::from_pairs(end - start, &pairs);
-    let mut map = vec![0usize; sub.nnz()];
-    for (t, &s) in slots.iter().enumerate() {
-        map[s] = src[t];
-    }
-    (sub, map)
+fn principal_block(a: &SpdMatrix, start: usize, end: usize) -> (SpdMatrix, Vec<u32>) {
+    let keep: Vec<u32> = (start as u32..end as u32).collect();
+    principal_subset(a, &keep)
 }
 
 /// Layers of reducible unknowns (neighbours in the operator's pattern) that a core keeps around
@@ -946,7 +931,7 @@ struct Core {
     in_keep: Vec<bool>,
     /// `M_kk` and the slot in `M`'s values of each of its values
     sub: SpdMatrix,
-    map: Vec<usize>,
+    map: Vec<u32>,
     symbolic: std::sync::Arc<SymbolicCholesky<u32>>,
     /// factorisations since the core was made (its size is checked every
     /// [`CORE_SHRINK_EVERY`]th)
@@ -970,28 +955,37 @@ pub struct CoreState {
 }
 
 /// The principal submatrix on the ascending unknowns `keep` of `a`, and the slots of its values
-/// in `a`.
-fn principal_subset(a: &SpdMatrix, keep: &[u32]) -> (SpdMatrix, Vec<usize>) {
+/// in `a` (4 bytes each: a matrix has fewer than 2^32 entries). Built in place: the kept rows of
+/// a kept column are its rows in `a` (ascending) renumbered by an ascending map, so they stay
+/// ascending, and the submatrix costs its own storage and its map only (through a list of pairs
+/// and `from_pairs` it took 40 bytes an entry more while it was made: 80 MB at 90,000 cells).
+fn principal_subset(a: &SpdMatrix, keep: &[u32]) -> (SpdMatrix, Vec<u32>) {
     let mut pos = vec![u32::MAX; a.n()];
     for (p, &i) in keep.iter().enumerate() {
         pos[i as usize] = p as u32;
     }
-    let mut pairs = Vec::new();
-    let mut src = Vec::new();
-    for (pc, &c) in keep.iter().enumerate() {
-        for k in a.col_range(c as usize) {
-            let pr = pos[a.row_idx[k] as usize];
-            if pr != u32::MAX {
-                pairs.push((pr as usize, pc));
-                src.push(k);
-            }
+    let kept = |c: u32| {
+        a.col_range(c as usize)
+            .filter(|&k| pos[a.row_idx[k] as usize] != u32::MAX)
+    };
+    let total: usize = keep.iter().map(|&c| kept(c).count()).sum();
+    let mut col_ptr = Vec::with_capacity(keep.len() + 1);
+    let mut row_idx = Vec::with_capacity(total);
+    let mut map = Vec::with_capacity(total);
+    col_ptr.push(0u32);
+    for &c in keep {
+        for k in kept(c) {
+            row_idx.push(pos[a.row_idx[k] as usize]);
+            map.push(k as u32);
         }
+        col_ptr.push(row_idx.len() as u32);
     }
-    let (sub, slots) = SpdMatrix::from_pairs(keep.len(), &pairs);
-    let mut map = vec![0usize; sub.nnz()];
-    for (t, &s) in slots.iter().enumerate() {
-        map[s] = src[t];
-    }
+    let sub = SpdMatrix {
+        n: keep.len(),
+        col_ptr,
+        row_idx,
+        values: vec![0.0; total],
+    };
     (sub, map)
 }
 
@@ -1234,14 +1228,18 @@ pub struct SpdSolver {
     pub stats: SolverStats,
 }
 
-/// What the factorisations of a split operator keep: both symbolic analyses (the whole operator
-/// and the first half's Schur complement, which has the first half's pattern), and the first
-/// half's block with its slots in the whole operator and the slot of each of its diagonal values.
+/// What the factorisations of a split operator keep: the work and length of the whole
+/// operator's factor (the elimination is weighed against it), the symbolic analyses of the whole
+/// operator and of the first half's Schur complement (which has the first half's pattern), each
+/// only once a factorisation has used it (where the Schur complement's core is factorised they
+/// are not: 34 and 9 MB at 90,000 cells), and the first half's block with its slots in the
+/// whole operator and the slot of each of its diagonal values.
 #[derive(Default)]
 struct SplitCache {
+    whole_cost: Option<(f64, usize)>,
     whole: Option<std::sync::Arc<SymbolicCholesky<u32>>>,
     schur: Option<std::sync::Arc<SymbolicCholesky<u32>>>,
-    sub: Option<(SpdMatrix, Vec<usize>, Vec<usize>)>,
+    sub: Option<(SpdMatrix, Vec<u32>, Vec<u32>)>,
 }
 
 /// The coupling `C` and diagonal `D` of the second half of `a` from `split` on, and `g`, the
@@ -1420,39 +1418,52 @@ impl SpdSolver {
             _ => vec![0.0; len],
         };
         let coupling = split_coupling(a, split);
-        if self.split_cache.whole.is_none() {
-            self.split_cache.whole = match self.symbolic.take() {
-                Some(s) => Some(s),
-                None => Some(Arc::new(self.symbolic_factor(a, None)?)),
+        // the whole operator's analysis: its cost is kept, the analysis itself only once the
+        // whole operator is factorised (made again then: the same ordering, deterministic)
+        let mut whole = self.split_cache.whole.clone();
+        if self.split_cache.whole_cost.is_none() {
+            let sym = match self.symbolic.take() {
+                Some(s) => s,
+                None => Arc::new(self.symbolic_factor(a, None)?),
             };
+            self.split_cache.whole_cost = Some((factor_work(&sym), sym.len_val()));
+            whole = Some(sym);
         }
-        let whole = Arc::clone(self.split_cache.whole.as_ref().expect("made above"));
+        let (whole_work, whole_len) = self.split_cache.whole_cost.expect("made above");
         let mut eliminated = None;
         if let Some((c, d, g)) = coupling {
             if self.split_cache.sub.is_none() {
                 let (m, map) = principal_block(a, 0, split);
                 let diag = (0..split)
-                    .map(|j| m.slot(j, j).expect("an SPD operator stores its diagonal"))
+                    .map(|j| m.slot(j, j).expect("an SPD operator stores its diagonal") as u32)
                     .collect();
-                self.split_cache.schur = Some(Arc::new(self.symbolic_factor(&m, None)?));
                 self.split_cache.sub = Some((m, map, diag));
             }
-            let schur = Arc::clone(self.split_cache.schur.as_ref().expect("made above"));
             // S = A_11 - C D^-1 C, and its core (the grains' unknowns that couple)
             // (taken out of the cache while the core borrows the solver)
             let (mut m, map, diag) = self.split_cache.sub.take().expect("made above");
             for (k, &s) in map.iter().enumerate() {
-                m.values[k] = a.values[s];
+                m.values[k] = a.values[s as usize];
             }
             for j in 0..split {
-                m.values[diag[j]] -= c[j] * c[j] / d[j];
+                m.values[diag[j] as usize] -= c[j] * c[j] / d[j];
             }
             let core = self.core_of(&m)?.map(|c| Arc::clone(&c.symbolic));
-            let (s_work, s_nnz) = match &core {
-                Some(sym) => (factor_work(sym), sym.len_val()),
-                None => (factor_work(&schur), schur.len_val()),
+            // the Schur complement's own analysis only where it has no core
+            let schur = match (&core, &self.split_cache.schur) {
+                (Some(_), _) => None,
+                (None, Some(s)) => Some(Arc::clone(s)),
+                (None, None) => {
+                    let s = Arc::new(self.symbolic_factor(&m, None)?);
+                    self.split_cache.schur = Some(Arc::clone(&s));
+                    Some(s)
+                }
             };
-            let w_whole = factor_work(&whole) + iteration_work(a, whole.len_val());
+            let (s_work, s_nnz) = match (&core, &schur) {
+                (Some(sym), _) | (None, Some(sym)) => (factor_work(sym), sym.len_val()),
+                (None, None) => unreachable!("made above"),
+            };
+            let w_whole = whole_work + iteration_work(a, whole_len);
             let it_s = iteration_work(a, s_nnz) + 4.0 * split as f64;
             let take = match (
                 self.params.elimination,
@@ -1464,6 +1475,10 @@ impl SpdSolver {
                 (Elimination::Auto, None) => false,
             };
             if take {
+                // (an analysis of the whole operator made for its cost is not kept)
+                if self.split_cache.whole.is_none() {
+                    whole = None;
+                }
                 let block = match core {
                     Some(sym) => {
                         let old = storage(sym.len_val());
@@ -1473,6 +1488,7 @@ impl SpdSolver {
                             .map(|(b, _)| b)
                     }
                     None => {
+                        let schur = schur.expect("made above without a core");
                         let mut values = storage(schur.len_val());
                         llt_numeric(self.name, &schur, &mut values, &m)
                             .ok()
@@ -1505,6 +1521,11 @@ impl SpdSolver {
                 f
             }
             None => {
+                let whole = match whole {
+                    Some(s) => s,
+                    None => Arc::new(self.symbolic_factor(a, None)?),
+                };
+                self.split_cache.whole = Some(Arc::clone(&whole));
                 let mut values = storage(whole.len_val());
                 llt_numeric(self.name, &whole, &mut values, a)?;
                 self.factor_w = factor_work(&whole);
@@ -1666,7 +1687,7 @@ impl SpdSolver {
             return Ok(None);
         };
         for (k, &s) in core.map.iter().enumerate() {
-            core.sub.values[k] = m.values[s];
+            core.sub.values[k] = m.values[s as usize];
         }
         let len = core.symbolic.len_val();
         let mut values = match old {
@@ -1857,7 +1878,7 @@ impl SpdSolver {
                     };
                     if let Some((m, map)) = &mut sub {
                         for (k, &s) in map.iter().enumerate() {
-                            m.values[k] = a.values[s];
+                            m.values[k] = a.values[s as usize];
                         }
                     }
                     let block = sub.as_ref().map_or(a, |s| &s.0);
