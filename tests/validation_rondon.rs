@@ -6,7 +6,8 @@
 //! dense one (phi_i = 0.60) dilates, its pore pressure falls below hydrostatic, and it creeps:
 //! the column at the wall keeps its height. Both without NaN, phi in bounds, grain mass to
 //! round-off (checked by the common helper) and with an energy budget that does not rise.
-//! The long runs and their numbers: validation/rondon/README.md.
+//! The same with the closure of the design (the critical pressure with K_p: loose_kp.toml,
+//! dense_kp.toml). The long runs and their numbers: validation/rondon/README.md.
 
 mod common;
 
@@ -41,14 +42,23 @@ fn run(scene: &str, t_end: f64) -> Outcome {
 
 #[test]
 fn loose_liquefies_and_dense_creeps_with_suction() {
-    let loose = run(
-        &repo("validation/rondon/loose.toml").display().to_string(),
-        0.3,
+    contrast("validation/rondon/loose.toml", "validation/rondon/dense.toml");
+}
+
+/// The same facts with the closure of the design, `div v = K_p gammadot (p_c - p_s)`
+/// (loose_kp.toml, dense_kp.toml: K_p = 2e-3 1/Pa, a jamming margin of 0.01 and a contact
+/// pressure of 1000 Pa), instead of the tan-psi form of the calibration.
+#[test]
+fn critical_pressure_closure_loose_liquefies_and_dense_creeps_with_suction() {
+    contrast(
+        "validation/rondon/loose_kp.toml",
+        "validation/rondon/dense_kp.toml",
     );
-    let dense = run(
-        &repo("validation/rondon/dense.toml").display().to_string(),
-        0.5,
-    );
+}
+
+fn contrast(loose: &str, dense: &str) {
+    let loose = run(&repo(loose).display().to_string(), 0.3);
+    let dense = run(&repo(dense).display().to_string(), 0.5);
     // probe 0: x = 2.5 cm, 1.5 mm above the bed; the buoyant weight of the column above it
     let w_loose = (2500.0 - 1010.0) * 0.55 * 9.81 * (0.048 - 0.0015);
     let p_loose = loose.probes.mean("p_f_excess_0", 0.02, 0.1);
