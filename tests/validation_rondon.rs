@@ -42,7 +42,10 @@ fn run(scene: &str, t_end: f64) -> Outcome {
 
 #[test]
 fn loose_liquefies_and_dense_creeps_with_suction() {
-    contrast("validation/rondon/loose.toml", "validation/rondon/dense.toml");
+    contrast(
+        "validation/rondon/loose.toml",
+        "validation/rondon/dense.toml",
+    );
 }
 
 /// The same facts with the closure of the design, `div v = K_p gammadot (p_c - p_s)`
