@@ -588,28 +588,26 @@ pub fn momentum_advection_of_phase(
                 let vol_h = grid.y.w(j as usize);
                 let f_d = fx(i, j);
                 let mut acc = 0.0;
+                // the side at the centre of cell c (between the faces c and c + 1 of the row):
+                // its velocity and advected value
+                let centre = |c: i64| {
+                    let (a, b) = (ux(c, j).unwrap(), ux(c + 1, j).unwrap());
+                    let vel = 0.5 * (a + b);
+                    (vel, recon(vel, ux(c - 1, j), a, b, ux(c + 2, j), xw(c)))
+                };
                 // east side: the centre of cell i
                 let cell_e_exists = per || (i as usize) < nx;
                 // (the west side may be the east side of the face before)
                 let before = east;
                 if cell_e_exists {
-                    let ue = ux(i + 1, j).unwrap();
-                    let vel = 0.5 * (ud + ue);
-                    let val = recon(vel, ux(i - 1, j), ud, ue, ux(i + 2, j), xw(i));
+                    let (vel, val) = centre(i);
                     acc += weight(cf(i, j), f_d) * vel * vol_h * (val - ud);
                     east = Some((i, j, vel, val));
                 }
                 // west side: the centre of cell i - 1
                 let cell_w_exists = per || i > 0;
                 if cell_w_exists {
-                    let (vel, val) = shared(before, i - 1, j).unwrap_or_else(|| {
-                        let uw = ux(i - 1, j).unwrap();
-                        let vel = 0.5 * (uw + ud);
-                        (
-                            vel,
-                            recon(vel, ux(i - 2, j), uw, ud, ux(i + 1, j), xw(i - 1)),
-                        )
-                    });
+                    let (vel, val) = shared(before, i - 1, j).unwrap_or_else(|| centre(i - 1));
                     acc -= weight(cf(i - 1, j), f_d) * vel * vol_h * (val - ud);
                 }
                 // north and south sides: nodes (i, j+1) and (i, j)
@@ -630,40 +628,26 @@ pub fn momentum_advection_of_phase(
                         (None, None) => 0.0,
                     }
                 };
+                // the side at node row jj (between the faces (i, jj - 1) and (i, jj))
+                let node = |jj: i64| {
+                    let vel = vnode(jj);
+                    let (a, b) = (ux(i, jj - 1).unwrap(), ux(i, jj).unwrap());
+                    let dist = grid.y.dc(jj as usize);
+                    (vel, recon(vel, ux(i, jj - 2), a, b, ux(i, jj + 1), dist))
+                };
                 let len_x = grid.x.dc(i as usize);
                 // north
                 let slot = i as usize;
                 let below = north[slot];
                 if (j as usize) + 1 < ny {
-                    let vel = vnode(j + 1);
-                    let un = ux(i, j + 1).unwrap();
-                    let val = recon(
-                        vel,
-                        ux(i, j - 1),
-                        ud,
-                        un,
-                        ux(i, j + 2),
-                        grid.y.dc(j as usize + 1),
-                    );
+                    let (vel, val) = node(j + 1);
                     let f_s = if vel >= 0.0 { f_d } else { fx(i, j + 1) };
                     acc += weight(f_s, f_d) * vel * len_x * (val - ud);
                     north[slot] = Some((i, j + 1, vel, val));
                 }
                 // south
                 if j > 0 {
-                    let (vel, val) = shared(below, i, j).unwrap_or_else(|| {
-                        let vel = vnode(j);
-                        let us = ux(i, j - 1).unwrap();
-                        let val = recon(
-                            vel,
-                            ux(i, j - 2),
-                            us,
-                            ud,
-                            ux(i, j + 1),
-                            grid.y.dc(j as usize),
-                        );
-                        (vel, val)
-                    });
+                    let (vel, val) = shared(below, i, j).unwrap_or_else(|| node(j));
                     let f_s = if vel >= 0.0 { fx(i, j - 1) } else { f_d };
                     acc -= weight(f_s, f_d) * vel * len_x * (val - ud);
                 }
@@ -675,37 +659,23 @@ pub fn momentum_advection_of_phase(
                 let w = grid.x.w(i as usize);
                 let f_d = fy(i, j);
                 let mut acc = 0.0;
+                // the side at the centre of cell row c (between the faces (i, c) and (i, c + 1))
+                let centre = |c: i64| {
+                    let (a, b) = (vy(i, c).unwrap(), vy(i, c + 1).unwrap());
+                    let vel = 0.5 * (a + b);
+                    let dist = grid.y.w(c as usize);
+                    (vel, recon(vel, vy(i, c - 1), a, b, vy(i, c + 2), dist))
+                };
                 // north side: centre of cell j (exists if j < ny)
                 let slot = i as usize;
                 let below = north_y[slot];
                 if (j as usize) < ny {
-                    let vn = vy(i, j + 1).unwrap();
-                    let vel = 0.5 * (vd + vn);
-                    let val = recon(
-                        vel,
-                        vy(i, j - 1),
-                        vd,
-                        vn,
-                        vy(i, j + 2),
-                        grid.y.w(j as usize),
-                    );
+                    let (vel, val) = centre(j);
                     acc += weight(cf(i, j), f_d) * vel * w * (val - vd);
                     north_y[slot] = Some((i, j, vel, val));
                 }
                 if j > 0 {
-                    let (vel, val) = shared(below, i, j - 1).unwrap_or_else(|| {
-                        let vs = vy(i, j - 1).unwrap();
-                        let vel = 0.5 * (vs + vd);
-                        let val = recon(
-                            vel,
-                            vy(i, j - 2),
-                            vs,
-                            vd,
-                            vy(i, j + 1),
-                            grid.y.w(j as usize - 1),
-                        );
-                        (vel, val)
-                    });
+                    let (vel, val) = shared(below, i, j - 1).unwrap_or_else(|| centre(j - 1));
                     acc -= weight(cf(i, j - 1), f_d) * vel * w * (val - vd);
                 }
                 // east and west sides: nodes (i+1, j) and (i, j); u interpolated in y
@@ -721,39 +691,25 @@ pub fn momentum_advection_of_phase(
                         (None, None) => 0.0,
                     }
                 };
+                // the side at node column ii (between the faces (ii - 1, j) and (ii, j))
+                let node = |ii: i64| {
+                    let vel = unode(ii);
+                    let (a, b) = (vy(ii - 1, j).unwrap(), vy(ii, j).unwrap());
+                    let dist = grid.x.dc(ii as usize);
+                    (vel, recon(vel, vy(ii - 2, j), a, b, vy(ii + 1, j), dist))
+                };
                 let len_y = grid.y.dc(j as usize);
                 let east_exists = per || (i as usize) + 1 < nx;
                 let before = east_y;
                 if east_exists {
-                    let vel = unode(i + 1);
-                    let ve = vy(i + 1, j).unwrap();
-                    let val = recon(
-                        vel,
-                        vy(i - 1, j),
-                        vd,
-                        ve,
-                        vy(i + 2, j),
-                        grid.x.dc(i as usize + 1),
-                    );
+                    let (vel, val) = node(i + 1);
                     let f_s = if vel >= 0.0 { f_d } else { fy(i + 1, j) };
                     acc += weight(f_s, f_d) * vel * len_y * (val - vd);
                     east_y = Some((i + 1, j, vel, val));
                 }
                 let west_exists = per || i > 0;
                 if west_exists {
-                    let (vel, val) = shared(before, i, j).unwrap_or_else(|| {
-                        let vel = unode(i);
-                        let vw = vy(i - 1, j).unwrap();
-                        let val = recon(
-                            vel,
-                            vy(i - 2, j),
-                            vw,
-                            vd,
-                            vy(i + 1, j),
-                            grid.x.dc(i as usize),
-                        );
-                        (vel, val)
-                    });
+                    let (vel, val) = shared(before, i, j).unwrap_or_else(|| node(i));
                     let f_s = if vel >= 0.0 { fy(i - 1, j) } else { f_d };
                     acc -= weight(f_s, f_d) * vel * len_y * (val - vd);
                 }
