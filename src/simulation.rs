@@ -787,13 +787,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                 break;
             }
         }
-        let mut dt = runner.stepper.propose_dt(&state, time.dt_max, dt_init);
-        let t_target = next_out.min(time.t_end);
-        if state.t + dt > t_target - eps {
-            dt = t_target - state.t;
-        } else if state.t + 2.0 * dt > t_target {
-            dt = 0.5 * (t_target - state.t);
-        }
+        let dt = crate::timestepper::land_on(
+            state.t,
+            runner.stepper.propose_dt(&state, time.dt_max, dt_init),
+            next_out.min(time.t_end),
+            eps,
+        );
         let u_old = state.u.clone();
         let advanced = runner.stepper.advance(&mut state, dt);
         runner

@@ -163,6 +163,21 @@ pub(crate) fn advance_with_retries<A: Attempt>(
     }
 }
 
+/// The step `dt` shortened to land on the output time `t_target` (within `eps`) without leaving a
+/// sliver: a step that would pass it ends on it, and one that would leave less than a step to go
+/// takes half the way, so the landing step is at least half the one before it. (Clipping alone
+/// left remainders down to 1e-5 of the step, and the growth cap `dt_growth` then took some 20
+/// steps to recover: 9 % of the steps of the dense Rondon column at 300 x 96.)
+pub(crate) fn land_on(t: f64, dt: f64, t_target: f64, eps: f64) -> f64 {
+    if t + dt > t_target - eps {
+        t_target - t
+    } else if t + 2.0 * dt > t_target {
+        0.5 * (t_target - t)
+    } else {
+        dt
+    }
+}
+
 /// The next dt: `cfl / rate`, at most `dt_growth` times the last step (`dt_init` for the first)
 /// and `dt_max`.
 pub(crate) fn next_dt(num: &Numerics, rate: f64, dt_prev: f64, dt_max: f64, dt_init: f64) -> f64 {
@@ -549,5 +564,33 @@ impl Attempt for Stepper {
     }
     fn numerics(&self) -> &Numerics {
         &self.num
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_step_lands_on_the_output_time_without_a_sliver() {
+        // far from the target: unchanged; within two steps: half the way; within one: the rest
+        assert_eq!(land_on(0.0, 0.1, 1.0, 0.0), 0.1);
+        assert_eq!(land_on(0.0, 0.6, 1.0, 0.0), 0.5);
+        assert_eq!(land_on(0.5, 0.6, 1.0, 0.0), 0.5);
+        // march with a fixed proposal: the steps before the target never fall below half of it
+        for dt0 in [0.07, 0.1, 0.13, 0.3, 0.49, 0.51] {
+            let (mut t, mut n) = (0.0, 0);
+            while t < 1.0 - 1e-12 {
+                let dt = land_on(t, dt0, 1.0, 1e-12);
+                assert!(
+                    dt >= 0.5 * dt0.min(1.0) - 1e-12,
+                    "dt0 {dt0}: step {dt} at t {t}"
+                );
+                t += dt;
+                n += 1;
+                assert!(n < 100);
+            }
+            assert!((t - 1.0).abs() < 1e-12, "dt0 {dt0}: ends at {t}");
+        }
     }
 }

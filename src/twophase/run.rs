@@ -403,8 +403,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             write_snapshot(&mut st, &s)?;
             break;
         }
-        let mut dt = st.propose_dt(&s, time.dt_max, dt_init);
-        dt = dt.min(next_out - s.t).min(time.t_end - s.t);
+        let dt = crate::timestepper::land_on(
+            s.t,
+            st.propose_dt(&s, time.dt_max, dt_init),
+            next_out.min(time.t_end),
+            1e-12 * time.t_end,
+        );
         let advanced = st.advance(&mut s, dt);
         rejected_csv.rejected(&mut st.rejections)?;
         let rep: TwoPhaseReport = match advanced {
