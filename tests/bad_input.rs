@@ -789,6 +789,15 @@ fn two_phase_negative_k_p() {
 }
 
 #[test]
+fn two_phase_dilation_bound_not_positive() {
+    two_phase_case(
+        "k_p = 1e-3 }",
+        "k_p = 1e-3, tan_psi_max = 0.0 }",
+        &["two_phase.closure.tan_psi_max", "0", "> 0"],
+    );
+}
+
+#[test]
 fn two_phase_phi_c_not_below_phi_max() {
     two_phase_case(
         "phi_c = 0.592",

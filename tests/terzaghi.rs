@@ -145,7 +145,10 @@ fn physics() -> TwoPhase {
             dilatancy: None,
             out_of_equilibrium: None,
         },
-        closure: Closure::CriticalPressure { k_p: K_P },
+        closure: Closure::CriticalPressure {
+            k_p: K_P,
+            tan_psi_max: None,
+        },
         jamming: Jamming {
             p_contact: M / PHI_C * SPAN,
             phi_max: PHI_C + SPAN,

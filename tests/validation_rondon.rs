@@ -113,3 +113,58 @@ fn contrast(loose: &str, dense: &str) {
         hw(&loose, 0.3)
     );
 }
+
+/// The closure of the design on a jammed start (the dense column, phi_i = 0.60 above phi_c =
+/// 0.57) with the default jamming margin of 1e-3, where the rate part of p_c reaches about
+/// 1.2e4 gammadot Pa: without a bound on the dilatancy ratio `div v / gammadot = K_p (p_c -
+/// p_s)` the closure feeds its own dilation (the shear rate of a dilating cell grows with the
+/// dilation) and the grains reach tens of m/s within 20 steps (validation/twophase/README.md
+/// finding 8); with `tan_psi_max = 0.4`, the rate imposed where the bound is reached and p_s its
+/// multiplier, the same start stays below a tenth of the collapse's velocity scale sqrt(g' H_i)
+/// (0.5 m/s) over 0.2 s (measured: 1.7 cm/s, 62 steps), with suction at the
+/// base and an energy budget that does not rise.
+#[test]
+fn the_dilation_bound_keeps_a_jammed_start_from_self_exciting() {
+    let scene = repo("validation/rondon/dense_kp.toml")
+        .display()
+        .to_string();
+    let jam = "two_phase.jamming={ phi_max = 0.625, margin = 0.001, p_contact = 1000.0 }";
+    // the hard case: without the bound it runs away (checked so that the bound's test is not
+    // vacuous)
+    let (_sc, _s, dir) = run_two_phase_scene_in(
+        &scene,
+        &[
+            jam,
+            "two_phase.closure={ law = \"critical_pressure\", k_p = 2e-3 }",
+            "time.max_steps=20",
+        ],
+    );
+    let v_free = Series::read(&dir.path().join("diagnostics.csv")).max("v_max");
+    assert!(
+        v_free > 1.0,
+        "without the bound the jammed start no longer self-excites (v_max {v_free:.3e} m/s): \
+         this test has lost its hard case"
+    );
+    // with the bound (the scene's closure)
+    let (_sc, _s, dir) = run_two_phase_scene_in(&scene, &[jam, "time.t_end=0.2"]);
+    let diag = Series::read(&dir.path().join("diagnostics.csv"));
+    let probes = Series::read(&dir.path().join("probes.csv"));
+    let v = diag.max("v_max");
+    let e = diag.col("E_budget_work");
+    let rise = e.iter().fold(f64::NEG_INFINITY, |m, x| m.max(x - e[0]));
+    let wg = diag.last("W_gravity").abs().max(1e-12);
+    let p_base = probes.mean("p_f_excess_0", 0.02, 0.2);
+    eprintln!(
+        "jammed start: without the bound v_max {v_free:.3e} m/s in 20 steps; with it v_max {v:.3e} m/s over 0.2 s ({} steps), base excess pore pressure {p_base:.1} Pa, budget rise {rise:.2e} of {wg:.2e} J/m",
+        diag.t.len()
+    );
+    assert!(
+        v < 0.05,
+        "the bounded closure still runs away: v_max {v:.3e} m/s"
+    );
+    assert!(p_base < -5.0, "no suction at the base: {p_base:.1} Pa");
+    assert!(
+        rise <= 1e-2 * wg,
+        "the energy budget rose by {rise:.3e} J/m"
+    );
+}

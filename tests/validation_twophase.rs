@@ -27,7 +27,10 @@ fn beads(k_p: f64, gammadot_reg: f64) -> TwoPhase {
         drag: DragLaw::RichardsonZaki { xi: 1.0 },
         fluid_stress: FluidStress::Jackson,
         rheology: GranularRheology::bougouin_2021_viscous(),
-        closure: Closure::CriticalPressure { k_p },
+        closure: Closure::CriticalPressure {
+            k_p,
+            tan_psi_max: None,
+        },
         jamming: Jamming {
             p_contact: 10.0,
             phi_max: 0.65,

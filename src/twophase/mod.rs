@@ -31,6 +31,22 @@
 //! Where `|tan psi|` is clipped (`tan_psi_max`) the target rate is the clipped one, about the same
 //! `lambda`. Picard passes iterate the linearisation.
 //!
+//! **The dilation bound** (`closure.tan_psi_max` of the critical-pressure closure). The ratio
+//! `div v / gammadot_e = K_p (p_c - p_s)` is a dilatancy angle, `tan psi`; the closure itself
+//! does not bound it, and on a jammed start (`phi > phi_c`, where `p_c` is the contact pressure
+//! plus a rate part `C gammadot`) it exceeds one: the dense Rondon column has `K_p (p_c - p_s)`
+//! about 0.9 at mid-depth. Since the shear rate of the closure is that of the whole deviator,
+//! which a volume change has too, a cell that dilates shears, and `div v = K_p gammadot (C
+//! gammadot - p_s)` has a second root where `K_p C gammadot` is about one: the closure feeds its
+//! own dilation (validation/twophase/README.md finding 8; the dense column at 300 x 96 ran away
+//! in its first millisecond, at 75 x 24 with the jamming margin 1e-3 at step 16). With the
+//! bound `div v <= m gammadot_e` the rate is imposed where it is reached and `p_s` is its
+//! multiplier (the graph's vertical end, as the tan-psi form's clip): with `gammadot_e <= s + c
+//! div v` (`s` the rate of the deviator without the dilation, `c <= 1` the dilation's share in
+//! it: 1 uniaxial, `1/sqrt 3` isotropic), the dilation of a cell is at most `m s / (1 - m c)`,
+//! finite for `m < 1`. The bound acts on dilation only; a compaction stays the
+//! closure's. The bulk dissipation `(p_c - p_s) div v` stays positive where it acts.
+//!
 //! The closure describes grains in enduring contact. Below `phi_contact` (a named threshold,
 //! default 0.5) the grains are a suspension: `p_s = 0`, no bulk viscosity, no friction; a settling
 //! suspension then compacts freely until it reaches `phi_contact`. The exception is a cell below
@@ -65,8 +81,14 @@ use crate::physics::closures::{DragLaw, FluidStress, GranularRheology, Jamming};
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Closure {
-    /// `div v = K_p gammadot_e (p_c(phi, gammadot_e) - p_s)` (Bouchut et al. 2016), `K_p` in 1/Pa
-    CriticalPressure { k_p: f64 },
+    /// `div v = K_p gammadot_e (p_c(phi, gammadot_e) - p_s)` (Bouchut et al. 2016), `K_p` in 1/Pa;
+    /// with `tan_psi_max` the dilatancy ratio `div v / gammadot_e = K_p (p_c - p_s)` is bounded
+    /// above by it (the dilation angle of the tan-psi form's clip; see "The dilation bound")
+    CriticalPressure {
+        k_p: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        tan_psi_max: Option<f64>,
+    },
     /// `div v = gammadot_e tan psi`, `tan psi = K_dil (phi - phi_eq(X))` with the `k_dil` of the
     /// rheology's dilatancy (Roux & Radjai 1998; Pailha & Pouliquen 2009)
     TanPsi,
@@ -152,9 +174,16 @@ impl TwoPhase {
             .validate(phi_j)
             .map_err(|e| format!("jamming: {e}"))?;
         match self.closure {
-            Closure::CriticalPressure { k_p } => {
+            Closure::CriticalPressure { k_p, tan_psi_max } => {
                 if !(k_p > 0.0 && k_p.is_finite()) {
                     return Err(format!("closure.k_p = {k_p}: must be > 0 (1/Pa)"));
+                }
+                if let Some(m) = tan_psi_max
+                    && !(m > 0.0 && m.is_finite())
+                {
+                    return Err(format!(
+                        "closure.tan_psi_max = {m}: must be > 0 (the largest dilatancy ratio div v / gammadot; leave it out for no bound)"
+                    ));
                 }
             }
             Closure::TanPsi => {

@@ -25,7 +25,10 @@
 //!    * critical pressure: `P = p_c(phi^n, gammadot_e)`, `T = 0`, `lambda = 1 / (K_p gammadot_e) +
 //!      lambda_c`, with the implicit part of the critical pressure `lambda_c = dt phi p_c'` (the
 //!      change of `p_c` through the change of `phi` that the new `div v` makes in step 6,
-//!      `dphi = -dt phi div v`);
+//!      `dphi = -dt phi div v`); with the dilation bound `tan_psi_max = m`, where the rate at
+//!      the iterate's pressure `(p_c - p_s,k) / lambda` exceeds `m gammadot_e`: `T = m
+//!      gammadot_e`, `lambda = eta_max` (the rate imposed, `p_s` its multiplier, as at the
+//!      tan-psi form's clip), `P = p_c` kept for the energy's split;
 //!    * tan psi: `div v = gammadot_e K_dil clip(phi - phi_eq(X(p_s)))` as a monotone graph
 //!      between `div v` and `p_s` ([`tan_psi_closure`]), linearised about the iterate's
 //!      pressure: `P = p_s,k`, `T` the law's rate at `p_s,k` (on the graph), `lambda` the chord
@@ -808,7 +811,7 @@ impl TwoPhaseStepper {
             c.gammadot[k] = gd[k];
             // every closure in the form p_s = P - lambda (div v - T) about the iterate
             let (p_ref, target, lambda, lambda_c) = match ph.closure {
-                Closure::CriticalPressure { k_p } if phi[k] >= ph.phi_contact => {
+                Closure::CriticalPressure { k_p, tan_psi_max } if phi[k] >= ph.phi_contact => {
                     let (p_c, dpc) = closures::critical_pressure_with_slope(
                         &ph.rheology,
                         &ph.jamming,
@@ -819,7 +822,17 @@ impl TwoPhaseStepper {
                         ph.eta_f,
                     );
                     let lambda_c = dt_a0 * phi[k] * dpc.max(0.0);
-                    (p_c, 0.0, 1.0 / (k_p * gde) + lambda_c, lambda_c)
+                    let lambda = 1.0 / (k_p * gde) + lambda_c;
+                    match tan_psi_max {
+                        // the dilation bound: where the closure at the iterate's pressure dilates
+                        // faster than gammadot_e tan_psi_max, that rate is imposed and p_s is its
+                        // multiplier (the graph's vertical end, as the tan-psi form's clip); P
+                        // stays p_c for the energy's split and the output
+                        Some(m) if (p_c - p_s[k].max(0.0)) / lambda > m * gde => {
+                            (p_c, m * gde, ph.eta_max, 0.0)
+                        }
+                        _ => (p_c, 0.0, lambda, lambda_c),
+                    }
                 }
                 Closure::TanPsi if phi[k] >= ph.phi_contact => tan_psi_closure(TanPsiCell {
                     rheo: &ph.rheology,

@@ -291,6 +291,9 @@ impl Series {
     pub fn last(&self, name: &str) -> f64 {
         *self.col(name).last().unwrap()
     }
+    pub fn max(&self, name: &str) -> f64 {
+        self.col(name).into_iter().fold(f64::NEG_INFINITY, f64::max)
+    }
 }
 
 /// The lines of a CSV file of a run (diagnostics.csv, probes.csv) without its `wall_s` column,
