@@ -770,6 +770,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         output.next_output_after(time.t_end, state.t + 1e-12 * time.t_end)
     };
     runner.next_out = next_out;
+    // the last step landed on an output time (a restart from the checkpoint written there, too)
+    let mut landed = restarting
+        && state.t > 0.0
+        && (output.next_output_after(time.t_end, state.t - 1e-12 * time.t_end) - state.t).abs()
+            <= 1e-12 * time.t_end;
     let dt_init = time.dt_init.unwrap_or(
         0.05 * scene.spec.numerics.cfl * grid.min_spacing() / runner.stepper.model.velocity_scale(),
     );
@@ -787,9 +792,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                 break;
             }
         }
+        let dt_prev = crate::timestepper::dt_to_grow_from(&runner.stepper.num, state.dt, landed);
         let dt = crate::timestepper::land_on(
             state.t,
-            runner.stepper.propose_dt(&state, time.dt_max, dt_init),
+            runner
+                .stepper
+                .propose_dt_from(&state, dt_prev, time.dt_max, dt_init),
             next_out.min(time.t_end),
             eps,
         );
@@ -810,7 +818,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             }
         };
         runner.record(&state, &rep)?;
-        if state.t >= next_out - eps {
+        landed = state.t >= next_out - eps;
+        if landed {
             runner.write_snapshot(&state)?;
             runner.checkpoint(&state, &ckpt_path)?;
             last_ckpt = Instant::now();

@@ -178,6 +178,20 @@ pub(crate) fn land_on(t: f64, dt: f64, t_target: f64, eps: f64) -> f64 {
     }
 }
 
+/// The step to grow the next dt from (by `dt_growth`): the last one, or after a step that landed
+/// on an output time (shortened by [`land_on`] to at least half the step it replaced) twice it
+/// over `dt_growth`, so that the next step may be up to twice the landing one: back at the
+/// step's own size at once instead of regrowing by 1.25 a step (about three steps at each
+/// output time of the loose Rondon column). The step ratio stays below BDF2's bound of zero
+/// stability, `1 + sqrt 2`.
+pub(crate) fn dt_to_grow_from(num: &Numerics, dt_last: f64, landed: bool) -> f64 {
+    if landed {
+        (2.0 * dt_last / num.dt_growth).max(dt_last)
+    } else {
+        dt_last
+    }
+}
+
 /// The next dt: `cfl / rate`, at most `dt_growth` times the last step (`dt_init` for the first)
 /// and `dt_max`.
 pub(crate) fn next_dt(num: &Numerics, rate: f64, dt_prev: f64, dt_max: f64, dt_init: f64) -> f64 {
@@ -344,10 +358,15 @@ impl Stepper {
 
     /// The dt for the next step, before the limits of output times and the end time.
     pub fn propose_dt(&self, state: &State, dt_max: f64, dt_init: f64) -> f64 {
+        self.propose_dt_from(state, state.dt, dt_max, dt_init)
+    }
+
+    /// [`Self::propose_dt`] grown from `dt_prev` instead of the last step ([`dt_to_grow_from`]).
+    pub fn propose_dt_from(&self, state: &State, dt_prev: f64, dt_max: f64, dt_init: f64) -> f64 {
         next_dt(
             &self.num,
             self.courant_rate(&state.u),
-            state.dt,
+            dt_prev,
             dt_max,
             dt_init,
         )

@@ -349,6 +349,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     } else {
         output.next_output_after(time.t_end, s.t * (1.0 + 1e-12))
     };
+    // the last step landed on an output time (a restart from the checkpoint written there, too)
+    let mut landed = restarting
+        && s.t > 0.0
+        && (output.next_output_after(time.t_end, s.t * (1.0 - 1e-12)) - s.t).abs()
+            <= 1e-12 * time.t_end;
     let dt_init = time
         .dt_init
         .unwrap_or(1e-3 * st.model.phys.relaxation_time().max(1e-6));
@@ -403,9 +408,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             write_snapshot(&mut st, &s)?;
             break;
         }
+        let dt_prev = crate::timestepper::dt_to_grow_from(&st.num, s.dt, landed);
         let dt = crate::timestepper::land_on(
             s.t,
-            st.propose_dt(&s, time.dt_max, dt_init),
+            st.propose_dt_from(&s, dt_prev, time.dt_max, dt_init),
             next_out.min(time.t_end),
             1e-12 * time.t_end,
         );
@@ -521,7 +527,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             ]);
         }
         probe_csv.row(&row)?;
-        if s.t >= next_out * (1.0 - 1e-12) {
+        landed = s.t >= next_out * (1.0 - 1e-12);
+        if landed {
             write_snapshot(&mut st, &s)?;
             next_out = output.next_output_after(time.t_end, s.t * (1.0 + 1e-12));
             save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out)?;
