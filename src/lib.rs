@@ -4,6 +4,7 @@ pub mod advection;
 pub mod amg;
 pub mod analysis;
 pub mod analytic;
+pub mod anderson;
 pub mod boundary;
 pub mod diagnostics;
 pub mod error;

@@ -67,6 +67,8 @@ pub struct Numerics {
     /// two-phase: passes beyond `picard_max_iters` while the solid-pressure active set changes
     /// (a cell released from contact by a tension, or re-engaged)
     pub tension_passes: usize,
+    /// two-phase: depth of the Anderson acceleration of the Picard passes (0: plain passes)
+    pub picard_anderson: usize,
     /// order the sparse factorisations by geometric nested dissection (else AMD)
     pub nested_dissection: bool,
 }
@@ -95,6 +97,7 @@ impl Default for Numerics {
             picard_max_iters: 1,
             picard_tol: 1e-4,
             tension_passes: 2,
+            picard_anderson: 0,
             nested_dissection: false,
         }
     }

@@ -903,6 +903,14 @@ impl Scene {
                 "must be an integer in [0, 16]",
             ));
         }
+        if n.picard_anderson > 8 {
+            return Err(value_err(
+                f,
+                "numerics.picard_anderson",
+                n.picard_anderson,
+                "must be an integer in [0, 8] (0: plain Picard passes)",
+            ));
+        }
         pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),

@@ -98,7 +98,10 @@
 //!    [`crate::advection::transport_fct_counted`]: a compressing velocity cannot pack a cell
 //!    beyond `phi_max`, the packing limiter keeps the excess grains in their donor cells).
 //!    Several passes are needed where cells enter or leave contact: with one pass the surface of
-//!    a forming bed oscillates and the step fails (the settling case).
+//!    a forming bed oscillates and the step fails (the settling case). With
+//!    `numerics.picard_anderson = m` the passes are Anderson-accelerated ([`crate::anderson`],
+//!    AA(m) on `[v; u; p_s; p_f]`, the least squares on the velocities; the history is cleared
+//!    when the active set moves), and the accepted state is the last pass's own image.
 //!
 //! **Resting layers** (finding 14 of validation/twophase/README.md). The mean phi of a cell cannot
 //! tell grains in suspension from a deposit thinner than the cell, and below `phi_contact` the
@@ -771,7 +774,19 @@ impl TwoPhaseStepper {
 
     /// The dt for the next step: `cfl / C`, the growth limit and `dt_max`.
     pub fn propose_dt(&self, s: &TwoPhaseState, dt_max: f64, dt_init: f64) -> f64 {
-        next_dt(&self.num, self.courant_rate(s), s.dt, dt_max, dt_init)
+        self.propose_dt_from(s, s.dt, dt_max, dt_init)
+    }
+
+    /// [`Self::propose_dt`] grown from `dt_prev` instead of the last step
+    /// ([`crate::timestepper::dt_to_grow_from`]).
+    pub fn propose_dt_from(
+        &self,
+        s: &TwoPhaseState,
+        dt_prev: f64,
+        dt_max: f64,
+        dt_init: f64,
+    ) -> f64 {
+        next_dt(&self.num, self.courant_rate(s), dt_prev, dt_max, dt_init)
     }
 
     /// Divergence of the solid velocity per cell (1/s).
@@ -1190,6 +1205,8 @@ impl TwoPhaseStepper {
         let mut released = vec![false; nc];
         let mut x_star: Vec<f64>;
         let max_passes = self.num.picard_max_iters.max(1);
+        let mut anderson = (self.num.picard_anderson > 0)
+            .then(|| crate::anderson::Anderson::new(self.num.picard_anderson, 2 * n));
         let mut it = 0;
         loop {
             self.dofs.scatter(g, &xv_k, &mut vel_v);
@@ -1379,16 +1396,42 @@ impl TwoPhaseStepper {
             report.pressure_iters += pi.iterations;
             report.momentum_residual = report.momentum_residual.max(mi.tolerance_residual());
             report.pressure_residual = report.pressure_residual.max(pi.tolerance_residual());
+            it += 1;
+            let set_settled = newly_released == 0 && re_engaged == 0;
+            let done = (set_settled
+                && (report.picard_change < self.num.picard_tol || it >= max_passes))
+                || it >= max_passes + self.num.tension_passes;
+            // Anderson acceleration of the passes (numerics.picard_anderson): the next iterate
+            // mixes this pass's image with the last ones', by the velocities' residuals; the
+            // accepted state is always a pass's own image (the projection's relations exact)
+            if let Some(aa) = anderson.as_mut().filter(|_| !done) {
+                if set_settled {
+                    let z: Vec<f64> = [&xv_k[..], &xu_k, ps_k.as_slice(), pf_k.as_slice()].concat();
+                    let mut gz: Vec<f64> =
+                        [&xv_new[..], &xu_new, ps_new.as_slice(), pf_new.as_slice()].concat();
+                    aa.next(&z, &mut gz);
+                    xv_new.copy_from_slice(&gz[..n]);
+                    xu_new.copy_from_slice(&gz[n..2 * n]);
+                    for k in 0..nc {
+                        // no cohesion in a mixed iterate either
+                        ps_new[k] = if self.coef.contact[k] || ps_new[k] > 0.0 {
+                            gz[2 * n + k].max(0.0)
+                        } else {
+                            0.0
+                        };
+                        pf_new[k] = gz[2 * n + nc + k];
+                    }
+                } else {
+                    // the active set moved: the map is another one
+                    aa.reset();
+                }
+            }
             xv_k = xv_new;
             xu_k = xu_new;
             ps_k = ps_new;
             pf_k = pf_new;
             last_dp = dp;
-            it += 1;
-            let set_settled = newly_released == 0 && re_engaged == 0;
-            if (set_settled && (report.picard_change < self.num.picard_tol || it >= max_passes))
-                || it >= max_passes + self.num.tension_passes
-            {
+            if done {
                 break;
             }
         }
