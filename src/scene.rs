@@ -1209,6 +1209,43 @@ impl Scene {
         }
         if let Ok(Some(m)) = self.two_phase_model() {
             let ph = &m.phys;
+            // the critical-pressure closure without its dilation bound on a packing whose
+            // dilatancy ratio K_p p_c at rest (the contact part of p_c, at the regularised rate)
+            // passes one: the closure can feed its own dilation (twophase finding 8)
+            if let crate::twophase::Closure::CriticalPressure {
+                k_p,
+                tan_psi_max: None,
+            } = ph.closure
+            {
+                let densest = self
+                    .spec
+                    .initial
+                    .phi
+                    .iter()
+                    .map(|r| r.value)
+                    .fold(f64::NEG_INFINITY, f64::max);
+                if densest >= ph.phi_contact {
+                    let (p_c, _) = crate::physics::closures::critical_pressure_with_slope(
+                        &ph.rheology,
+                        &ph.jamming,
+                        densest,
+                        ph.gammadot_reg,
+                        ph.d,
+                        ph.rho_s,
+                        ph.eta_f,
+                    );
+                    if k_p * p_c > 1.0 {
+                        w.push(format!(
+                            "{f}: two_phase.closure: the initial packing at phi = {densest} has \
+                             K_p p_c = {:.3} > 1 at rest (p_c = {p_c:.4e} Pa) and no tan_psi_max: \
+                             the closure's dilatancy ratio K_p (p_c - p_s) is unbounded, and a \
+                             jammed start can feed its own dilation (validation/twophase finding \
+                             8); set closure.tan_psi_max (0.4 is the Rondon calibration's clip)",
+                            k_p * p_c
+                        ));
+                    }
+                }
+            }
             if let Some(dl) = ph.rheology.dilatancy {
                 let mu_0 = ph.rheology.friction.mu_eq(0.0);
                 let phi_j = ph.rheology.packing.phi_eq(0.0);

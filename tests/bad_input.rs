@@ -926,7 +926,7 @@ fn coulomb_friction_on_the_fluids_walls() {
 /// Scenes that are valid but probably not meant: a warning names the file, the keys and the fix
 /// (printed by `run` and `check`, kept in summary.json).
 #[test]
-fn warnings_for_a_frictionless_start_and_a_lagged_coulomb_wall() {
+fn warnings_for_a_frictionless_start_an_unbounded_jammed_start_and_a_lagged_coulomb_wall() {
     use jackson2d::scene::Scene;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let load = |scene: &str, set: &[&str]| {
@@ -950,6 +950,23 @@ fn warnings_for_a_frictionless_start_and_a_lagged_coulomb_wall() {
         assert!(w[0].contains(needle), "{needle:?} not in {}", w[0]);
     }
     assert!(load("validation/pailha/loose.toml", &[]).is_empty());
+    // the critical-pressure closure without its dilation bound on the dense Rondon column
+    // (K_p p_c = 2e-3 x 655 Pa at phi = 0.60): the closure can feed its own dilation
+    let w = load(
+        "validation/rondon/dense_kp.toml",
+        &["two_phase.closure={ law = \"critical_pressure\", k_p = 2e-3 }"],
+    );
+    assert_eq!(w.len(), 1, "{w:?}");
+    for needle in [
+        "dense_kp.toml",
+        "phi = 0.6",
+        "K_p p_c = 1.309",
+        "tan_psi_max",
+    ] {
+        assert!(w[0].contains(needle), "{needle:?} not in {}", w[0]);
+    }
+    assert!(load("validation/rondon/dense_kp.toml", &[]).is_empty());
+    assert!(load("validation/rondon/loose_kp.toml", &[]).is_empty());
     let w = load(
         "validation/wall_friction/coulomb_plug.toml",
         &["numerics.picard_max_iters=1"],

@@ -187,7 +187,9 @@ fn a_packed_bed_under_clear_fluid_stays_at_rest() {
 /// Exploration of the Rondon et al. (2011) loose column (ignored: not yet a validation case):
 /// 6 cm x 4.8 cm at phi = 0.55 (or 4.2 cm at 0.60 with PHI_I=0.6) in a 25 cm x 8 cm tank of water-glycerol, 75 x 24 cells, rough
 /// (no-slip) bottom, open top; the 003 rheology with the critical-pressure closure. Reports the
-/// front and the base excess pore pressure over the first `t_end` seconds.
+/// front and the base excess pore pressure over the first `t_end` seconds. Environment: T_END, NX,
+/// K_P, CLOSURE=tan_psi, MARGIN, TAN_PSI_MAX (the dilation bound of the critical-pressure closure),
+/// PHI_I, EVERY.
 #[test]
 #[ignore]
 fn rondon_loose_column_explore() {
@@ -207,6 +209,14 @@ fn rondon_loose_column_explore() {
     }
     if let Ok(m) = std::env::var("MARGIN") {
         phys.jamming.margin = m.parse().unwrap();
+    }
+    if let (Ok(m), Closure::CriticalPressure { k_p, .. }) =
+        (std::env::var("TAN_PSI_MAX"), phys.closure)
+    {
+        phys.closure = Closure::CriticalPressure {
+            k_p,
+            tan_psi_max: Some(m.parse().unwrap()),
+        };
     }
     phys.d = 225e-6;
     phys.rho_f = 1010.0;
