@@ -1209,6 +1209,13 @@ impl Scene {
         }
         if let Ok(Some(m)) = self.two_phase_model() {
             let ph = &m.phys;
+            // the packings the scene specifies (its `initial.phi` values in contact), not the
+            // cells they cut at their edges: a region whose top falls inside a cell row gives
+            // that row a partial fraction (the 003 column at 96 x 26: 0.52 for 0.59)
+            let in_contact: Vec<f64> = (self.spec.initial.phi.iter())
+                .map(|r| r.value)
+                .filter(|&p| p >= ph.phi_contact)
+                .collect();
             // the critical-pressure closure without its dilation bound on a packing whose
             // dilatancy ratio K_p p_c at rest (the contact part of p_c, at the regularised rate)
             // passes one: the closure can feed its own dilation (twophase finding 8)
@@ -1217,14 +1224,8 @@ impl Scene {
                 tan_psi_max: None,
             } = ph.closure
             {
-                let densest = self
-                    .spec
-                    .initial
-                    .phi
-                    .iter()
-                    .map(|r| r.value)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                if densest >= ph.phi_contact {
+                let densest = in_contact.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                if densest.is_finite() {
                     let (p_c, _) = crate::physics::closures::critical_pressure_with_slope(
                         &ph.rheology,
                         &ph.jamming,
@@ -1250,17 +1251,7 @@ impl Scene {
                 let mu_0 = ph.rheology.friction.mu_eq(0.0);
                 let phi_j = ph.rheology.packing.phi_eq(0.0);
                 let clip = dl.tan_psi_max.unwrap_or(f64::INFINITY);
-                // the packings the scene specifies (its `initial.phi` values in contact), not
-                // the cells they cut at their edges: a region whose top falls inside a cell row
-                // gives that row a partial fraction (the 003 column at 96 x 26: 0.52 for 0.59)
-                let loosest = self
-                    .spec
-                    .initial
-                    .phi
-                    .iter()
-                    .map(|r| r.value)
-                    .filter(|&p| p >= ph.phi_contact)
-                    .fold(f64::INFINITY, f64::min);
+                let loosest = in_contact.iter().copied().fold(f64::INFINITY, f64::min);
                 let tan_psi = (dl.k_dil * (loosest - phi_j)).max(-clip);
                 if loosest.is_finite() && mu_0 + tan_psi <= 0.0 {
                     w.push(format!(
