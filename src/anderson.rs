@@ -11,8 +11,10 @@
 //!
 //! `m = 0` is the plain iteration `z_{k+1} = G(z_k)`. For a linear map `G(z) = M z + b` AA(m) is
 //! a Krylov method in disguise (GMRES on `(I - M) z = b` for `m = inf`): a contraction of factor
-//! 0.8-0.9 per pass, the Picard passes of a dense packing's closure, converges in a few passes
-//! more than `m` instead of tens.
+//! 0.9 a pass reaches 1e-8 in 34 passes with AA(3) instead of 163 (the unit test). On the
+//! two-phase Picard passes it does less: the dense Rondon column's passes stall in the
+//! viscoplastic friction `mu p_s / gammadot_e`, a map that is not smooth, and AA(3) halves the
+//! stalled change at 16 passes (validation/rondon/README.md finding 9).
 //!
 //! The least squares is solved by its `m x m` normal equations with a pseudo-inverse (singular
 //! values below `1e-12` of the largest dropped); with `m <= 8` and columns that differ by a

@@ -349,6 +349,12 @@ pub struct OutputSpec {
 }
 
 impl OutputSpec {
+    /// Whether `t` is one of the output times (within `1e-12 t_end`): the last step landed on it.
+    pub fn is_output_time(&self, t_end: f64, t: f64) -> bool {
+        let eps = 1e-12 * t_end;
+        t > 0.0 && (self.next_output_after(t_end, t - eps) - t).abs() <= eps
+    }
+
     /// The first output time after `t` (strictly), for a run to `t_end`: the times are
     /// `t_k = sum_{j<k} every growth^j` (`every` defaulting to `t_end / 40`) and `t_end` itself,
     /// so that the final state is always a snapshot; a `t_k` within 1 % of its interval below

@@ -771,10 +771,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     };
     runner.next_out = next_out;
     // the last step landed on an output time (a restart from the checkpoint written there, too)
-    let mut landed = restarting
-        && state.t > 0.0
-        && (output.next_output_after(time.t_end, state.t - 1e-12 * time.t_end) - state.t).abs()
-            <= 1e-12 * time.t_end;
+    let mut landed = restarting && output.is_output_time(time.t_end, state.t);
     let dt_init = time.dt_init.unwrap_or(
         0.05 * scene.spec.numerics.cfl * grid.min_spacing() / runner.stepper.model.velocity_scale(),
     );

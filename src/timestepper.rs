@@ -166,8 +166,9 @@ pub(crate) fn advance_with_retries<A: Attempt>(
 /// The step `dt` shortened to land on the output time `t_target` (within `eps`) without leaving a
 /// sliver: a step that would pass it ends on it, and one that would leave less than a step to go
 /// takes half the way, so the landing step is at least half the one before it. (Clipping alone
-/// left remainders down to 1e-5 of the step, and the growth cap `dt_growth` then took some 20
-/// steps to recover: 9 % of the steps of the dense Rondon column at 300 x 96.)
+/// left remainders down to 1e-5 of the step, and the growth cap `dt_growth` then took up to 20
+/// steps to recover; with [`dt_to_grow_from`]: the dense column at small St of the hard cases in
+/// 256 steps instead of 1064, validation/rondon/README.md finding 9.)
 pub(crate) fn land_on(t: f64, dt: f64, t_target: f64, eps: f64) -> f64 {
     if t + dt > t_target - eps {
         t_target - t

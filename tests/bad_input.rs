@@ -933,22 +933,29 @@ fn warnings_for_a_frictionless_start_an_unbounded_jammed_start_and_a_lagged_coul
         let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
         Scene::load(&root.join(scene), &set).unwrap().warnings()
     };
+    // one warning, naming each of `needles`
+    let one_naming = |w: &[String], needles: &[&str]| {
+        assert_eq!(w.len(), 1, "{w:?}");
+        for needle in needles {
+            assert!(w[0].contains(needle), "{needle:?} not in {}", w[0]);
+        }
+    };
     // the loose Pailha layer with the Rondon calibration's K_dil = 40: tan psi clipped at -0.4
     // against mu_1 = 0.32 (validation/pailha/README.md)
     let w = load(
         "validation/pailha/loose.toml",
         &["two_phase.rheology.dilatancy.k_dil=40"],
     );
-    assert_eq!(w.len(), 1, "{w:?}");
-    for needle in [
-        "loose.toml",
-        "phi = 0.562",
-        "frictionless",
-        "tan_psi_max = 0.4",
-        "mu_eq(0) = 0.32",
-    ] {
-        assert!(w[0].contains(needle), "{needle:?} not in {}", w[0]);
-    }
+    one_naming(
+        &w,
+        &[
+            "loose.toml",
+            "phi = 0.562",
+            "frictionless",
+            "tan_psi_max = 0.4",
+            "mu_eq(0) = 0.32",
+        ],
+    );
     assert!(load("validation/pailha/loose.toml", &[]).is_empty());
     // the critical-pressure closure without its dilation bound on the dense Rondon column
     // (K_p p_c = 2e-3 x 655 Pa at phi = 0.60): the closure can feed its own dilation
@@ -956,15 +963,15 @@ fn warnings_for_a_frictionless_start_an_unbounded_jammed_start_and_a_lagged_coul
         "validation/rondon/dense_kp.toml",
         &["two_phase.closure={ law = \"critical_pressure\", k_p = 2e-3 }"],
     );
-    assert_eq!(w.len(), 1, "{w:?}");
-    for needle in [
-        "dense_kp.toml",
-        "phi = 0.6",
-        "K_p p_c = 1.309",
-        "tan_psi_max",
-    ] {
-        assert!(w[0].contains(needle), "{needle:?} not in {}", w[0]);
-    }
+    one_naming(
+        &w,
+        &[
+            "dense_kp.toml",
+            "phi = 0.6",
+            "K_p p_c = 1.309",
+            "tan_psi_max",
+        ],
+    );
     assert!(load("validation/rondon/dense_kp.toml", &[]).is_empty());
     assert!(load("validation/rondon/loose_kp.toml", &[]).is_empty());
     let w = load(

@@ -350,10 +350,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         output.next_output_after(time.t_end, s.t * (1.0 + 1e-12))
     };
     // the last step landed on an output time (a restart from the checkpoint written there, too)
-    let mut landed = restarting
-        && s.t > 0.0
-        && (output.next_output_after(time.t_end, s.t * (1.0 - 1e-12)) - s.t).abs()
-            <= 1e-12 * time.t_end;
+    let mut landed = restarting && output.is_output_time(time.t_end, s.t);
     let dt_init = time
         .dt_init
         .unwrap_or(1e-3 * st.model.phys.relaxation_time().max(1e-6));

@@ -1681,6 +1681,71 @@ mod tests {
         TwoPhaseStepper::new(model, scene.spec.numerics).unwrap()
     }
 
+    /// The dilation bound of the critical-pressure closure, cell by cell: in a dense packing
+    /// (phi = 0.60 everywhere, dense_kp.toml's closure and jamming) sheared at 1 1/s, with a
+    /// solid pressure that rises with depth, a cell whose rate at its pressure `K_p gammadot_e
+    /// (p_c - p_s)` exceeds `tan_psi_max gammadot_e` has that rate as its target and the cap as
+    /// its bulk viscosity (the rate imposed, p_s its multiplier); the others keep the closure,
+    /// `T = 0`, `lambda = 1 / (K_p gammadot_e)`; without the bound no cell is capped.
+    #[test]
+    fn the_dilation_bound_imposes_the_rate_where_the_closure_exceeds_it() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("validation/rondon/dense_kp.toml");
+        for bounded in [true, false] {
+            let ov: Vec<String> = if bounded {
+                vec![]
+            } else {
+                vec!["two_phase.closure={ law = \"critical_pressure\", k_p = 2e-3 }".into()]
+            };
+            let scene = crate::scene::Scene::load(&path, &ov).unwrap();
+            let model = scene.two_phase_model().unwrap().unwrap();
+            let (k_p, m) = match model.phys.closure {
+                Closure::CriticalPressure { k_p, tan_psi_max } => (k_p, tan_psi_max),
+                _ => unreachable!(),
+            };
+            assert_eq!(m.is_some(), bounded);
+            let mut st = TwoPhaseStepper::new(model, scene.spec.numerics).unwrap();
+            let g = st.model.grid.clone();
+            let ph = st.model.phys;
+            let phi = CellField::constant(&g, 0.60);
+            // p_s from 0 at the top to 1000 Pa at the bottom: p_c (about 650 Pa) - p_s spans
+            // both sides of tan_psi_max / K_p = 200 Pa
+            let h = g.y.range().1;
+            let p_s = CellField::from_fn(&g, |_, y| 1000.0 * (1.0 - y / h));
+            let mut vel = FaceVelocity::zeros(&g);
+            vel.x = crate::field::XFaceField::from_fn(&g, |_, y| y);
+            let xv = st.dofs.gather(&g, &vel);
+            st.coefficients(&phi, &xv, &p_s, 0.0);
+            let c = &st.coef;
+            let (mut capped, mut free) = (0, 0);
+            for k in 0..g.ncells() {
+                assert!(c.contact[k], "cell {k} not in contact");
+                let gde = (c.gammadot[k].powi(2) + ph.gammadot_reg.powi(2)).sqrt();
+                let rate = k_p * gde * (c.p_c[k] - p_s[k]);
+                match m {
+                    Some(m) if rate > m * gde => {
+                        capped += 1;
+                        assert!((c.target[k] - m * gde).abs() <= 1e-12 * gde, "cell {k}");
+                        assert_eq!(c.lambda[k], ph.eta_max, "cell {k}");
+                        assert_eq!(c.lambda_c[k], 0.0);
+                    }
+                    _ => {
+                        free += 1;
+                        assert_eq!(c.target[k], 0.0, "cell {k}");
+                        let lam = 1.0 / (k_p * gde);
+                        assert!((c.lambda[k] - lam).abs() <= 1e-12 * lam, "cell {k}");
+                    }
+                }
+            }
+            // the case has both kinds of cells when bounded
+            assert!(
+                !bounded || (capped > 0 && free > 0),
+                "capped {capped}, free {free}"
+            );
+            assert!(bounded || capped == 0);
+        }
+    }
+
     /// The resting layers' half fractions: a uniform column and the top row are left alone, a
     /// partly filled cell under an empty one puts its grains in its lower half up to the
     /// deposit's fraction, the halves always hold the cell's grains (`lo + hi = 2 phi`), they
