@@ -110,6 +110,44 @@ pub fn grain_moments(
     m
 }
 
+/// The Picard passes' convergence over a run, as restart-safe totals: the steps counted, those
+/// whose passes ended with their last relative change at or above `numerics.picard_tol`, the
+/// largest last change and the sum of the logarithms of the last changes (for their geometric
+/// mean). Only steps that may take more than one pass count: one pass claims no convergence.
+/// In summary.json as `picard_unconverged_steps`, `picard_change_max`, `picard_change_geomean`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PicardStats {
+    pub steps: u64,
+    pub unconverged: u64,
+    pub change_max: f64,
+    pub log_change_sum: f64,
+}
+
+impl PicardStats {
+    /// One accepted step whose passes ended with the relative change `change`.
+    pub fn add(&mut self, change: f64, max_iters: usize, tol: f64) {
+        if max_iters <= 1 || !change.is_finite() {
+            return;
+        }
+        self.steps += 1;
+        if change >= tol {
+            self.unconverged += 1;
+        }
+        self.change_max = self.change_max.max(change);
+        // an exactly converged pass (change 0) counts as the smallest positive number
+        self.log_change_sum += change.max(f64::MIN_POSITIVE).ln();
+    }
+
+    /// The geometric mean of the last changes (0 without a counted step).
+    pub fn geomean(&self) -> f64 {
+        if self.steps == 0 {
+            0.0
+        } else {
+            (self.log_change_sum / self.steps as f64).exp()
+        }
+    }
+}
+
 /// The arrest of a collapse, tracked online: the first time after the kinetic-energy peak at
 /// which the energy falls below `fraction` of the peak, with the state's numbers at that time.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
@@ -172,6 +210,25 @@ pub fn first_crossing(t: &[f64], x: &[f64], target: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn picard_stats_count_the_unconverged_steps_and_their_geometric_mean() {
+        let mut p = PicardStats::default();
+        // one pass allowed: no claim of convergence, not counted
+        p.add(0.5, 1, 1e-6);
+        assert_eq!(p, PicardStats::default());
+        assert_eq!(p.geomean(), 0.0);
+        p.add(1e-4, 4, 1e-6);
+        p.add(1e-8, 4, 1e-6);
+        p.add(1e-6, 4, 1e-6); // at the tolerance: not below it
+        p.add(f64::NAN, 4, 1e-6);
+        assert_eq!((p.steps, p.unconverged), (3, 2));
+        assert_eq!(p.change_max, 1e-4);
+        assert!((p.geomean() / 1e-6 - 1.0).abs() < 1e-12, "{}", p.geomean());
+        // an exact pass pulls the mean to the floor, not to NaN
+        p.add(0.0, 4, 1e-6);
+        assert!(p.geomean() > 0.0 && p.geomean() < 1e-70);
+    }
 
     #[test]
     fn front_and_thickness_of_a_wedge() {

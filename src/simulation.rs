@@ -118,6 +118,15 @@ pub struct Summary {
     pub roundoff: crate::linsolve::RoundoffStats,
     #[serde(deserialize_with = "nan_if_null")]
     pub picard_iters_per_step: f64,
+    /// steps whose Picard passes ended above `numerics.picard_tol` (counted where
+    /// `picard_max_iters > 1`), and the largest and the geometric mean of the passes' last
+    /// relative change ([`crate::diagnostics::PicardStats`]): the iteration error a result carries
+    #[serde(default)]
+    pub picard_unconverged_steps: u64,
+    #[serde(default, deserialize_with = "nan_if_null")]
+    pub picard_change_max: f64,
+    #[serde(default, deserialize_with = "nan_if_null")]
+    pub picard_change_geomean: f64,
     /// largest fraction of flowing grain cells outside the well-posed range of mu(I)
     #[serde(deserialize_with = "nan_if_null")]
     pub max_ill_posed_fraction: f64,
@@ -129,6 +138,13 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// The passes' convergence of the run ([`crate::diagnostics::PicardStats`]).
+    pub fn set_picard(&mut self, p: &crate::diagnostics::PicardStats) {
+        self.picard_unconverged_steps = p.unconverged;
+        self.picard_change_max = p.change_max;
+        self.picard_change_geomean = p.geomean();
+    }
+
     /// The round-off-accepted solves of the momentum and pressure solvers together.
     pub fn set_roundoff(&mut self, ms: &SolverStats, ps: &SolverStats) {
         self.roundoff = ms.roundoff.merged(&ps.roundoff);
@@ -286,6 +302,8 @@ struct Carry {
     #[serde(deserialize_with = "nan_if_null")]
     max_ill_posed_fraction: f64,
     picard_total: u64,
+    #[serde(default)]
+    picard: crate::diagnostics::PicardStats,
     momentum: SolverStats,
     pressure: SolverStats,
     #[serde(deserialize_with = "nan_if_null")]
@@ -414,6 +432,7 @@ struct Runner<'a> {
     t0: Instant,
     summary: Summary,
     picard_total: u64,
+    picard: crate::diagnostics::PicardStats,
     /// statistics of the segments before a restart
     before: Carry,
     next_out: f64,
@@ -435,6 +454,7 @@ impl Runner<'_> {
             rejected_steps: s.rejected_steps,
             max_ill_posed_fraction: s.max_ill_posed_fraction,
             picard_total: self.picard_total,
+            picard: self.picard,
             momentum: self.before.momentum.merged(&self.stepper.mom_solver.stats),
             pressure: self.before.pressure.merged(&self.stepper.p_solver.stats),
             cpu_s: self.before.cpu_s + cpu - self.cpu0,
@@ -538,6 +558,11 @@ impl Runner<'_> {
         s.rejected_steps += rep.retries as u64;
         s.max_ill_posed_fraction = s.max_ill_posed_fraction.max(ill);
         self.picard_total += rep.picard_iters as u64;
+        self.picard.add(
+            rep.picard_change,
+            self.stepper.num.picard_max_iters,
+            self.stepper.num.picard_tol,
+        );
         let row = [
             state.t,
             rep.dt,
@@ -602,6 +627,7 @@ impl Runner<'_> {
         s.pressure_solve_s = ps.solve_seconds;
         s.pressure_factor_s = ps.factor_seconds;
         s.set_roundoff(&ms, &ps);
+        s.set_picard(&self.picard);
         s.picard_iters_per_step = if state.step > 0 {
             self.picard_total as f64 / state.step as f64
         } else {
@@ -736,6 +762,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             ..Default::default()
         },
         picard_total: 0,
+        picard: Default::default(),
         before: Carry::default(),
         next_out: 0.0,
         cpu0: cpu_and_rss().0,
@@ -752,6 +779,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         s.grain_outflow = before.outflow_mass;
         runner.outflow_mass = before.outflow_mass;
         runner.picard_total = before.picard_total;
+        runner.picard = before.picard;
         runner.arrest = before.arrest.clone();
         runner.before = before;
         if let Some((l_i, ..)) = runner.collapse {

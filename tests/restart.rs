@@ -283,6 +283,7 @@ fn compare_runs(a: &Path, b: &Path) {
         "rejected_steps",
         "momentum_factorisations",
         "pressure_factorisations",
+        "picard_unconverged_steps",
     ] {
         if sa[key] != sb[key] {
             bad.push(format!("{key}: {} vs {}", sa[key], sb[key]));
@@ -296,6 +297,8 @@ fn compare_runs(a: &Path, b: &Path) {
         "phi_min",
         "phi_max",
         "picard_iters_per_step",
+        "picard_change_max",
+        "picard_change_geomean",
         "max_ill_posed_fraction",
     ]
     .iter()

@@ -122,6 +122,9 @@ fn a_restarted_two_phase_run_continues_bit_for_bit() {
         "momentum_factorisations",
         "pressure_factorisations",
         "picard_iters_per_step",
+        "picard_unconverged_steps",
+        "picard_change_max",
+        "picard_change_geomean",
         "rejected_steps",
         "collapse",
     ] {
@@ -131,6 +134,8 @@ fn a_restarted_two_phase_run_continues_bit_for_bit() {
             sa[key], sb[key]
         );
     }
+    // the passes' statistics are carried, not recounted (and not vacuous here)
+    assert!(sa["picard_change_max"].as_f64().unwrap() > 0.0, "{sa}");
     assert!(
         sb["steps"].as_u64().unwrap() > half["steps"].as_u64().unwrap() + 5,
         "the restart took too few steps: {} after {}",

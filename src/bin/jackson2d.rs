@@ -235,6 +235,12 @@ fn main() -> ExitCode {
                     "done: {} steps, {} cells, wall {:.1} s, cpu {:.1} s, {:.2} us/cell-step, peak RSS {:.0} MB, max mass error {:.1e}",
                     summary.steps, summary.cells, summary.wall_time_s, summary.cpu_time_s, summary.us_per_cell_step, summary.peak_rss_mb, summary.max_mass_error
                 );
+                if summary.picard_unconverged_steps > 0 {
+                    eprintln!(
+                        "passes: {} of {} steps ended above numerics.picard_tol (last relative change: geometric mean {:.1e}, largest {:.1e}): the result carries that iteration error",
+                        summary.picard_unconverged_steps, summary.steps, summary.picard_change_geomean, summary.picard_change_max
+                    );
+                }
                 if let Some(c) = &summary.collapse {
                     eprintln!("collapse: runout r = {:.4}, H_f/L_i = {:.4}, t_stop = {:.3}, t95 = {:.3}", c.runout, c.final_height, c.t_stop, c.t95);
                 }

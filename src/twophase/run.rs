@@ -26,7 +26,7 @@
 
 use super::stepper::{TwoPhaseReport, TwoPhaseState, TwoPhaseStepper};
 use crate::diagnostics::{
-    ArrestTracker, front_one_grain, grain_moments, layer_thickness, trace_extent,
+    ArrestTracker, PicardStats, front_one_grain, grain_moments, layer_thickness, trace_extent,
 };
 use crate::error::{Error, Result};
 use crate::field::CellField;
@@ -113,6 +113,9 @@ struct Carry {
     max_pressure_residual: f64,
     /// momentum and pressure iterations, Picard passes, retried steps
     reports: (usize, usize, usize, u64),
+    /// the passes' convergence
+    #[serde(default)]
+    picard: PicardStats,
     arrest: ArrestTracker,
     momentum: SolverStats,
     pressure: SolverStats,
@@ -355,12 +358,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         .dt_init
         .unwrap_or(1e-3 * st.model.phys.relaxation_time().max(1e-6));
     let mut reports = before.reports;
+    let mut picard = before.picard;
     // write the checkpoint: the state and the run's totals so far
     let save = |s: &TwoPhaseState,
                 summary: &Summary,
                 st: &TwoPhaseStepper,
                 outflow_vol: f64,
-                reports: (usize, usize, usize, u64),
+                (reports, picard): ((usize, usize, usize, u64), PicardStats),
                 arrest: &ArrestTracker,
                 next_out: f64|
      -> Result<()> {
@@ -372,6 +376,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             max_momentum_residual: summary.max_momentum_residual,
             max_pressure_residual: summary.max_pressure_residual,
             reports,
+            picard,
             arrest: arrest.clone(),
             momentum: before.momentum.merged(&st.mom_solver.stats),
             pressure: before.pressure.merged(&st.p_solver.stats),
@@ -420,10 +425,26 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
                 summary.completed = false;
                 summary.stop_reason = e.to_string();
                 write_snapshot(&mut st, &s)?;
-                let _ = save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out);
+                let _ = save(
+                    &s,
+                    &summary,
+                    &st,
+                    outflow_vol,
+                    (reports, picard),
+                    &arrest,
+                    next_out,
+                );
                 summary.collapse =
                     geom.map(|gm| collapse_summary(&grid, &s.phi, gm, &arrest, &front_t, &front_x));
-                finish(&mut summary, &s, &st, &before, (t0, cpu0), reports, &out)?;
+                finish(
+                    &mut summary,
+                    &s,
+                    &st,
+                    &before,
+                    (t0, cpu0),
+                    (reports, picard),
+                    &out,
+                )?;
                 return Err(e);
             }
         };
@@ -431,6 +452,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         reports.1 += rep.pressure_iters;
         reports.2 += rep.picard_iters;
         reports.3 += rep.retries as u64;
+        picard.add(
+            rep.picard_change,
+            st.num.picard_max_iters,
+            st.num.picard_tol,
+        );
         let vol = s.phi.integral(&grid);
         outflow_vol += rep.grain_outflow;
         let mass_error = (vol + outflow_vol - v0).abs() / v0.max(1e-300);
@@ -528,19 +554,51 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         if landed {
             write_snapshot(&mut st, &s)?;
             next_out = output.next_output_after(time.t_end, s.t * (1.0 + 1e-12));
-            save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out)?;
+            save(
+                &s,
+                &summary,
+                &st,
+                outflow_vol,
+                (reports, picard),
+                &arrest,
+                next_out,
+            )?;
             last_ckpt = Instant::now();
         } else if last_ckpt.elapsed().as_secs_f64() > scene.spec.output.checkpoint_every_s {
-            save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out)?;
+            save(
+                &s,
+                &summary,
+                &st,
+                outflow_vol,
+                (reports, picard),
+                &arrest,
+                next_out,
+            )?;
             last_ckpt = Instant::now();
         }
     }
-    save(&s, &summary, &st, outflow_vol, reports, &arrest, next_out)?;
+    save(
+        &s,
+        &summary,
+        &st,
+        outflow_vol,
+        (reports, picard),
+        &arrest,
+        next_out,
+    )?;
     summary.completed = true;
     summary.stop_reason = stop_reason;
     summary.collapse =
         geom.map(|gm| collapse_summary(&grid, &s.phi, gm, &arrest, &front_t, &front_x));
-    finish(&mut summary, &s, &st, &before, (t0, cpu0), reports, &out)?;
+    finish(
+        &mut summary,
+        &s,
+        &st,
+        &before,
+        (t0, cpu0),
+        (reports, picard),
+        &out,
+    )?;
     Ok(summary)
 }
 
@@ -551,7 +609,7 @@ fn finish(
     st: &TwoPhaseStepper,
     before: &Carry,
     (t0, cpu0): (Instant, f64),
-    (mom, press, picard, retries): (usize, usize, usize, u64),
+    ((mom, press, picard, retries), passes): ((usize, usize, usize, u64), PicardStats),
     out: &std::path::Path,
 ) -> Result<()> {
     let (cpu, rss) = cpu_and_rss();
@@ -573,6 +631,7 @@ fn finish(
     let steps = s.step.max(1) as f64;
     summary.us_per_cell_step = 1e6 * summary.cpu_time_s / (steps * summary.cells.max(1) as f64);
     summary.picard_iters_per_step = picard as f64 / steps;
+    summary.set_picard(&passes);
     summary.momentum_iters_per_solve = mom as f64 / picard.max(1) as f64;
     summary.pressure_iters_per_solve = press as f64 / picard.max(1) as f64;
     summary.rejected_steps = retries;
