@@ -221,6 +221,9 @@ pub struct Stepper {
     pub mom_solver: SpdSolver,
     pub p_solver: SpdSolver,
     ambient: Ambient,
+    /// set the pressure's level from the ambient after each projection (a closed domain with
+    /// grains: [`crate::physics::mixture::gauge_to_ambient`])
+    gauge: bool,
     phi_max: f64,
     /// gravity component on each velocity unknown
     g_dof: Vec<f64>,
@@ -254,6 +257,8 @@ impl Stepper {
             .collect();
         let ambient = model.ambient();
         let phi_max = model.grains.map_or(1.0, |g| g.phi_max);
+        // a closed domain with grains: the pressure's level from the ambient (gauge_to_ambient)
+        let gauge = model.grains.is_some() && !model.bc.has_outlet();
         let walls = WallFriction::new(
             g,
             &model.bc,
@@ -291,6 +296,7 @@ impl Stepper {
             press,
             ambient,
             phi_max,
+            gauge,
             g_dof,
             model,
             num,
@@ -498,6 +504,15 @@ impl Stepper {
             let mut p_new = state.p.clone();
             for c in 0..p_new.len() {
                 p_new[c] += dp[c];
+            }
+            if self.gauge {
+                crate::physics::mixture::gauge_to_ambient(
+                    g,
+                    &self.ambient,
+                    &phi,
+                    self.phi_max,
+                    &mut p_new,
+                );
             }
             let (mut num, mut den) = (0.0, 0.0);
             for d in 0..n {

@@ -88,3 +88,26 @@ fn rejected_steps_are_written_to_rejections_csv() {
         );
     }
 }
+
+/// A closed box fixes the pressure only up to a constant; the grains' friction is measured from
+/// the ambient's hydrostatic pressure, so the level must come from the ambient, not from the
+/// projection's pinned cell (the bottom corner of the column). The dry collapse a = 0.5 at 16
+/// cells over H_i with its top closed (free-slip) runs out as with the open top (measured: r =
+/// 0.6673 closed against 0.6728 open; before the gauge the closed box gave 0.4921: 27 % short).
+#[test]
+fn a_closed_box_collapses_as_an_open_one() {
+    let run = |top: &str| {
+        let r = common::run_scene(
+            "validation/dry_collapse/collapse_a0.5.toml",
+            &["mesh.refine=1", &format!("boundary.top={top}")],
+        );
+        r.summary.collapse.expect("collapse summary").runout
+    };
+    let open = run("\"outlet\"");
+    let closed = run("\"free_slip\"");
+    println!("r open {open:.4}, closed {closed:.4}");
+    assert!(
+        (closed / open - 1.0).abs() < 0.02,
+        "closed box r = {closed}, open r = {open}"
+    );
+}

@@ -103,6 +103,46 @@ impl Ambient {
     }
 }
 
+/// Granular fraction below which a cell is pure ambient for [`gauge_to_ambient`].
+pub const AMBIENT_FRACTION: f64 = 1e-6;
+
+/// The level of the pressure in a closed domain. Without an outlet the projection fixes the
+/// pressure only up to a constant (it pins the increment of cell 0, [`crate::pressure`]), while
+/// the granular pressure `p - p_amb(y)` is measured from the ambient's hydrostatic pressure with
+/// `p_top` at the top: left pinned, the level drifts with whatever happens at cell 0 (the bottom
+/// corner of a column) and the grains' friction with it (the 003 column in its closed box ran
+/// out 25 % short). The level is the one that makes the mean of `p - p_amb(y)` over the pure
+/// ambient zero: `p <- p - mean_{phi < AMBIENT_FRACTION phi_max} (p - p_amb)`. A constant changes
+/// no pressure gradient, so only the rheology sees it. Returns the shift (0 without an ambient
+/// cell: a domain full of grains keeps its pinned level).
+pub fn gauge_to_ambient(
+    grid: &Grid,
+    ambient: &Ambient,
+    phi: &CellField,
+    phi_max: f64,
+    p: &mut CellField,
+) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for j in 0..grid.ny() {
+        let p_amb = ambient.pressure(grid.y.c(j));
+        for i in 0..grid.nx() {
+            let k = grid.cell(i, j);
+            if phi[k] < AMBIENT_FRACTION * phi_max {
+                sum += p[k] - p_amb;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    let shift = sum / n as f64;
+    for v in p.as_mut_slice() {
+        *v -= shift;
+    }
+    shift
+}
+
 /// The rheological state of every cell.
 #[derive(Clone, Debug)]
 pub struct RheologyFields {
@@ -203,6 +243,35 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_gauge_takes_the_level_from_the_ambient_cells_only() {
+        let g = Grid::uniform(1.0, 1.0, 4, 5, false).unwrap();
+        let amb = Ambient {
+            p_top: 0.0,
+            y_top: 1.0,
+            rho: 2.0,
+            g_y: 3.0,
+        };
+        // grains in the lower two rows (whatever their pressure), ambient above it, all offset
+        let phi = CellField::from_vec(&g, (0..20).map(|k| if k < 8 { 0.6 } else { 0.0 }).collect());
+        let mut p = CellField::zeros(&g);
+        for j in 0..5 {
+            for i in 0..4 {
+                let k = g.cell(i, j);
+                p[k] = amb.pressure(g.y.c(j)) + 7.5 + if k < 8 { 100.0 * k as f64 } else { 0.0 };
+            }
+        }
+        let before = p.clone();
+        let shift = gauge_to_ambient(&g, &amb, &phi, 0.6, &mut p);
+        assert!((shift - 7.5).abs() < 1e-12, "{shift}");
+        for k in 0..20 {
+            assert!((before[k] - p[k] - 7.5).abs() < 1e-12);
+        }
+        // no ambient cell: the level is kept
+        let full = CellField::constant(&g, 0.6);
+        assert_eq!(gauge_to_ambient(&g, &amb, &full, 0.6, &mut p), 0.0);
+    }
 
     #[test]
     fn granular_viscosity_is_mu_p_over_gammadot_in_the_pile_and_fluid_outside() {
