@@ -3,7 +3,9 @@
 //! velocity `u`, `div u = 0`, density `rho = rho_s phi + rho_f (1 - phi)`.
 //!
 //! The granular pressure is the mixture pressure above the ambient (hydrostatic) one,
-//! `p_s = max(p - p_amb(y), 0)`, `p_amb(y) = p_top + rho_f |g_y| (y_top - y)`, and the cell
+//! `p_s = max(p - p_amb(y), 0)`, `p_amb(y) = p_top + rho_f |g_y| (y_top - y)` (`p_top` the outlet's
+//! pressure; in a closed domain, where the projection leaves the level free, the level that makes
+//! `p - p_amb` vanish on average over the pure ambient, [`gauge_to_ambient`]), and the cell
 //! viscosity blends the granular and the fluid ones by the granular fraction
 //! `c = min(phi / phi_max, 1)`:
 //!
