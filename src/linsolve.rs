@@ -228,31 +228,6 @@ impl SpdMatrix {
         };
         SparseColMatRef::new(sym, &self.values)
     }
-    /// The matrix plus the entries `(row, col, value)` of `extra` (duplicates summed; both
-    /// triangles must be listed), on the union of the two patterns.
-    pub fn plus_entries(&self, extra: &[(u32, u32, f64)]) -> SpdMatrix {
-        let own = || {
-            (0..self.n).flat_map(move |c| {
-                self.row_idx[self.col_range(c)]
-                    .iter()
-                    .map(move |&r| (r as usize, c))
-            })
-        };
-        let mut m = SpdMatrix::pattern(self.n, || {
-            own().chain(extra.iter().map(|&(r, c, _)| (r as usize, c as usize)))
-        });
-        for c in 0..self.n {
-            for k in self.col_range(c) {
-                let s = m.slot(self.row_idx[k] as usize, c).expect("own entry");
-                m.values[s] += self.values[k];
-            }
-        }
-        for &(r, c, v) in extra {
-            let s = m.slot(r as usize, c as usize).expect("extra entry");
-            m.values[s] += v;
-        }
-        m
-    }
     /// `y = A x`.
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
         let xm = MatRef::from_column_major_slice(x, self.n, 1);

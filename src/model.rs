@@ -69,9 +69,6 @@ pub struct Numerics {
     pub tension_passes: usize,
     /// two-phase: depth of the Anderson acceleration of the Picard passes (0: plain passes)
     pub picard_anderson: usize,
-    /// two-phase: weight of the Newton tangent of the grains' viscoplastic viscosity in the
-    /// passes' momentum operator (0: Picard, the viscosity lagged; 1: Newton)
-    pub picard_newton: f64,
     /// order the sparse factorisations by geometric nested dissection (else AMD)
     pub nested_dissection: bool,
 }
@@ -101,7 +98,6 @@ impl Default for Numerics {
             picard_tol: 1e-4,
             tension_passes: 2,
             picard_anderson: 0,
-            picard_newton: 0.0,
             nested_dissection: false,
         }
     }

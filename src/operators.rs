@@ -396,26 +396,11 @@ pub fn velocity_at(grid: &Grid, u: &FaceVelocity, i: usize, j: usize) -> (f64, f
 /// Average of the (up to four) cells around each node.
 pub fn interp_c2n(grid: &Grid, f: &CellField) -> NodeField {
     let mut out = NodeField::zeros(grid);
-    for_node_cells(grid, |node, cells| {
-        out[node] = cells.iter().map(|&c| f[c]).sum::<f64>() / cells.len() as f64;
-    });
-    out
-}
-
-/// The number of cells around each node (the divisor of [`interp_c2n`]).
-pub fn node_cell_count(grid: &Grid) -> NodeField {
-    let mut out = NodeField::zeros(grid);
-    for_node_cells(grid, |node, cells| out[node] = cells.len() as f64);
-    out
-}
-
-/// `f(node, cells around it)` for every node.
-fn for_node_cells(grid: &Grid, mut f: impl FnMut(usize, &[usize])) {
-    let ny = grid.ny();
-    let mut cells = Vec::with_capacity(4);
+    let (nx, ny) = (grid.nx(), grid.ny());
     for j in 0..=ny {
         for i in 0..grid.nfx() {
-            cells.clear();
+            let mut s = 0.0;
+            let mut n = 0.0;
             for jc in [j.checked_sub(1), (j < ny).then_some(j)]
                 .into_iter()
                 .flatten()
@@ -423,12 +408,15 @@ fn for_node_cells(grid: &Grid, mut f: impl FnMut(usize, &[usize])) {
                 let left = grid.x.cell_below_face(i);
                 let right = grid.x.cell_above_face(i);
                 for ic in [left, right].into_iter().flatten() {
-                    cells.push(grid.cell(ic, jc));
+                    s += f[grid.cell(ic, jc)];
+                    n += 1.0;
                 }
             }
-            f(grid.node(i, j), &cells);
+            let _ = nx;
+            out[grid.node(i, j)] = s / n;
         }
     }
+    out
 }
 
 /// Average of the four nodes of each cell.

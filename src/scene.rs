@@ -917,14 +917,6 @@ impl Scene {
                 "must be an integer in [0, 8] (0: plain Picard passes)",
             ));
         }
-        if !(0.0..=1.0).contains(&n.picard_newton) {
-            return Err(value_err(
-                f,
-                "numerics.picard_newton",
-                n.picard_newton,
-                "must be in [0, 1] (0: Picard passes, 1: Newton)",
-            ));
-        }
         pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),

@@ -424,94 +424,6 @@ pub struct TwoPhaseReport {
     pub released: usize,
 }
 
-/// The rows of one cell's share of the grains' stress in the momentum operator, with their
-/// weights over the cell's area ([`TwoPhaseStepper::cell_rows`]).
-struct CellRows {
-    len: usize,
-    rows: [crate::strain::Row; 7],
-    /// `sqrt(omega_m / A_c)`: the row's value times it is the component `z_m`, `|z|^2 = x^T B_c x
-    /// / A_c`
-    scale: [f64; 7],
-}
-
-impl CellRows {
-    /// `z` at the unknowns `x`.
-    fn z(&self, x: &[f64]) -> [f64; 7] {
-        let mut z = [0.0; 7];
-        for m in 0..self.len {
-            z[m] = self.scale[m] * self.rows[m].eval(x);
-        }
-        z
-    }
-    /// `A_c (dz/dx)^T y` on the cell's unknowns, accumulated into `t`'s vector `which`.
-    fn pull_back(&self, y: &[f64; 7], area: f64, t: &mut NewtonTerm, which: usize) {
-        for m in 0..self.len {
-            let f = area * self.scale[m] * y[m];
-            for (dof, coef) in self.rows[m].entries() {
-                t.add(dof as u32, which, f * coef);
-            }
-        }
-    }
-}
-
-/// One cell's part of the Newton tangent ([`TwoPhaseStepper::newton_terms`]): on at most
-/// twelve solid-velocity unknowns, `R = a/2 (g h^T + h g^T) - b h h^T`, `h = A (dz/dx)^T z`,
-/// `g = A (dz/dx)^T lambda`, and what the dual update needs.
-#[derive(Clone, Copy, Debug, Default)]
-struct NewtonTerm {
-    cell: usize,
-    len: usize,
-    dofs: [u32; 12],
-    h: [f64; 12],
-    g: [f64; 12],
-    a: f64,
-    b: f64,
-    /// `z` at the iterate and the rate that normalises it
-    z: [f64; 7],
-    ge: f64,
-}
-
-impl NewtonTerm {
-    fn add(&mut self, dof: u32, which: usize, v: f64) {
-        let p = match self.dofs[..self.len].iter().position(|&d| d == dof) {
-            Some(p) => p,
-            None => {
-                self.dofs[self.len] = dof;
-                self.len += 1;
-                self.len - 1
-            }
-        };
-        if which == 0 {
-            self.h[p] += v;
-        } else {
-            self.g[p] += v;
-        }
-    }
-    fn dot(v: &[f64; 12], dofs: &[u32], x: &[f64]) -> f64 {
-        dofs.iter().zip(v).map(|(&d, a)| a * x[d as usize]).sum()
-    }
-    /// `R x` added to `out` with factor `f`.
-    fn apply(&self, x: &[f64], f: f64, out: &mut [f64]) {
-        let dofs = &self.dofs[..self.len];
-        let hx = Self::dot(&self.h, dofs, x);
-        let gx = Self::dot(&self.g, dofs, x);
-        for p in 0..self.len {
-            out[dofs[p] as usize] +=
-                f * (0.5 * self.a * (self.g[p] * hx + self.h[p] * gx) - self.b * self.h[p] * hx);
-        }
-    }
-    /// The entries of `-R`.
-    fn entries(&self, out: &mut Vec<(u32, u32, f64)>) {
-        for p in 0..self.len {
-            for q in 0..self.len {
-                let r = 0.5 * self.a * (self.g[p] * self.h[q] + self.h[p] * self.g[q])
-                    - self.b * self.h[p] * self.h[q];
-                out.push((self.dofs[p], self.dofs[q], -r));
-            }
-        }
-    }
-}
-
 /// Per-cell closure coefficients of one iterate.
 #[derive(Clone, Debug)]
 pub struct CellCoefficients {
@@ -884,141 +796,6 @@ impl TwoPhaseStepper {
             *v /= a;
         }
         d
-    }
-
-    /// The rows that cell `k`'s viscosity weighs in the momentum operator (`B_c`): its three
-    /// deviatoric rows (weight `2 A_c`) and a share `4 A_n / N_n` of each of its corners' shear
-    /// rows, `N_n` the cells around the node; a friction wall's node carries a viscosity of its
-    /// own and is left out.
-    fn cell_rows(&self, k: usize, counts: &NodeField) -> CellRows {
-        use crate::strain::Row;
-        let g = &self.model.grid;
-        let s = &self.strain_s;
-        let (i, j) = (k % g.nx(), k / g.nx());
-        let area = self.cell_area[k];
-        let mut out = CellRows {
-            len: 0,
-            rows: [Row::default(); 7],
-            scale: [0.0; 7],
-        };
-        let mut push = |r: Row, omega: f64| {
-            out.rows[out.len] = r;
-            out.scale[out.len] = (omega / area).sqrt();
-            out.len += 1;
-        };
-        let (a, b) = (s.dxx(k), s.dyy(k));
-        let third = Row::combine(1.0 / 3.0, &a, 1.0 / 3.0, &b);
-        push(Row::combine(1.0, &a, -1.0, &third), 2.0 * area);
-        push(Row::combine(1.0, &b, -1.0, &third), 2.0 * area);
-        push(third, 2.0 * area);
-        let nfx = g.nfx();
-        for (ii, jj) in [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)] {
-            let n = g.node(ii, jj);
-            if s.friction[n] {
-                continue;
-            }
-            if let Some(r) = s.dxy(n) {
-                push(r, 4.0 * g.node_area(n % nfx, n / nfx) / counts[n]);
-            }
-        }
-        out
-    }
-
-    /// The primal-dual Newton tangent of the grains' viscoplastic stress about the iterate `xv`
-    /// (`numerics.picard_newton = theta`; Chan, Golub & Mulet 1999, for the same
-    /// `sqrt(|grad u|^2 + reg^2)` of total variation).
-    ///
-    /// A cell's share of the grains' dissipation potential is `mu p A_c gammadot_e`,
-    /// `gammadot_e^2 = |z|^2 + reg^2`, `z` the components of its rows ([`CellRows`]) and
-    /// `mu p` lagged; its force `eta_c A_c (dz/dx)^T z`, `eta_c = mu p / gammadot_e` (the Picard
-    /// operator `eta_c B_c`). With the dual variable `lambda = z / gammadot_e` (`|lambda| <= 1`,
-    /// the normalised stress) kept as an unknown of its own, the linearisation of
-    /// `lambda gammadot_e = z` gives, symmetrised,
-    ///
-    /// ```text
-    ///   J_c = eta_c A_c (dz/dx)^T [I - (lambda z^T + z lambda^T) / (2 gammadot_e)
-    ///                               + s z z^T / gammadot_e^2] (dz/dx)
-    ///   lambda' = z / gammadot_e + (dz - lambda (z . dz) / gammadot_e) / gammadot_e,
-    ///   projected on |lambda'| <= 1,
-    /// ```
-    ///
-    /// `s = d ln mu / d ln gammadot_e` (the rate dependence of mu_eq and tan psi), `dz` the
-    /// change over the pass. With `lambda = z / gammadot_e` this is Newton's tangent; the dual
-    /// keeps it positive definite and its steps bounded where Newton's, at rates of a few
-    /// `reg`, overshoot. `J = K - sum_c R_c` ([`NewtonTerm`], scaled by theta); the rate that
-    /// normalises is `max(gammadot_e, |z|)`, so that `I - sym(lambda z^T) / gammadot_e` stays
-    /// semi-definite where the operator's node shares and the rate's corner mean differ (the
-    /// walls). Cells outside contact or at the cap `eta_max` have no term.
-    fn newton_terms(
-        &self,
-        phi: &CellField,
-        xv: &[f64],
-        p_s: &CellField,
-        theta: f64,
-        dual: &mut [Option<[f64; 7]>],
-    ) -> Vec<NewtonTerm> {
-        let ph = &self.model.phys;
-        let c = &self.coef;
-        let counts = crate::operators::node_cell_count(&self.model.grid);
-        let mut out = Vec::new();
-        for k in 0..phi.len() {
-            let eta = c.eta_s[k];
-            if !c.contact[k] || eta <= 0.0 || eta >= ph.eta_max || c.mu[k] <= 0.0 {
-                dual[k] = None;
-                continue;
-            }
-            let rows = self.cell_rows(k, &counts);
-            let z = rows.z(xv);
-            let zz: f64 = z.iter().map(|v| v * v).sum();
-            let gd = c.gammadot[k];
-            let ge = (gd * gd + ph.gammadot_reg * ph.gammadot_reg)
-                .sqrt()
-                .max(zz.sqrt());
-            let lambda = *dual[k].get_or_insert(z.map(|v| v / ge));
-            // the rate dependence of mu at the lagged pressure and packing
-            const REL: f64 = 1e-6;
-            let gde = (gd * gd + ph.gammadot_reg * ph.gammadot_reg).sqrt();
-            let mu2 = ph
-                .rheology
-                .local(phi[k], gde * (1.0 + REL), p_s[k], ph.d, ph.rho_s, ph.eta_f)
-                .mu;
-            let slope = (mu2 / c.mu[k] - 1.0) / REL;
-            let area = self.cell_area[k];
-            let mut t = NewtonTerm {
-                cell: k,
-                z,
-                ge,
-                a: theta * eta / (area * ge),
-                b: theta * eta * slope / (area * ge * ge),
-                ..NewtonTerm::default()
-            };
-            rows.pull_back(&z, area, &mut t, 0);
-            rows.pull_back(&lambda, area, &mut t, 1);
-            if t.len > 0 {
-                out.push(t);
-            }
-        }
-        out
-    }
-
-    /// The dual update of [`Self::newton_terms`] for the pass that moved the iterate to `xv`.
-    fn update_dual(&self, terms: &[NewtonTerm], xv: &[f64], dual: &mut [Option<[f64; 7]>]) {
-        let counts = crate::operators::node_cell_count(&self.model.grid);
-        for t in terms {
-            let Some(lambda) = dual[t.cell].as_mut() else {
-                continue;
-            };
-            let z1 = self.cell_rows(t.cell, &counts).z(xv);
-            let dz: [f64; 7] = std::array::from_fn(|m| z1[m] - t.z[m]);
-            let zdz: f64 = t.z.iter().zip(&dz).map(|(a, b)| a * b).sum();
-            let mut next: [f64; 7] =
-                std::array::from_fn(|m| (t.z[m] + dz[m] - lambda[m] * zdz / t.ge) / t.ge);
-            let norm = next.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if norm > 1.0 {
-                next.iter_mut().for_each(|v| *v /= norm);
-            }
-            *lambda = next;
-        }
     }
 
     /// Closure coefficients of every cell for `phi`, the solid velocity `xv`, the solid pressure
@@ -1426,7 +1203,6 @@ impl TwoPhaseStepper {
         // accepted velocity never felt a tension; at most `tension_passes` (2) passes beyond
         // picard_max_iters
         let mut released = vec![false; nc];
-        let mut dual: Vec<Option<[f64; 7]>> = vec![None; nc];
         let mut x_star: Vec<f64>;
         let max_passes = self.num.picard_max_iters.max(1);
         let mut anderson = (self.num.picard_anderson > 0)
@@ -1529,36 +1305,10 @@ impl TwoPhaseStepper {
             let x_k: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
             self.op.add_rhs_fields(&x_k, &x_k, &fields, 1.0, &mut rhs);
             x_star = x_k;
-            let newton = if self.num.picard_newton > 0.0 {
-                self.newton_terms(&phi, &xv_k, &ps_k, self.num.picard_newton, &mut dual)
-            } else {
-                Vec::new()
-            };
-            let mi = if newton.is_empty() {
-                self.mom_solver
-                    .solve(&self.op.matrix, &rhs, &mut x_star)
-                    .map_err(Reject::Solve)?
-            } else {
-                // J x = rhs - sum w h (h . x_k), J = K - sum w h h^T
-                let mut extra = Vec::new();
-                for t in &newton {
-                    t.apply(&xv_k, -1.0, &mut rhs);
-                    t.entries(&mut extra);
-                }
-                let jac = self.op.matrix.plus_entries(&extra);
-                let mut solver = SpdSolver::new(
-                    "two-phase momentum (Newton)",
-                    crate::linsolve::SolverParams {
-                        precond: crate::linsolve::Precond::Direct,
-                        reduce: false,
-                        elimination: crate::linsolve::Elimination::Off,
-                        ..self.num.momentum_solver
-                    },
-                );
-                solver
-                    .solve(&jac, &rhs, &mut x_star)
-                    .map_err(Reject::Solve)?
-            };
+            let mi = self
+                .mom_solver
+                .solve(&self.op.matrix, &rhs, &mut x_star)
+                .map_err(Reject::Solve)?;
             // the two-field projection (pore and solid pressure) with the drag eliminated per face
             let mut w_star = vec![0.0; n];
             for d in 0..n {
@@ -1597,7 +1347,6 @@ impl TwoPhaseStepper {
                 xv_new[d] = x_star[d] + dv;
                 xu_new[d] = x_star[n + d] + (dw - phi_d[d] * dv) / (1.0 - phi_d[d]);
             }
-            self.update_dual(&newton, &xv_new, &mut dual);
             let mut pf_new = pf_k.clone();
             for k in 0..nc {
                 pf_new[k] += dp[k];
@@ -1640,16 +1389,6 @@ impl TwoPhaseStepper {
                 den += xv_new[d].powi(2) + xu_new[d].powi(2);
             }
             report.picard_change = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
-            if std::env::var_os("J2D_PASS_TRACE").is_some() {
-                let wmax = newton.iter().map(|t| t.a).fold(0.0f64, f64::max);
-                eprintln!(
-                    "pass {it} change {:.3e} newton terms {} wmax {:.3e} mom its {}",
-                    report.picard_change,
-                    newton.len(),
-                    wmax,
-                    mi.iterations
-                );
-            }
             report.picard_iters = it + 1;
             report.momentum = mi;
             report.pressure = pi;
