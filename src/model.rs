@@ -69,6 +69,9 @@ pub struct Numerics {
     pub tension_passes: usize,
     /// two-phase: depth of the Anderson acceleration of the Picard passes (0: plain passes)
     pub picard_anderson: usize,
+    /// two-phase: the passes of a step in which the grains' viscosity follows the iterate's
+    /// shear rate; the later ones keep the rate of the last of them (0: every pass follows it)
+    pub rate_passes: usize,
     /// order the sparse factorisations by geometric nested dissection (else AMD)
     pub nested_dissection: bool,
 }
@@ -98,6 +101,7 @@ impl Default for Numerics {
             picard_tol: 1e-4,
             tension_passes: 2,
             picard_anderson: 0,
+            rate_passes: 0,
             nested_dissection: false,
         }
     }

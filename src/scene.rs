@@ -917,6 +917,16 @@ impl Scene {
                 "must be an integer in [0, 8] (0: plain Picard passes)",
             ));
         }
+        if n.rate_passes == 1 || n.rate_passes > 64 {
+            return Err(value_err(
+                f,
+                "numerics.rate_passes",
+                n.rate_passes,
+                "must be 0 (the rate never held) or an integer in [2, 64] (1 would hold the \
+                 extrapolated iterate's rate, an explicit viscosity that lets a dense column \
+                 collapse)",
+            ));
+        }
         pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),

@@ -399,6 +399,21 @@ fn too_many_tension_passes() {
 }
 
 #[test]
+fn holding_the_extrapolated_rate_is_rejected() {
+    for v in ["1", "65"] {
+        let set = format!("numerics.rate_passes={v}");
+        scene_case(
+            &base_scene(),
+            &[&set],
+            &[
+                &format!("key `numerics.rate_passes` = {v}"),
+                "must be 0 (the rate never held) or an integer in [2, 64]",
+            ],
+        );
+    }
+}
+
+#[test]
 fn zero_or_negative_resolution() {
     scene_case(
         &scene_with(

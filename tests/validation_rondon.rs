@@ -168,3 +168,41 @@ fn the_dilation_bound_keeps_a_jammed_start_from_self_exciting() {
         "the energy budget rose by {rise:.3e} J/m"
     );
 }
+
+/// `numerics.rate_passes` (validation/rondon/README.md finding 11): on the dense column the
+/// passes stall while the grains' viscosity `mu p_s / gammadot_e` follows every iterate's shear
+/// rate (near-yield cells at a few `gammadot_reg`, which the projection's correction shears);
+/// with the rate held after two passes they converge. Its first 0.02 s at 75 x 24, 24 passes:
+/// measured, the last change of each step 2e-7-5e-6 held against 3e-4-1.4e-3 followed.
+#[test]
+fn holding_the_rate_converges_the_dense_columns_passes() {
+    let last_changes = |rate_passes: usize| {
+        let (_scene, s, dir) = run_two_phase_scene_in(
+            "validation/rondon/dense.toml",
+            &[
+                "time.t_end=0.02",
+                "numerics.picard_max_iters=24",
+                "numerics.picard_tol=1e-8",
+                &format!("numerics.rate_passes={rate_passes}"),
+            ],
+        );
+        let c = Series::read(&dir.path().join("diagnostics.csv")).col("picard_change");
+        eprintln!(
+            "rate_passes = {rate_passes}: {} steps, geometric mean of the last change {:.2e}",
+            c.len(),
+            s.picard_change_geomean
+        );
+        c
+    };
+    let held = last_changes(2);
+    let followed = last_changes(0);
+    let held_max = held.iter().fold(0.0f64, |m, v| m.max(*v));
+    let mut f = followed.clone();
+    f.sort_by(f64::total_cmp);
+    let followed_median = f[f.len() / 2];
+    assert!(held_max < 2e-5, "held rate: a step ended at {held_max:.2e}");
+    assert!(
+        followed_median > 20.0 * held_max,
+        "followed rate: median last change {followed_median:.2e} against {held_max:.2e} held"
+    );
+}

@@ -102,6 +102,15 @@
 //!    `numerics.picard_anderson = m` the passes are Anderson-accelerated ([`crate::anderson`],
 //!    AA(m) on `[v; u; p_s; p_f]`, the least squares on the velocities; the history is cleared
 //!    when the active set moves), and the accepted state is the last pass's own image.
+//!    With `numerics.rate_passes = m` (0: off) the grains' viscosity follows the iterate's shear
+//!    rate in the first `m` passes only: from pass `m + 1` on, `eta_s = mu p_s,k / gammadot_e,h`
+//!    with the regularised rate `gammadot_e,h` of the iterate that pass `m` started from (its
+//!    `mu`, pressure, closure and drag still follow the iterate). Where it follows every pass,
+//!    the passes of a dense column stall (near-yield cells at a few `gammadot_reg`, whose
+//!    viscosity the projection's correction, blind to that viscosity, changes by factors of
+//!    1.4-5 at every pass); with the rate held they converge, and the result no longer depends
+//!    on the number of passes (validation/rondon/README.md finding 11). `m = 1` would hold the
+//!    extrapolated iterate's rate, an explicit viscosity: rejected.
 //!
 //! **Resting layers** (finding 14 of validation/twophase/README.md). The mean phi of a cell cannot
 //! tell grains in suspension from a deposit thinner than the cell, and below `phi_contact` the
@@ -801,10 +810,12 @@ impl TwoPhaseStepper {
     /// Closure coefficients of every cell for `phi`, the solid velocity `xv`, the solid pressure
     /// `p_s` and the implicit-weight `dt_a0 = dt / a0` (0: no implicit critical-pressure part).
     pub fn coefficients(&mut self, phi: &CellField, xv: &[f64], p_s: &CellField, dt_a0: f64) {
-        self.coefficients_excluding(phi, xv, p_s, dt_a0, &[]);
+        self.coefficients_excluding(phi, xv, p_s, dt_a0, &[], None);
     }
 
-    /// [`Self::coefficients`] with the cells flagged in `released` (if not empty) out of contact.
+    /// [`Self::coefficients`] with the cells flagged in `released` (if not empty) out of contact,
+    /// and with `held` (if given) the regularised rate `gammadot_e` of each cell that the grains'
+    /// viscosity `mu p_s / gammadot_e` takes instead of the iterate's (`numerics.rate_passes`).
     fn coefficients_excluding(
         &mut self,
         phi: &CellField,
@@ -812,6 +823,7 @@ impl TwoPhaseStepper {
         p_s: &CellField,
         dt_a0: f64,
         released: &[bool],
+        held: Option<&[f64]>,
     ) {
         let g = &self.model.grid;
         let ph = &self.model.phys;
@@ -890,7 +902,8 @@ impl TwoPhaseStepper {
                 c.lambda_c[k] = lambda_c.min(lambda);
                 c.mu[k] = loc.mu.max(0.0);
                 c.tan_psi[k] = loc.tan_psi;
-                c.eta_s[k] = (c.mu[k] * p_s[k].max(0.0) / gde).min(ph.eta_max);
+                let gde_eta = held.map_or(gde, |h| h[k]);
+                c.eta_s[k] = (c.mu[k] * p_s[k].max(0.0) / gde_eta).min(ph.eta_max);
             } else {
                 c.p_c[k] = 0.0;
                 c.target[k] = 0.0;
@@ -1203,6 +1216,9 @@ impl TwoPhaseStepper {
         // accepted velocity never felt a tension; at most `tension_passes` (2) passes beyond
         // picard_max_iters
         let mut released = vec![false; nc];
+        // numerics.rate_passes: the rate the viscosity keeps after the first rate_passes passes
+        let rate_passes = self.num.rate_passes;
+        let mut held_rate = vec![0.0; if rate_passes > 0 { nc } else { 0 }];
         let mut x_star: Vec<f64>;
         let max_passes = self.num.picard_max_iters.max(1);
         let mut anderson = (self.num.picard_anderson > 0)
@@ -1211,7 +1227,21 @@ impl TwoPhaseStepper {
         loop {
             self.dofs.scatter(g, &xv_k, &mut vel_v);
             self.dofs.scatter(g, &xu_k, &mut vel_u);
-            self.coefficients_excluding(&phi, &xv_k, &ps_k, dt, &released);
+            let hold = rate_passes > 0 && it >= rate_passes;
+            self.coefficients_excluding(
+                &phi,
+                &xv_k,
+                &ps_k,
+                dt,
+                &released,
+                hold.then_some(&held_rate[..]),
+            );
+            if rate_passes > 0 && it + 1 == rate_passes {
+                let reg2 = self.model.phys.gammadot_reg.powi(2);
+                for (h, gd) in held_rate.iter_mut().zip(self.coef.gammadot.as_slice()) {
+                    *h = (gd * gd + reg2).sqrt();
+                }
+            }
             beta = self.face_drag(&phi_e, &vel_v, &vel_u);
             // the per-face mobility of the projection (the drag eliminated), and per cell the
             // grains' response to its solid pressure, kappa_v = (G^T A_vv G)_cc
