@@ -72,6 +72,9 @@ pub struct Numerics {
     /// two-phase: the passes of a step in which the grains' viscosity follows the iterate's
     /// shear rate; the later ones keep the rate of the last of them (0: every pass follows it)
     pub rate_passes: usize,
+    /// two-phase: a step whose passes end with a relative change above this is redone with a
+    /// smaller dt (0: never)
+    pub picard_reject: f64,
     /// order the sparse factorisations by geometric nested dissection (else AMD)
     pub nested_dissection: bool,
 }
@@ -102,6 +105,7 @@ impl Default for Numerics {
             tension_passes: 2,
             picard_anderson: 0,
             rate_passes: 0,
+            picard_reject: 0.0,
             nested_dissection: false,
         }
     }

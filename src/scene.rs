@@ -927,6 +927,14 @@ impl Scene {
                  collapse)",
             ));
         }
+        if !(n.picard_reject >= 0.0 && n.picard_reject.is_finite()) {
+            return Err(value_err(
+                f,
+                "numerics.picard_reject",
+                n.picard_reject,
+                "must be a finite number >= 0 (0: never reject a step for its passes)",
+            ));
+        }
         pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),

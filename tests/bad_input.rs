@@ -414,6 +414,18 @@ fn holding_the_extrapolated_rate_is_rejected() {
 }
 
 #[test]
+fn negative_picard_reject() {
+    scene_case(
+        &base_scene(),
+        &["numerics.picard_reject=-1e-3"],
+        &[
+            "key `numerics.picard_reject` = -0.001",
+            "must be a finite number >= 0",
+        ],
+    );
+}
+
+#[test]
 fn zero_or_negative_resolution() {
     scene_case(
         &scene_with(

@@ -206,3 +206,40 @@ fn holding_the_rate_converges_the_dense_columns_passes() {
         "followed rate: median last change {followed_median:.2e} against {held_max:.2e} held"
     );
 }
+
+/// `numerics.picard_reject` (validation/rondon/README.md finding 11): with its passes converged
+/// (the rate held) and a step of 0.0025 s, the dense column's creep is interrupted by release
+/// cascades (tens to hundreds of contact cells released in one step, the passes' change of order
+/// one, the grains' kinetic energy up 400-fold) whose time a relative perturbation of g of 1e-10
+/// moves: X_g - 3 cm at 2 s 0.0332 against 0.0173 cm. Redoing the steps whose passes end above
+/// 1e-3 with a smaller dt removes them: the same two runs agree to 0.3 % to 5 s. 150 CPU s.
+#[test]
+#[ignore]
+fn rejecting_unconverged_steps_keeps_the_dense_column_reproducible() {
+    let xg_at_2s = |g: &str, reject: &str| {
+        let (_scene, _s, dir) = run_two_phase_scene_in(
+            "validation/rondon/dense.toml",
+            &[
+                "time.t_end=2",
+                "numerics.picard_max_iters=12",
+                "numerics.rate_passes=2",
+                "numerics.cfl=0.125",
+                "time.dt_max=0.0025",
+                &format!("gravity.g={g}"),
+                &format!("numerics.picard_reject={reject}"),
+            ],
+        );
+        Series::read(&dir.path().join("diagnostics.csv")).last("X_g") - 0.03
+    };
+    let (a, b) = (xg_at_2s("9.81", "0"), xg_at_2s("9.810000000981", "0"));
+    let (c, d) = (xg_at_2s("9.81", "1e-3"), xg_at_2s("9.810000000981", "1e-3"));
+    eprintln!("X_g - 3 cm at 2 s: without {a:.4e} / {b:.4e}, with picard_reject {c:.4e} / {d:.4e}");
+    assert!(
+        (a - b).abs() > 0.2 * a.abs(),
+        "without the rejection the perturbation should show: {a:.4e} against {b:.4e}"
+    );
+    assert!(
+        (c - d).abs() < 1e-2 * c.abs(),
+        "with the rejection the runs differ: {c:.4e} against {d:.4e}"
+    );
+}

@@ -143,6 +143,14 @@
 //!
 //! The step is rejected and retried with a smaller dt when a solve fails, a value is not finite,
 //! phi leaves `[0, phi_max]`, or the end velocities give a Courant number above `cfl_reject`.
+//! With `numerics.picard_reject = r > 0` a step (after the first) whose passes end with a
+//! relative change above `r` is retried as well: with converged passes (`rate_passes`) the
+//! dense column's creep otherwise meets release cascades (tens to hundreds of contact cells let
+//! go in one step, a change of order one) whose times a perturbation of 1e-10 moves by seconds;
+//! a smaller step through them keeps the run reproducible (validation/rondon/README.md finding
+//! 11). At most [`PICARD_REJECT_HALVINGS`] such retries a step, then the step is accepted as
+//! its passes end. Off by default: with unconverged passes (1e-4-1e-3) it would only shrink the
+//! step.
 //!
 //! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A`, the
 //! dissipation rates of the solid shear stress, the drag `b (u - v)^2` and the fluid stress, and
@@ -537,7 +545,15 @@ pub struct TwoPhaseStepper {
     /// the friction walls (Navier, Coulomb) of the grains and of the fluid (Navier only)
     pub walls_s: WallFriction,
     pub walls_f: WallFriction,
+    /// the attempts of this step redone for `numerics.picard_reject`
+    pass_rejections: usize,
 }
+
+/// The halvings of a step that `numerics.picard_reject` asks for at most: then the step is
+/// accepted as its passes end (a run is not stopped for them). A release cascade of the dense
+/// Rondon column needed 4 (validation/rondon/README.md finding 11); where the passes do not
+/// converge at any step (an active set that keeps moving) the run goes on at dt / 64.
+const PICARD_REJECT_HALVINGS: usize = 6;
 
 impl TwoPhaseStepper {
     pub fn new(model: TwoPhaseModel, num: Numerics) -> Result<Self> {
@@ -679,6 +695,7 @@ impl TwoPhaseStepper {
             rejections: Vec::new(),
             walls_s,
             walls_f,
+            pass_rejections: 0,
         })
     }
 
@@ -1633,12 +1650,28 @@ impl TwoPhaseStepper {
         if report.courant > self.num.cfl_reject {
             return Err(Reject::Courant(report.courant));
         }
+        let reject = self.num.picard_reject;
+        // (not the first step: from rest, the relative change of velocities that start at zero
+        // does not fall with dt)
+        if reject > 0.0
+            && self.num.picard_max_iters > 1
+            && state.step > 0
+            && report.picard_change > reject
+            && self.pass_rejections < PICARD_REJECT_HALVINGS
+        {
+            self.pass_rejections += 1;
+            return Err(Reject::Invalid(format!(
+                "the passes ended at a relative change of {:.3e}, above numerics.picard_reject",
+                report.picard_change
+            )));
+        }
         Ok((next, report))
     }
 
     /// Advance by one accepted step, halving dt (or cutting it to the Courant limit) until accepted.
     pub fn advance(&mut self, state: &mut TwoPhaseState, dt: f64) -> Result<TwoPhaseReport> {
         let (step, t) = (state.step, state.t);
+        self.pass_rejections = 0;
         let mut log = std::mem::take(&mut self.rejections);
         let out = advance_with_retries(self, state, step, t, dt, &mut log);
         self.rejections = log;
