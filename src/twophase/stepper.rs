@@ -148,8 +148,8 @@
 //! dense column's creep otherwise meets release cascades (tens to hundreds of contact cells let
 //! go in one step, a change of order one) whose times a perturbation of 1e-10 moves by seconds;
 //! a smaller step through them keeps the run reproducible (validation/rondon/README.md finding
-//! 11). At most [`PICARD_REJECT_HALVINGS`] such retries a step, then the step is accepted as
-//! its passes end. Off by default: with unconverged passes (1e-4-1e-3) it would only shrink the
+//! 11). At most [`PICARD_REJECT_HALVINGS`] such retries a step; if none converges, the first
+//! attempt is accepted. Off by default: with unconverged passes (1e-4-1e-3) it would only shrink the
 //! step.
 //!
 //! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A`, the
@@ -545,14 +545,17 @@ pub struct TwoPhaseStepper {
     /// the friction walls (Navier, Coulomb) of the grains and of the fluid (Navier only)
     pub walls_s: WallFriction,
     pub walls_f: WallFriction,
-    /// the attempts of this step redone for `numerics.picard_reject`
+    /// the attempts of this step redone for `numerics.picard_reject`, and the first of them
     pass_rejections: usize,
+    first_unconverged: Option<Box<(TwoPhaseState, TwoPhaseReport)>>,
 }
 
-/// The halvings of a step that `numerics.picard_reject` asks for at most: then the step is
-/// accepted as its passes end (a run is not stopped for them). A release cascade of the dense
-/// Rondon column needed 4 (validation/rondon/README.md finding 11); where the passes do not
-/// converge at any step (an active set that keeps moving) the run goes on at dt / 64.
+/// The halvings of a step that `numerics.picard_reject` asks for at most: if none of them ends
+/// its passes below the threshold, the first attempt is accepted, at its own dt (a run is not
+/// stopped for them, and its step does not shrink from one such step to the next: capping the
+/// halvings alone let the next step start at dt / 64 and halve again, and a 16 s run of the
+/// dense Rondon column reached dt_min at 9.52 s). A release cascade of that column needed 4
+/// (validation/rondon/README.md finding 11).
 const PICARD_REJECT_HALVINGS: usize = 6;
 
 impl TwoPhaseStepper {
@@ -696,6 +699,7 @@ impl TwoPhaseStepper {
             walls_s,
             walls_f,
             pass_rejections: 0,
+            first_unconverged: None,
         })
     }
 
@@ -1657,8 +1661,17 @@ impl TwoPhaseStepper {
             && self.num.picard_max_iters > 1
             && state.step > 0
             && report.picard_change > reject
-            && self.pass_rejections < PICARD_REJECT_HALVINGS
         {
+            if self.pass_rejections == PICARD_REJECT_HALVINGS {
+                // no smaller step converged them: the first attempt stands (its dt, its passes)
+                if let Some(first) = self.first_unconverged.take() {
+                    return Ok(*first);
+                }
+                return Ok((next, report));
+            }
+            if self.pass_rejections == 0 {
+                self.first_unconverged = Some(Box::new((next.clone(), report)));
+            }
             self.pass_rejections += 1;
             return Err(Reject::Invalid(format!(
                 "the passes ended at a relative change of {:.3e}, above numerics.picard_reject",
@@ -1672,6 +1685,7 @@ impl TwoPhaseStepper {
     pub fn advance(&mut self, state: &mut TwoPhaseState, dt: f64) -> Result<TwoPhaseReport> {
         let (step, t) = (state.step, state.t);
         self.pass_rejections = 0;
+        self.first_unconverged = None;
         let mut log = std::mem::take(&mut self.rejections);
         let out = advance_with_retries(self, state, step, t, dt, &mut log);
         self.rejections = log;
