@@ -149,7 +149,7 @@
 //! go in one step, a change of order one) whose times a perturbation of 1e-10 moves by seconds;
 //! a smaller step through them keeps the run reproducible (validation/rondon/README.md finding
 //! 11). At most [`PICARD_REJECT_HALVINGS`] such retries a step; if none converges, the first
-//! attempt is accepted. Off by default: with unconverged passes (1e-4-1e-3) it would only shrink the
+//! attempt is accepted and the rule rests until a step converges again. Off by default: with unconverged passes (1e-4-1e-3) it would only shrink the
 //! step.
 //!
 //! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A`, the
@@ -548,14 +548,18 @@ pub struct TwoPhaseStepper {
     /// the attempts of this step redone for `numerics.picard_reject`, and the first of them
     pass_rejections: usize,
     first_unconverged: Option<Box<(TwoPhaseState, TwoPhaseReport)>>,
+    /// after a step that no halving converged, until a step converges again: no such retries
+    reject_suspended: bool,
 }
 
 /// The halvings of a step that `numerics.picard_reject` asks for at most: if none of them ends
-/// its passes below the threshold, the first attempt is accepted, at its own dt (a run is not
-/// stopped for them, and its step does not shrink from one such step to the next: capping the
-/// halvings alone let the next step start at dt / 64 and halve again, and a 16 s run of the
-/// dense Rondon column reached dt_min at 9.52 s). A release cascade of that column needed 4
-/// (validation/rondon/README.md finding 11).
+/// its passes below the threshold, the first attempt is accepted, at its own dt, and the rule
+/// rests until a step's passes end below it again (a run is not stopped for them, its step does
+/// not shrink from one such step to the next, and a stretch of steps that no step size
+/// converges is not paid seven times: capping the halvings alone let the next step start at
+/// dt / 64 and halve again, and a 16 s run of the dense Rondon column reached dt_min at 9.52 s;
+/// with the cap and the first attempt kept, each of its steps from 9.52 s on took 7 attempts).
+/// A release cascade of that column needed 4 (validation/rondon/README.md finding 11).
 const PICARD_REJECT_HALVINGS: usize = 6;
 
 impl TwoPhaseStepper {
@@ -700,6 +704,7 @@ impl TwoPhaseStepper {
             walls_f,
             pass_rejections: 0,
             first_unconverged: None,
+            reject_suspended: false,
         })
     }
 
@@ -1655,15 +1660,21 @@ impl TwoPhaseStepper {
             return Err(Reject::Courant(report.courant));
         }
         let reject = self.num.picard_reject;
+        if report.picard_change <= reject {
+            self.reject_suspended = false;
+        }
         // (not the first step: from rest, the relative change of velocities that start at zero
         // does not fall with dt)
         if reject > 0.0
             && self.num.picard_max_iters > 1
             && state.step > 0
             && report.picard_change > reject
+            && !self.reject_suspended
         {
             if self.pass_rejections == PICARD_REJECT_HALVINGS {
-                // no smaller step converged them: the first attempt stands (its dt, its passes)
+                // no smaller step converged them: the first attempt stands (its dt, its passes),
+                // and the rule rests until a step's passes end below the threshold again
+                self.reject_suspended = true;
                 if let Some(first) = self.first_unconverged.take() {
                     return Ok(*first);
                 }
