@@ -149,8 +149,9 @@
 //! go in one step, a change of order one) whose times a perturbation of 1e-10 moves by seconds;
 //! a smaller step through them keeps the run reproducible (validation/rondon/README.md finding
 //! 11). At most [`PICARD_REJECT_HALVINGS`] such retries a step; if none converges, the first
-//! attempt is accepted and the rule rests until a step converges again. Off by default: with unconverged passes (1e-4-1e-3) it would only shrink the
-//! step.
+//! attempt is accepted and the rule rests until a step converges again (that rest is not in
+//! the checkpoint: a restarted run re-arms it). Off by default: with unconverged passes
+//! (1e-4-1e-3) it would only shrink the step.
 //!
 //! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A`, the
 //! dissipation rates of the solid shear stress, the drag `b (u - v)^2` and the fluid stress, and
