@@ -172,8 +172,9 @@ fn the_dilation_bound_keeps_a_jammed_start_from_self_exciting() {
 /// `numerics.rate_passes` (validation/rondon/README.md finding 11): on the dense column the
 /// passes stall while the grains' viscosity `mu p_s / gammadot_e` follows every iterate's shear
 /// rate (near-yield cells at a few `gammadot_reg`, which the projection's correction shears);
-/// with the rate held after two passes they converge. Its first 0.02 s at 75 x 24, 24 passes:
-/// measured, the last change of each step 2e-7-5e-6 held against 3e-4-1.4e-3 followed.
+/// with the rate held after two passes they converge. Its first 0.02 s at 75 x 24 (41 steps),
+/// 24 passes: measured, the last change of a step 9.0e-7 held against 2.4e-4 followed in
+/// geometric mean.
 #[test]
 fn holding_the_rate_converges_the_dense_columns_passes() {
     let last_changes = |rate_passes: usize| {
@@ -212,7 +213,9 @@ fn holding_the_rate_converges_the_dense_columns_passes() {
 /// cascades (tens to hundreds of contact cells released in one step, the passes' change of order
 /// one, the grains' kinetic energy up 400-fold) whose time a relative perturbation of g of 1e-10
 /// moves: X_g - 3 cm at 2 s 0.0332 against 0.0173 cm. Redoing the steps whose passes end above
-/// 1e-3 with a smaller dt removes them: the same two runs agree to 0.3 % to 5 s. 150 CPU s.
+/// 1e-3 with a smaller dt removes them: the same two runs agree to 0.3 % to 5 s. Measured: X_g
+/// - 3 cm at 2 s 0.017288 / 0.033184 without, 0.017288 / 0.017316 with (276 s wall for the
+/// four runs beside two other jobs).
 #[test]
 #[ignore]
 fn rejecting_unconverged_steps_keeps_the_dense_column_reproducible() {
