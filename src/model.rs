@@ -75,17 +75,6 @@ pub struct Numerics {
     /// two-phase: a step whose passes end with a relative change above this is redone with a
     /// smaller dt (0: never)
     pub picard_reject: f64,
-    /// two-phase: the tolerance of the step's local error (0: dt by the Courant number,
-    /// `dt_growth` and `dt_max` alone). The estimate is the grains' velocity against its linear
-    /// extrapolation from the two last levels, `e = |v^{n+1} - v_ext| dt / (dt + dt_prev)`
-    /// (about `dt^2 |v''| / 2`, the local error of a first-order step), in the norm weighted by
-    /// the grains' face masses, relative to `|v^{n+1}| + step_error_floor sqrt(|g| d)`; a step
-    /// above the tolerance is redone with `0.9 sqrt(tol / e)` of its dt, and the next dt is at
-    /// most that factor of the last one
-    pub step_error: f64,
-    /// two-phase: the velocity below which `step_error` is absolute, as a fraction of
-    /// `sqrt(|g| d)`
-    pub step_error_floor: f64,
     /// order the sparse factorisations by geometric nested dissection (else AMD)
     pub nested_dissection: bool,
 }
@@ -117,8 +106,6 @@ impl Default for Numerics {
             picard_anderson: 0,
             rate_passes: 0,
             picard_reject: 0.0,
-            step_error: 0.0,
-            step_error_floor: 1e-3,
             nested_dissection: false,
         }
     }

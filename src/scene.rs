@@ -935,34 +935,6 @@ impl Scene {
                 "must be a finite number >= 0 (0: never reject a step for its passes)",
             ));
         }
-        if !(n.step_error >= 0.0 && n.step_error < 1.0) {
-            return Err(value_err(
-                f,
-                "numerics.step_error",
-                n.step_error,
-                "must be a number in [0, 1) (the relative local error of a step; 0: dt by the \
-                 Courant number and dt_max alone)",
-            ));
-        }
-        pos("numerics.step_error_floor", n.step_error_floor, "-")?;
-        if n.step_error > 0.0 && s.two_phase.is_none() {
-            return Err(value_err(
-                f,
-                "numerics.step_error",
-                n.step_error,
-                "applies to two-phase scenes only (a scene without [two_phase] takes its dt from \
-                 the Courant number, dt_growth and dt_max): use 0",
-            ));
-        }
-        if n.step_error > 0.0 && n.time_scheme != crate::model::TimeScheme::Bdf2 {
-            return Err(value_err(
-                f,
-                "numerics.step_error",
-                n.step_error,
-                "needs numerics.time_scheme = \"bdf2\" (the estimate uses the level before the \
-                 last)",
-            ));
-        }
         pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),

@@ -80,8 +80,6 @@ pub(crate) enum Reject {
     Solve(Error),
     Courant(f64),
     Invalid(String),
-    /// redo with this factor of dt (below 1), for the reason given
-    Shorter(f64, String),
 }
 
 /// The variable-step BDF2 coefficients `(a0, a1, a2, w)` for the step `dt` after the step
@@ -136,12 +134,11 @@ pub(crate) fn advance_with_retries<A: Attempt>(
                 let message = match &why {
                     Reject::Solve(e) => e.to_string(),
                     Reject::Courant(c) => format!("Courant number {c:.3} above cfl_reject"),
-                    Reject::Invalid(m) | Reject::Shorter(_, m) => m.clone(),
+                    Reject::Invalid(m) => m.clone(),
                 };
                 let num = a.numerics();
                 let new_dt = match why {
                     Reject::Courant(c) => dt * num.cfl / c,
-                    Reject::Shorter(f, _) => f * dt,
                     _ => 0.5 * dt,
                 };
                 let dt_min = num.dt_min;

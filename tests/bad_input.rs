@@ -797,53 +797,6 @@ fn the_two_phase_base_scene_is_valid() {
     }
 }
 
-/// `numerics.step_error`: a relative tolerance in [0, 1), a positive floor, the BDF2 scheme
-/// (its estimate uses the level before the last) and a two-phase scene.
-#[test]
-fn step_error_out_of_range_or_out_of_place() {
-    let tp = Case::new(&two_phase_scene(), &base_mesh());
-    for v in ["-0.01", "1.5"] {
-        let set = format!("numerics.step_error={v}");
-        let r = tp.run(&["--set", &set]);
-        expect(
-            &r,
-            &tp.scene(),
-            &[
-                &format!("key `numerics.step_error` = {v}"),
-                "must be a number in [0, 1)",
-            ],
-        );
-    }
-    let r = tp.run(&["--set", "numerics.step_error_floor=0"]);
-    expect(
-        &r,
-        &tp.scene(),
-        &["key `numerics.step_error_floor` = 0", "> 0"],
-    );
-    let r = tp.run(&[
-        "--set",
-        "numerics.step_error=1e-2",
-        "--set",
-        "numerics.time_scheme=\"euler\"",
-    ]);
-    expect(
-        &r,
-        &tp.scene(),
-        &[
-            "key `numerics.step_error`",
-            "needs numerics.time_scheme = \"bdf2\"",
-        ],
-    );
-    scene_case(
-        &base_scene(),
-        &["numerics.step_error=1e-2"],
-        &[
-            "key `numerics.step_error` = 0.01",
-            "applies to two-phase scenes only",
-        ],
-    );
-}
-
 #[test]
 fn two_phase_drag_exponent_outside_its_range() {
     two_phase_case(

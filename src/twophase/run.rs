@@ -91,7 +91,6 @@ pub const COLUMNS: &[&str] = &[
     "pressure_residual",
     "picard_iters",
     "picard_change",
-    "step_error",
     "retries",
     "wall_s",
 ];
@@ -137,9 +136,6 @@ struct Carry {
     /// factorises the same unknowns in the same order
     #[serde(default)]
     cores: [Vec<crate::linsolve::CoreState>; 2],
-    /// `numerics.step_error`'s bound on the next dt (none: unbounded)
-    #[serde(default)]
-    error_dt: Option<f64>,
 }
 
 /// Run a scene with `[two_phase]`; with `opts.restart`, continue the run in `opts.out_dir` from
@@ -202,9 +198,6 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     st.p_solver.resume_auto_choice(before.auto_choice[1]);
     st.mom_solver.resume_cores(before.cores[0].clone());
     st.p_solver.resume_cores(before.cores[1].clone());
-    if let Some(e) = before.error_dt.filter(|e| e.is_finite()) {
-        st.error_dt = e;
-    }
     let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
     atomic_write(
         &out.join("scene.resolved.toml"),
@@ -393,7 +386,6 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             wall_scale: st.walls_s.saved_scale(),
             auto_choice: [st.mom_solver.auto_choice(), st.p_solver.auto_choice()],
             cores: [st.mom_solver.core_states(), st.p_solver.core_states()],
-            error_dt: st.error_dt.is_finite().then_some(st.error_dt),
         };
         let c = serde_json::to_value(c).unwrap_or(serde_json::Value::Null);
         s.write_checkpoint(&grid, &ckpt_path, c)
@@ -538,7 +530,6 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             rep.pressure_residual,
             rep.picard_iters as f64,
             rep.picard_change,
-            rep.step_error,
             rep.retries as f64,
             t0.elapsed().as_secs_f64(),
         ])?;

@@ -440,8 +440,6 @@ pub struct TwoPhaseReport {
     pub packing_limited: usize,
     /// cells released from contact during the step (their multiplier came out as a tension)
     pub released: usize,
-    /// the step's relative local error (`numerics.step_error`; 0 when off or on the first step)
-    pub step_error: f64,
 }
 
 /// Per-cell closure coefficients of one iterate.
@@ -553,41 +551,6 @@ pub struct TwoPhaseStepper {
     first_unconverged: Option<Box<(TwoPhaseState, TwoPhaseReport)>>,
     /// after a step that no halving converged, until a step converges again: no such retries
     reject_suspended: bool,
-    /// the attempts of this step redone for `numerics.step_error`
-    error_rejections: usize,
-    /// `numerics.step_error`'s bound on the next dt (s; infinite when off or not yet estimated)
-    pub error_dt: f64,
-}
-
-/// The attempts of a step that `numerics.step_error` redoes at most: the next one is accepted
-/// whatever its estimate (a step shortened by 0.2 or more each time has shrunk by 10^3 or more;
-/// an estimate that does not fall with dt is not a smooth solution's error)
-const STEP_ERROR_REJECTIONS: usize = 5;
-
-/// The step's local error of [`crate::model::Numerics::step_error`]: the grains' new velocity
-/// `xv` against the linear extrapolation of the two last levels `x_n + w (x_n - x_p)`, `w = dt
-/// / dt_prev`, times `w / (1 + w)` (with Taylor, `(x(t + dt) - x_ext) w / (1 + w) = dt^2 x'' /
-/// 2 + O(dt^3)`: the local error of a first-order step, the order the two-phase step shows,
-/// validation/rondon/README.md finding 11), in the norm of the face masses `m`, relative to
-/// `|xv|_m + floor |1|_m`.
-pub(crate) fn step_error_estimate(
-    xv: &[f64],
-    x_n: &[f64],
-    x_p: &[f64],
-    w: f64,
-    m: &[f64],
-    floor: f64,
-) -> f64 {
-    let (mut e2, mut v2, mut m1) = (0.0, 0.0, 0.0);
-    for d in 0..xv.len() {
-        let ext = x_n[d] + w * (x_n[d] - x_p[d]);
-        let e = (xv[d] - ext) * w / (1.0 + w);
-        e2 += m[d] * e * e;
-        v2 += m[d] * xv[d] * xv[d];
-        m1 += m[d];
-    }
-    let den = v2.sqrt() + floor * m1.sqrt();
-    if den > 0.0 { e2.sqrt() / den } else { 0.0 }
 }
 
 /// The halvings of a step that `numerics.picard_reject` asks for at most: if none of them ends
@@ -743,8 +706,6 @@ impl TwoPhaseStepper {
             pass_rejections: 0,
             first_unconverged: None,
             reject_suspended: false,
-            error_rejections: 0,
-            error_dt: f64::INFINITY,
         })
     }
 
@@ -861,7 +822,7 @@ impl TwoPhaseStepper {
         dt_max: f64,
         dt_init: f64,
     ) -> f64 {
-        next_dt(&self.num, self.courant_rate(s), dt_prev, dt_max, dt_init).min(self.error_dt)
+        next_dt(&self.num, self.courant_rate(s), dt_prev, dt_max, dt_init)
     }
 
     /// Divergence of the solid velocity per cell (1/s).
@@ -1699,23 +1660,6 @@ impl TwoPhaseStepper {
         if report.courant > self.num.cfl_reject {
             return Err(Reject::Courant(report.courant));
         }
-        let tol = self.num.step_error;
-        if tol > 0.0
-            && let (Some(xp), true) = (&xv_p, w > 0.0)
-        {
-            let floor = self.num.step_error_floor
-                * (self.model.gravity[0].hypot(self.model.gravity[1]) * ph.d).sqrt();
-            let e = step_error_estimate(&xv_k, &xv_n, xp, w, &m_s, floor);
-            report.step_error = e;
-            if e > tol && self.error_rejections < STEP_ERROR_REJECTIONS && dt > self.num.dt_min {
-                self.error_rejections += 1;
-                let f = (0.9 * (tol / e).sqrt()).clamp(0.2, 0.9);
-                return Err(Reject::Shorter(
-                    f,
-                    format!("the step's local error {e:.3e} is above numerics.step_error"),
-                ));
-            }
-        }
         let reject = self.num.picard_reject;
         if report.picard_change <= reject {
             self.reject_suspended = false;
@@ -1754,20 +1698,11 @@ impl TwoPhaseStepper {
         let (step, t) = (state.step, state.t);
         self.pass_rejections = 0;
         self.first_unconverged = None;
-        self.error_rejections = 0;
         let mut log = std::mem::take(&mut self.rejections);
         let out = advance_with_retries(self, state, step, t, dt, &mut log);
         self.rejections = log;
         let (mut rep, retries) = out?;
         rep.retries = retries;
-        // numerics.step_error: the next dt is at most 0.9 sqrt(tol / e) of this one (the growth
-        // cap and the Courant number bound it too)
-        let tol = self.num.step_error;
-        self.error_dt = if tol > 0.0 && rep.step_error > 0.0 {
-            rep.dt * (0.9 * (tol / rep.step_error).sqrt()).max(0.2)
-        } else {
-            f64::INFINITY
-        };
         Ok(rep)
     }
 
@@ -1833,44 +1768,6 @@ mod tests {
         let scene = crate::scene::Scene::load(&path, &ov).unwrap();
         let model = scene.two_phase_model().unwrap().unwrap();
         TwoPhaseStepper::new(model, scene.spec.numerics).unwrap()
-    }
-
-    /// The step's error estimate on exact trajectories: zero on a linear one, and on a quadratic
-    /// `x(t) = a + b t + c t^2` exactly the local error of a first-order step, `dt^2 x'' / 2 =
-    /// c dt^2`, for any step ratio; relative to the norm of the new velocity in the mass weights,
-    /// plus the floor.
-    #[test]
-    fn the_step_error_estimate_is_the_first_order_local_error_of_a_quadratic() {
-        let m = [1.0, 2.0, 0.5, 3.0];
-        let (a, b, c) = (
-            [0.1, -0.3, 0.7, 0.0],
-            [1.0, 0.5, -2.0, 0.2],
-            [3.0, -1.0, 0.25, 4.0],
-        );
-        let at = |t: f64| -> Vec<f64> { (0..4).map(|i| a[i] + b[i] * t + c[i] * t * t).collect() };
-        for (dt, dt_prev) in [(0.01, 0.01), (0.02, 0.01), (0.005, 0.0125)] {
-            let w = dt / dt_prev;
-            let (t_p, t_n, t_1) = (-dt_prev, 0.0, dt);
-            let (xp, xn, x1) = (at(t_p), at(t_n), at(t_1));
-            let norm = |f: &dyn Fn(usize) -> f64| -> f64 {
-                (0..4).map(|i| m[i] * f(i) * f(i)).sum::<f64>().sqrt()
-            };
-            let floor = 0.3;
-            let want = norm(&|i| c[i] * dt * dt)
-                / (norm(&|i| x1[i]) + floor * m.iter().sum::<f64>().sqrt());
-            let got = step_error_estimate(&x1, &xn, &xp, w, &m, floor);
-            assert!(
-                (got - want).abs() <= 1e-12 * want,
-                "dt {dt}, dt_prev {dt_prev}: {got:e} against {want:e}"
-            );
-            // a linear trajectory: no error
-            let lin = |t: f64| -> Vec<f64> { (0..4).map(|i| a[i] + b[i] * t).collect() };
-            let e = step_error_estimate(&lin(t_1), &lin(t_n), &lin(t_p), w, &m, floor);
-            assert!(e <= 1e-14, "linear: {e:e}");
-        }
-        // at rest: zero, not 0 / 0
-        let z = [0.0; 4];
-        assert_eq!(step_error_estimate(&z, &z, &z, 1.0, &m, 0.0), 0.0);
     }
 
     /// The dilation bound of the critical-pressure closure, cell by cell: in a dense packing
