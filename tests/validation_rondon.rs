@@ -246,3 +246,50 @@ fn rejecting_unconverged_steps_keeps_the_dense_column_reproducible() {
         "with the rejection the runs differ: {c:.4e} against {d:.4e}"
     );
 }
+
+/// The held rate's lag (validation/rondon/README.md finding 12): with `rate_passes = m` the
+/// viscosity keeps the rate of the iterate pass m started from, so across steps the rate goes on
+/// converging like the Picard iteration it replaces, and the dense column's creep at the scene's
+/// dt_max = 0.01 s runs ahead of the converged step by an amount that falls with m. X_g - 3 cm
+/// at 4 s, 12 passes: m = 2 / 6 at dt_max 0.01 s against m = 2 at 0.0025 s. Measured: 0.1182 /
+/// 0.1080 against 0.1030 (+15 %, +5 %; m = 3 / 6 at 0.0025 s: 0.1027 / 0.1031), 22 + 23 + 75
+/// CPU s.
+#[test]
+#[ignore]
+fn holding_the_rate_later_shrinks_the_dense_columns_step_error() {
+    let xg_at_4s = |m: usize, dt_max: f64, cfl: f64| {
+        let (_scene, _s, dir) = run_two_phase_scene_in(
+            "validation/rondon/dense.toml",
+            &[
+                "time.t_end=4",
+                "numerics.picard_max_iters=12",
+                &format!("numerics.rate_passes={m}"),
+                &format!("numerics.cfl={cfl}"),
+                &format!("time.dt_max={dt_max}"),
+            ],
+        );
+        Series::read(&dir.path().join("diagnostics.csv")).last("X_g") - 0.03
+    };
+    let reference = xg_at_4s(2, 0.0025, 0.125);
+    let (m2, m6) = (xg_at_4s(2, 0.01, 0.5), xg_at_4s(6, 0.01, 0.5));
+    let (e2, e6) = (m2 / reference - 1.0, m6 / reference - 1.0);
+    eprintln!(
+        "X_g - 3 cm at 4 s: m = 2 {:.4} cm ({:+.1} %), m = 6 {:.4} cm ({:+.1} %), reference {:.4} cm",
+        100.0 * m2,
+        100.0 * e2,
+        100.0 * m6,
+        100.0 * e6,
+        100.0 * reference
+    );
+    assert!(
+        e2 > 0.08,
+        "m = 2 at dt_max 0.01 s should run ahead: {:+.1} %",
+        100.0 * e2
+    );
+    assert!(
+        e6.abs() < 0.5 * e2,
+        "m = 6 should halve the lag: {:+.1} % against {:+.1} %",
+        100.0 * e6,
+        100.0 * e2
+    );
+}
