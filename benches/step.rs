@@ -436,6 +436,8 @@ fn delta(a: &SolverStats, b: &SolverStats) -> SolverStats {
         core_kept: b.core_kept - a.core_kept,
         core_unknowns: b.core_unknowns - a.core_unknowns,
         factor_mb_max: b.factor_mb_max,
+        analyses: b.analyses - a.analyses,
+        nested_analyses: b.nested_analyses - a.nested_analyses,
     }
 }
 
@@ -465,7 +467,13 @@ fn measure(
     max_iters: usize,
 ) -> Vec<Measured> {
     let mut num = cs.scene.spec.numerics;
-    num.nested_dissection = nd;
+    let ordering = if nd {
+        jackson2d::linsolve::FillOrdering::NestedDissection
+    } else {
+        jackson2d::linsolve::FillOrdering::Amd
+    };
+    num.momentum_solver.ordering = ordering;
+    num.pressure_solver.ordering = ordering;
     let mut st = cs.primed_stepper(num);
     let primes: Vec<SolverStats> = targets
         .iter()

@@ -405,6 +405,42 @@ const AMG_SETUP_SPEED_RATIO: f64 = 0.5;
 /// validation/benchmarks/README.md ("precond = auto").
 pub const DEFAULT_FACTOR_LIMIT_MB: f64 = 64.0;
 
+/// The fill-reducing ordering of a Cholesky factor's symbolic analysis.
+///
+/// Neither ordering is the faster everywhere. Nested dissection makes fewer and larger
+/// supernodes and more values; a factorisation's time is mostly its supernodes and its values
+/// ([`FACTOR_RATE`]). On the Rondon dense column at 300 x 96 the two-field projection factorises
+/// in 0.79x AMD's time with nested dissection (1.6x the values; the ratio of its factorisation
+/// seconds to the momentum's is 1.97-2.08 against 2.46-2.64 over 36 runs of 88 steps on a noisy
+/// machine), the momentum's core in the same time; on the 003 collapse at 576 x 156 nested dissection cost 4 %
+/// more CPU and 7 % more memory (validation/benchmarks/README.md, "The ordering chosen by a model
+/// of its time"). `auto` takes the one that a model of the time makes clearly faster.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FillOrdering {
+    /// approximate minimum degree (faer's)
+    Amd,
+    /// geometric nested dissection ([`nested_dissection`]) where the solver knows the
+    /// unknowns' positions ([`SpdSolver::set_coordinates`]), AMD where it does not
+    NestedDissection,
+    /// both analyses, and the one whose factorisation and solve the cost model
+    /// [`ordering_cost`] makes faster by more than its error ([`ORDERING_TIE`]; AMD otherwise,
+    /// where the positions are not known, and with `precond = "auto"` where only AMD's factor is
+    /// within `factor_limit_mb`)
+    #[default]
+    Auto,
+}
+
+impl FillOrdering {
+    pub fn name(self) -> &'static str {
+        match self {
+            FillOrdering::Amd => "amd",
+            FillOrdering::NestedDissection => "nested_dissection",
+            FillOrdering::Auto => "auto",
+        }
+    }
+}
+
 /// Parameters of one family of solves.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -438,6 +474,8 @@ pub struct SolverParams {
     /// [`CORE_HALO`] layers of reducible ones around them), and solve the decoupled rest by
     /// their diagonal, which is exact for them ([`Core`])
     pub reduce: bool,
+    /// the factors' fill-reducing ordering ([`FillOrdering`])
+    pub ordering: FillOrdering,
 }
 
 /// Whether a split operator ([`SpdSolver::set_split`]) is factorised whole or through the
@@ -512,6 +550,7 @@ impl Default for SolverParams {
             factor_limit_mb: DEFAULT_FACTOR_LIMIT_MB,
             elimination: Elimination::Auto,
             reduce: true,
+            ordering: FillOrdering::Auto,
         }
     }
 }
@@ -592,6 +631,11 @@ pub struct SolverStats {
     /// `factor_limit_mb` (0 on the multigrid)
     #[serde(default)]
     pub factor_mb_max: f64,
+    /// symbolic analyses, and those that took nested dissection ([`FillOrdering`])
+    #[serde(default)]
+    pub analyses: u64,
+    #[serde(default)]
+    pub nested_analyses: u64,
 }
 
 /// The solves accepted at the round-off floor ([`SolveInfo::roundoff`]): how many, their largest
@@ -636,6 +680,8 @@ impl SolverStats {
             core_kept: self.core_kept + o.core_kept,
             core_unknowns: self.core_unknowns + o.core_unknowns,
             factor_mb_max: self.factor_mb_max.max(o.factor_mb_max),
+            analyses: self.analyses + o.analyses,
+            nested_analyses: self.nested_analyses + o.nested_analyses,
         }
     }
     fn add(&mut self, info: &SolveInfo) {
@@ -818,6 +864,42 @@ fn factor_work(sym: &SymbolicCholesky<u32>) -> f64 {
         }
     };
     ops / FACTOR_SPEED_RATIO
+}
+
+/// The modelled time of a factorisation and of the solve it is made for, `t = ops / R + n_s C_s
+/// + n_v (C_v + C_t)`, for [`FillOrdering::Auto`]'s choice ([`ordering_cost`]): `ops` its
+/// multiply-adds, `n_s` its supernodes, `n_v` its stored values, `C_t` the time per value of one
+/// preconditioned solve (the two triangular solves). Measured by the test
+/// `factorisation_time_against_its_counts` on grid operators of 7,200 to 115,200 cells (one
+/// thread, 2026-12-24): R = 3.3-4.4e10 multiply-adds per second, C_s = 1.0-1.1 us, C_v = 10-11 ns
+/// fit every factorisation within 13 % (two runs): its time is mostly its supernodes and its
+/// values, not its multiply-adds (on the 300 x 96 grid AMD makes 7.5x the supernodes of nested
+/// dissection and factorises 1.25x slower with 0.57x the multiply-adds).
+const FACTOR_RATE: f64 = 3.8e10;
+const SUPERNODE_SECONDS: f64 = 1.05e-6;
+const VALUE_SECONDS: f64 = 10.3e-9;
+const SOLVE_VALUE_SECONDS: f64 = 2.0e-9;
+
+/// [`FillOrdering::Auto`] takes nested dissection only where its modelled cost is below this
+/// fraction of AMD's. On the six cases of `factorisation_time_against_its_counts` the modelled
+/// ratio of the two orderings' costs is within 0.13 of the measured one (it overstates nested
+/// dissection's cost in four of them) and picks the faster in all six; on the 003 collapse at
+/// 576 x 156 the model gave 0.99 and 1.00 for the projection and the momentum's core, where
+/// nested dissection cost 4 % more CPU and 7 % more memory: within the band AMD, the smaller
+/// factor, is kept.
+const ORDERING_TIE: f64 = 0.95;
+
+/// The modelled seconds of a fresh factor of `sym` and one solve with it (see [`FACTOR_RATE`]):
+/// what [`FillOrdering::Auto`] compares. Not [`factor_work`], which the reuse policy weighs
+/// against iterations and is kept as that policy was measured with.
+fn ordering_cost(sym: &SymbolicCholesky<u32>) -> f64 {
+    let supernodes = match sym.raw() {
+        SymbolicCholeskyRaw::Simplicial(_) => 0.0,
+        SymbolicCholeskyRaw::Supernodal(s) => s.n_supernodes() as f64,
+    };
+    factor_work(sym) * FACTOR_SPEED_RATIO / FACTOR_RATE
+        + SUPERNODE_SECONDS * supernodes
+        + (VALUE_SECONDS + SOLVE_VALUE_SECONDS) * sym.len_val() as f64
 }
 
 /// The work of one CG iteration preconditioned by a factor of `factor_nnz` stored values: the
@@ -1256,8 +1338,8 @@ pub struct SpdSolver {
     symbolic: Option<std::sync::Arc<SymbolicCholesky<u32>>>,
     precond: PrecondState,
     stale: bool,
-    /// positions of the unknowns: nested-dissection ordering instead of AMD when given (made
-    /// when a factorisation needs them, not kept: 16 bytes an unknown)
+    /// positions of the unknowns, for nested dissection ([`FillOrdering`]; made when an
+    /// analysis needs them, not kept: 16 bytes an unknown)
     coords: Option<Source<Vec<[f64; 2]>>>,
     /// diagonal blocks (contiguous ranges) factorised separately with `block_cholesky`
     blocks: Vec<(usize, usize)>,
@@ -1296,6 +1378,9 @@ pub struct SpdSolver {
     /// a core made by `auto` to size the factor, not yet used by a factorisation (its next
     /// [`Self::core_of`] does not count a use, so that `auto` factorises as `cholesky` does)
     fresh_core: bool,
+    /// symbolic analyses since the last [`Self::note_factor`], and those that took nested
+    /// dissection (moved into `stats` there: an analysis is made behind `&self`)
+    analysed: std::cell::Cell<(u64, u64)>,
     pub stats: SolverStats,
 }
 
@@ -1396,6 +1481,7 @@ impl SpdSolver {
             cores: Vec::new(),
             resumed_cores: Vec::new(),
             fresh_core: false,
+            analysed: std::cell::Cell::new((0, 0)),
             stats: SolverStats::default(),
         }
     }
@@ -1409,56 +1495,87 @@ impl SpdSolver {
         }
     }
 
-    /// The symbolic Cholesky factorisation of the block `sub` (at `start` in the unknowns'
-    /// positions `coords`, if any: nested dissection; else AMD).
+    /// The symbolic Cholesky factorisation of the block `sub` in the ordering of
+    /// `params.ordering` ([`FillOrdering`]), with the positions `coords` of its unknowns (from
+    /// `start` on) or else those of [`Self::set_coordinates`] for nested dissection.
     fn symbolic_factor(
         &self,
         sub: &SpdMatrix,
         coords: Option<(&[[f64; 2]], usize)>,
     ) -> Result<SymbolicCholesky<u32>> {
         let owned;
-        let coords = match (coords, &self.coords) {
-            (Some(c), _) => Some(c),
-            (None, Some(make)) => {
+        let coords = match (self.params.ordering, coords, &self.coords) {
+            (FillOrdering::Amd, ..) => None,
+            (_, Some(c), _) => Some(c),
+            (_, None, Some(make)) => {
                 owned = make();
                 Some((&owned[..], 0))
             }
-            (None, None) => None,
+            (_, None, None) => None,
         };
-        let perm = coords.map(|(c, start)| {
-            let fwd: Vec<u32> = nested_dissection(sub, &c[start..start + sub.n()])
-                .into_iter()
-                .map(|v| v as u32)
-                .collect();
-            let mut inv = vec![0u32; fwd.len()];
-            for (new, &old) in fwd.iter().enumerate() {
-                inv[old as usize] = new as u32;
-            }
-            (fwd, inv)
-        });
-        let ordering = match &perm {
-            Some((fwd, inv)) => {
-                SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, inv, sub.n()))
-            }
-            None => SymmetricOrdering::Amd,
+        let threshold = self.params.supernodal_threshold();
+        let name = self.name;
+        let analyse = |ordering: SymmetricOrdering<'_, u32>| {
+            factorize_symbolic_cholesky(
+                sub.as_faer().symbolic(),
+                Side::Lower,
+                ordering,
+                CholeskySymbolicParams {
+                    supernodal_flop_ratio_threshold: threshold,
+                    ..Default::default()
+                },
+            )
+            .map_err(|e| Error::Solve {
+                system: name,
+                message: format!("{e:?}"),
+            })
         };
-        factorize_symbolic_cholesky(
-            sub.as_faer().symbolic(),
-            Side::Lower,
-            ordering,
-            CholeskySymbolicParams {
-                supernodal_flop_ratio_threshold: self.params.supernodal_threshold(),
-                ..Default::default()
-            },
-        )
-        .map_err(|e| Error::Solve {
-            system: self.name,
-            message: format!("{e:?}"),
-        })
+        let nested = match coords {
+            Some((c, start)) => {
+                let fwd: Vec<u32> = nested_dissection(sub, &c[start..start + sub.n()])
+                    .into_iter()
+                    .map(|v| v as u32)
+                    .collect();
+                let mut inv = vec![0u32; fwd.len()];
+                for (new, &old) in fwd.iter().enumerate() {
+                    inv[old as usize] = new as u32;
+                }
+                let perm = faer::perm::PermRef::new_checked(&fwd, &inv, sub.n());
+                Some(analyse(SymmetricOrdering::Custom(perm))?)
+            }
+            None => None,
+        };
+        let (count, taken) = self.analysed.get();
+        let chosen = match nested {
+            Some(nd) if self.params.ordering == FillOrdering::NestedDissection => nd,
+            Some(nd) => {
+                let amd = analyse(SymmetricOrdering::Amd)?;
+                // with `auto`, a factor above the limit means the multigrid: nested
+                // dissection's more values must not push a factor that AMD keeps within it
+                let limit = self.params.factor_limit_mb * 1e6 / 8.0;
+                let fits = |x: &SymbolicCholesky<u32>| {
+                    self.params.precond != Precond::Auto || x.len_val() as f64 <= limit
+                };
+                if ordering_cost(&nd) < ORDERING_TIE * ordering_cost(&amd)
+                    && (fits(&nd) || !fits(&amd))
+                {
+                    nd
+                } else {
+                    self.analysed.set((count + 1, taken));
+                    return Ok(amd);
+                }
+            }
+            None => {
+                self.analysed.set((count + 1, taken));
+                return analyse(SymmetricOrdering::Amd);
+            }
+        };
+        self.analysed.set((count + 1, taken + 1));
+        Ok(chosen)
     }
 
-    /// Give the positions of the unknowns (a function that makes them), so that the
-    /// factorisation uses nested dissection.
+    /// Give the positions of the unknowns (a function that makes them), so that an analysis
+    /// may order them by nested dissection (`ordering`: `nested_dissection` or `auto`).
     pub fn set_coordinates(&mut self, coords: impl Fn() -> Vec<[f64; 2]> + Send + Sync + 'static) {
         self.coords = Some(Box::new(coords));
         self.symbolic = None;
@@ -1689,7 +1806,8 @@ impl SpdSolver {
             .collect();
         // (the kept rows of `A` are below `n`: the block's submatrix, its slots in `A`)
         let (sub, map) = principal_subset(m.a, &keep);
-        let pos = self.coords.as_ref().map(|make| {
+        let ordered = self.params.ordering != FillOrdering::Amd;
+        let pos = self.coords.as_ref().filter(|_| ordered).map(|make| {
             let all = make();
             keep.iter().map(|&j| all[j as usize]).collect::<Vec<_>>()
         });
@@ -1938,6 +2056,9 @@ impl SpdSolver {
 
     /// The factor's size in the statistics ([`SolverStats::factor_mb_max`]).
     fn note_factor(&mut self) {
+        let (count, taken) = self.analysed.take();
+        self.stats.analyses += count;
+        self.stats.nested_analyses += taken;
         if let PrecondState::Chol(f) = &self.precond {
             let mb = f.nnz() as f64 * 8.0 / 1e6;
             self.stats.factor_mb_max = self.stats.factor_mb_max.max(mb);
@@ -2446,6 +2567,256 @@ mod tests {
             a.values_mut()[*s] += v;
         }
         a
+    }
+
+    /// A 5-point operator on an `nx x ny` grid with `comps` unknowns per cell coupled by the
+    /// SPD block `[[2, 1], [1, 2]]` (the two-field projection's structure for `comps = 2`),
+    /// and the unknowns' positions.
+    fn grid_operator(nx: usize, ny: usize, comps: usize) -> (SpdMatrix, Vec<[f64; 2]>) {
+        let id = |i: usize, j: usize, c: usize| comps * (j * nx + i) + c;
+        let block = |a: usize, b: usize| if a == b { 2.0 } else { 1.0 };
+        let mut pairs = Vec::new();
+        let mut vals = Vec::new();
+        for j in 0..ny {
+            for i in 0..nx {
+                let mut nb = vec![(i, j)];
+                if i > 0 {
+                    nb.push((i - 1, j));
+                }
+                if i + 1 < nx {
+                    nb.push((i + 1, j));
+                }
+                if j > 0 {
+                    nb.push((i, j - 1));
+                }
+                if j + 1 < ny {
+                    nb.push((i, j + 1));
+                }
+                for &(ii, jj) in &nb {
+                    let w = if (ii, jj) == (i, j) { 4.0 + 1e-3 } else { -1.0 };
+                    for a in 0..comps {
+                        for b in 0..comps {
+                            pairs.push((id(i, j, a), id(ii, jj, b)));
+                            vals.push(w * block(a, b));
+                        }
+                    }
+                }
+            }
+        }
+        let (mut m, slots) = SpdMatrix::from_pairs(comps * nx * ny, &pairs);
+        for (s, v) in slots.iter().zip(vals) {
+            m.values_mut()[*s] += v;
+        }
+        let pos = (0..comps * nx * ny)
+            .map(|k| [((k / comps) % nx) as f64, ((k / comps) / nx) as f64])
+            .collect();
+        (m, pos)
+    }
+
+    /// `ordering = "auto"` takes nested dissection where the cost model makes it clearly
+    /// cheaper (the 200 x 200 Laplacian: 0.80 of AMD's modelled cost, and 1.25x faster measured,
+    /// `factorisation_time_against_its_counts`), AMD where it does not (two unknowns per cell on
+    /// 150 x 48: 1.15), AMD where only AMD's factor fits `auto`'s limit, and the orderings asked
+    /// for; the summary's counts record what was taken.
+    #[test]
+    fn auto_ordering_takes_the_cheaper_analysis_within_the_limit() {
+        let analyse = |a: &SpdMatrix, pos: &[[f64; 2]], params: SolverParams| {
+            let mut solver = SpdSolver::new("ordering", params);
+            let p = pos.to_vec();
+            solver.set_coordinates(move || p.clone());
+            let sym = solver.symbolic_factor(a, None).unwrap();
+            solver.note_factor();
+            (sym, solver.stats)
+        };
+        let with = |ordering, precond, factor_limit_mb| SolverParams {
+            ordering,
+            precond,
+            factor_limit_mb,
+            ..Default::default()
+        };
+        let (a, pos) = grid_operator(200, 200, 1);
+        let (nd, st) = analyse(
+            &a,
+            &pos,
+            with(FillOrdering::NestedDissection, Precond::Cholesky, 64.0),
+        );
+        assert_eq!((st.analyses, st.nested_analyses), (1, 1));
+        let (amd, st) = analyse(&a, &pos, with(FillOrdering::Amd, Precond::Cholesky, 64.0));
+        assert_eq!((st.analyses, st.nested_analyses), (1, 0));
+        assert!(ordering_cost(&nd) < ORDERING_TIE * ordering_cost(&amd));
+        let (auto, st) = analyse(&a, &pos, with(FillOrdering::Auto, Precond::Cholesky, 64.0));
+        assert_eq!((st.analyses, st.nested_analyses), (1, 1));
+        assert_eq!(auto.len_val(), nd.len_val());
+        // a limit between the two factors' sizes: `auto`'s preconditioner keeps AMD's factor
+        let mb = |x: &SymbolicCholesky<u32>| x.len_val() as f64 * 8.0 / 1e6;
+        assert!(mb(&amd) < mb(&nd));
+        let limit = 0.5 * (mb(&amd) + mb(&nd));
+        let (_, st) = analyse(&a, &pos, with(FillOrdering::Auto, Precond::Auto, limit));
+        assert_eq!((st.analyses, st.nested_analyses), (1, 0));
+        // (with `cholesky` no limit applies)
+        let (_, st) = analyse(&a, &pos, with(FillOrdering::Auto, Precond::Cholesky, limit));
+        assert_eq!(st.nested_analyses, 1);
+        // two unknowns per cell on a small grid: AMD is the cheaper
+        let (b, pos) = grid_operator(150, 48, 2);
+        let (_, st) = analyse(&b, &pos, with(FillOrdering::Auto, Precond::Cholesky, 64.0));
+        assert_eq!((st.analyses, st.nested_analyses), (1, 0));
+        // without the unknowns' positions, AMD
+        let mut solver = SpdSolver::new(
+            "ordering",
+            with(FillOrdering::NestedDissection, Precond::Cholesky, 64.0),
+        );
+        solver.symbolic_factor(&a, None).unwrap();
+        solver.note_factor();
+        assert_eq!(
+            (solver.stats.analyses, solver.stats.nested_analyses),
+            (1, 0)
+        );
+    }
+
+    /// The measurement behind [`FACTOR_RATE`] and the constants after it: the numeric
+    /// factorisation's time against its counted multiply-adds, supernodes and values, and the
+    /// time of one solve with the factor against its values, AMD and nested dissection on grid
+    /// operators of the sizes the scenes factorise (one thread, the fastest of 15, the two
+    /// orderings alternated), the least-squares fit `t = ops / R + n_s C_s + n_v C_v`, and what
+    /// `auto` would take against the faster measured. Ignored (a timing, not a check): `cargo
+    /// test --release --lib -- --ignored --nocapture factorisation_time_against_its_counts`.
+    #[test]
+    #[ignore]
+    fn factorisation_time_against_its_counts() {
+        struct Row {
+            case: (usize, usize, usize),
+            ordering: FillOrdering,
+            ops: f64,
+            supernodes: f64,
+            values: usize,
+            factor_s: f64,
+            solve_s: f64,
+            cost: f64,
+        }
+        let mut rows: Vec<Row> = Vec::new();
+        for &(nx, ny, comps) in &[
+            (150, 48, 2),
+            (300, 96, 1),
+            (300, 96, 2),
+            (200, 200, 1),
+            (600, 192, 1),
+            (400, 128, 2),
+        ] {
+            let (a, pos) = grid_operator(nx, ny, comps);
+            let mut pair = Vec::new();
+            for ordering in [FillOrdering::Amd, FillOrdering::NestedDissection] {
+                let mut solver = SpdSolver::new(
+                    "calibration",
+                    SolverParams {
+                        ordering,
+                        ..Default::default()
+                    },
+                );
+                let p = pos.clone();
+                solver.set_coordinates(move || p.clone());
+                let t0 = Instant::now();
+                let sym = solver.symbolic_factor(&a, None).unwrap();
+                let analysis = t0.elapsed().as_secs_f64();
+                println!(
+                    "{:?} {:>17}: analysis {:.2} ms",
+                    (nx, ny, comps),
+                    ordering.name(),
+                    analysis * 1e3
+                );
+                let values = vec![0.0; sym.len_val()];
+                pair.push((ordering, sym, values));
+            }
+            // the two alternated, the fastest of 15 each (the machine is shared)
+            let mut best = [[f64::INFINITY; 2]; 2];
+            let req = pair[0]
+                .1
+                .solve_in_place_scratch::<f64>(1, Par::Seq)
+                .or(pair[1].1.solve_in_place_scratch::<f64>(1, Par::Seq));
+            let mut buf = MemBuffer::new(req);
+            let b: Vec<f64> = (0..a.n()).map(|k| ((k * 7) % 5) as f64 - 2.0).collect();
+            for _ in 0..15 {
+                for (k, (_, sym, values)) in pair.iter_mut().enumerate() {
+                    let t0 = Instant::now();
+                    llt_numeric("calibration", sym, values, &a).unwrap();
+                    best[k][0] = best[k][0].min(t0.elapsed().as_secs_f64());
+                    let mut x = faer::Mat::<f64>::from_fn(a.n(), 1, |i, _| b[i]);
+                    let llt = faer::sparse::linalg::cholesky::LltRef::new(sym, values);
+                    let t0 = Instant::now();
+                    llt.solve_in_place_with_conj(
+                        Conj::No,
+                        x.as_mut(),
+                        Par::Seq,
+                        MemStack::new(&mut buf),
+                    );
+                    best[k][1] = best[k][1].min(t0.elapsed().as_secs_f64());
+                }
+            }
+            for (k, (ordering, sym, _)) in pair.into_iter().enumerate() {
+                let SymbolicCholeskyRaw::Supernodal(sn) = sym.raw() else {
+                    panic!("supernodal")
+                };
+                rows.push(Row {
+                    case: (nx, ny, comps),
+                    ordering,
+                    ops: factor_work(&sym) * FACTOR_SPEED_RATIO,
+                    supernodes: sn.n_supernodes() as f64,
+                    values: sym.len_val(),
+                    factor_s: best[k][0],
+                    solve_s: best[k][1],
+                    cost: ordering_cost(&sym),
+                });
+            }
+        }
+        // least squares for t = x0 ops + x1 ns + x2 values, relative errors weighted equally
+        let mut m = nalgebra::Matrix3::<f64>::zeros();
+        let mut rhs = nalgebra::Vector3::<f64>::zeros();
+        let mut solve = (0.0, 0.0);
+        for r in &rows {
+            let f = nalgebra::Vector3::new(r.ops, r.supernodes, r.values as f64) / r.factor_s;
+            m += f * f.transpose();
+            rhs += f;
+            solve.0 += r.solve_s;
+            solve.1 += r.values as f64;
+        }
+        let x = m.lu().solve(&rhs).unwrap();
+        println!(
+            "fit: {:.2e} multiply-adds per second, {:.2} us per supernode, {:.2} ns per value; \
+             a solve {:.2} ns per value",
+            1.0 / x[0],
+            x[1] * 1e6,
+            x[2] * 1e9,
+            1e9 * solve.0 / solve.1
+        );
+        for r in &rows {
+            let model = x[0] * r.ops + x[1] * r.supernodes + x[2] * r.values as f64;
+            println!(
+                "{:?} {:>17}: ops {:.3e} supernodes {:>6} values {:>8} factor {:.2} ms \
+                 (fit {:+.0} %), solve {:.2} ms, modelled factor and solve {:.2} ms",
+                r.case,
+                r.ordering.name(),
+                r.ops,
+                r.supernodes,
+                r.values,
+                r.factor_s * 1e3,
+                100.0 * (model / r.factor_s - 1.0),
+                r.solve_s * 1e3,
+                r.cost * 1e3
+            );
+        }
+        for p in rows.chunks(2) {
+            let chosen = usize::from(p[1].cost < p[0].cost);
+            let t = |r: &Row| r.factor_s + r.solve_s;
+            let faster = usize::from(t(&p[1]) < t(&p[0]));
+            println!(
+                "{:?}: auto takes {}, the faster measured (factor and solve) {} ({:.2} against \
+                 {:.2} ms)",
+                p[0].case,
+                p[chosen].ordering.name(),
+                p[faster].ordering.name(),
+                t(&p[faster]) * 1e3,
+                t(&p[1 - faster]) * 1e3
+            );
+        }
     }
 
     /// The counted work of a factorisation: a dense SPD matrix is one supernode, `n^3/3`

@@ -75,8 +75,6 @@ pub struct Numerics {
     /// two-phase: a step whose passes end with a relative change above this is redone with a
     /// smaller dt (0: never)
     pub picard_reject: f64,
-    /// order the sparse factorisations by geometric nested dissection (else AMD)
-    pub nested_dissection: bool,
 }
 
 impl Default for Numerics {
@@ -113,7 +111,6 @@ impl Default for Numerics {
             picard_anderson: 0,
             rate_passes: 0,
             picard_reject: 0.0,
-            nested_dissection: false,
         }
     }
 }

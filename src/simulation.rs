@@ -109,6 +109,16 @@ pub struct Summary {
     pub momentum_factor_mb: f64,
     #[serde(default)]
     pub pressure_factor_mb: f64,
+    /// each system's symbolic analyses, and those that took nested dissection
+    /// ([`crate::linsolve::FillOrdering`])
+    #[serde(default)]
+    pub momentum_analyses: u64,
+    #[serde(default)]
+    pub momentum_nested_analyses: u64,
+    #[serde(default)]
+    pub pressure_analyses: u64,
+    #[serde(default)]
+    pub pressure_nested_analyses: u64,
     #[serde(deserialize_with = "nan_if_null")]
     pub momentum_solve_s: f64,
     #[serde(deserialize_with = "nan_if_null")]
@@ -175,6 +185,10 @@ impl Summary {
         self.core_rebuilds = ms.core_rebuilds + ps.core_rebuilds;
         self.momentum_factor_mb = ms.factor_mb_max;
         self.pressure_factor_mb = ps.factor_mb_max;
+        self.momentum_analyses = ms.analyses;
+        self.momentum_nested_analyses = ms.nested_analyses;
+        self.pressure_analyses = ps.analyses;
+        self.pressure_nested_analyses = ps.nested_analyses;
     }
 }
 

@@ -276,7 +276,8 @@ impl Stepper {
             let (d, grid) = (Arc::clone(&dofs), g.clone());
             mom_solver.set_near_null(move || d.near_null(&grid, 1));
         }
-        if num.nested_dissection {
+        // the unknowns' positions, for the factors' nested dissection (linsolve::FillOrdering)
+        {
             let d = Arc::clone(&dofs);
             mom_solver.set_coordinates(move || d.positions(1));
             let (nx, ncells) = (g.nx(), g.ncells());

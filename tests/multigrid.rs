@@ -115,9 +115,9 @@ fn two_phase_column_with_multigrid_matches_cholesky() {
     assert!(sa.momentum_iters_per_solve < 100.0 && sa.pressure_iters_per_solve < 40.0);
 }
 
-/// The two-phase solvers honour `numerics.nested_dissection` (the geometric ordering of the
-/// factors: both phases' unknowns of a face at its position, the two pressures of a cell at its
-/// centre): the same run as with AMD to the solvers' tolerances (the velocity to 1e-3 of its
+/// The two-phase solvers honour `ordering = "nested_dissection"` (the geometric ordering of
+/// the factors: both phases' unknowns of a face at its position, the two pressures of a cell at
+/// its centre): the same run as with `"amd"` to the solvers' tolerances (the velocity to 1e-3 of its
 /// maximum as in the multigrid test above, the pore pressure to 1e-6). The momentum solves at
 /// 1e-12: with the fluid eliminated (`elimination`, the default) CG iterates to its tolerance
 /// instead of solving with one exact factor, and at the default 1e-9 the near-rigid column's
@@ -128,13 +128,29 @@ fn two_phase_column_with_multigrid_matches_cholesky() {
 #[test]
 fn two_phase_column_with_nested_dissection_matches_amd() {
     let base = ["time.t_end=0.05", "numerics.momentum_solver.rel_tol=1e-12"];
-    let (_, _, s0, sum0, _d1) = common::run_two_phase_state("validation/rondon/loose.toml", &base);
-    let ov: Vec<&str> = base
-        .iter()
-        .copied()
-        .chain(["numerics.nested_dissection=true"])
-        .collect();
-    let (_, _, s1, sum1, _d2) = common::run_two_phase_state("validation/rondon/loose.toml", &ov);
+    let with = |ordering: &'static str| -> Vec<String> {
+        base.iter()
+            .map(|s| s.to_string())
+            .chain(
+                ["momentum_solver", "pressure_solver"]
+                    .map(|sys| format!("numerics.{sys}.ordering=\"{ordering}\"")),
+            )
+            .collect()
+    };
+    let run = |ov: Vec<String>| {
+        let ov: Vec<&str> = ov.iter().map(|s| s.as_str()).collect();
+        common::run_two_phase_state("validation/rondon/loose.toml", &ov)
+    };
+    let (_, _, s0, sum0, _d1) = run(with("amd"));
+    let (_, _, s1, sum1, _d2) = run(with("nested_dissection"));
+    // every analysis took the ordering asked for
+    assert_eq!(
+        sum0.momentum_nested_analyses + sum0.pressure_nested_analyses,
+        0
+    );
+    assert!(sum1.momentum_analyses > 0 && sum1.pressure_analyses > 0);
+    assert_eq!(sum1.momentum_nested_analyses, sum1.momentum_analyses);
+    assert_eq!(sum1.pressure_nested_analyses, sum1.pressure_analyses);
     let (dv, dp) = grains_velocity_and_pore_pressure_change(&s0, &s1);
     println!(
         "Rondon loose 75 x 24, 0.05 s, nested dissection against AMD: velocity {dv:.2e}, \

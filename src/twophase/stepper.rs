@@ -685,7 +685,8 @@ impl TwoPhaseStepper {
         let ncells = g.ncells();
         p_solver.set_reducible((0..2 * ncells).map(|i| i % 2 == 1).collect());
         p_solver.set_near_null(move || crate::amg::NearNull::interleaved(ncells, 2));
-        if num.nested_dissection {
+        // the unknowns' positions, for the factors' nested dissection (linsolve::FillOrdering)
+        {
             let d = Arc::clone(&dofs);
             mom_solver.set_coordinates(move || d.positions(2));
             let nx = g.nx();
