@@ -4,8 +4,8 @@
 //! Two parts, both run by `cargo bench --bench step` (README: validation/benchmarks/README.md):
 //!
 //! * criterion group `step`: one time step (`Stepper::advance`) of the flowing pile at 256 x 128
-//!   and 512 x 256 cells, with the scene's numerics (the defaults: sparse Cholesky reused over
-//!   steps with the amortised refresh, nested dissection). Every timed step starts from a clone
+//!   and 512 x 256 cells, with the scene's numerics (the defaults: `precond = "auto"`, the
+//!   factor reused over steps with the amortised refresh, `ordering = "auto"`). Every timed step starts from a clone
 //!   of the same state (the first step at or past t = 0.25 of a run from rest with the run loop's
 //!   dt rule) with the same dt (`propose_dt`), and with the solvers in a fixed condition so that
 //!   every sample does the same work:

@@ -425,8 +425,8 @@ pub enum FillOrdering {
     NestedDissection,
     /// both analyses, and the one whose factorisation and solve the cost model
     /// [`ordering_cost`] makes faster by more than its error ([`ORDERING_TIE`]; AMD otherwise,
-    /// where the positions are not known, and with `precond = "auto"` where only AMD's factor is
-    /// within `factor_limit_mb`)
+    /// where the positions are not known, where either analysis is simplicial, and with
+    /// `precond = "auto"` where only AMD's factor is within `factor_limit_mb`)
     #[default]
     Auto,
 }
@@ -631,7 +631,9 @@ pub struct SolverStats {
     /// `factor_limit_mb` (0 on the multigrid)
     #[serde(default)]
     pub factor_mb_max: f64,
-    /// symbolic analyses, and those that took nested dissection ([`FillOrdering`])
+    /// symbolic analyses (each of them one analysis whether `auto` made one ordering or both;
+    /// `auto`'s sizing of a factor and the split path's costing of the whole operator count as
+    /// analyses too), and those that took nested dissection ([`FillOrdering`])
     #[serde(default)]
     pub analyses: u64,
     #[serde(default)]
@@ -870,11 +872,15 @@ fn factor_work(sym: &SymbolicCholesky<u32>) -> f64 {
 /// + n_v (C_v + C_t)`, for [`FillOrdering::Auto`]'s choice ([`ordering_cost`]): `ops` its
 /// multiply-adds, `n_s` its supernodes, `n_v` its stored values, `C_t` the time per value of one
 /// preconditioned solve (the two triangular solves). Measured by the test
-/// `factorisation_time_against_its_counts` on grid operators of 7,200 to 115,200 cells (one
-/// thread, 2026-12-24): R = 3.3-4.4e10 multiply-adds per second, C_s = 1.0-1.1 us, C_v = 10-11 ns
-/// fit every factorisation within 13 % (two runs): its time is mostly its supernodes and its
-/// values, not its multiply-adds (on the 300 x 96 grid AMD makes 7.5x the supernodes of nested
-/// dissection and factorises 1.25x slower with 0.57x the multiply-adds).
+/// `factorisation_time_against_its_counts` on grid operators of 7,200 to 115,200 cells
+/// (2026-12-24): R = 3.3-4.4e10 multiply-adds per second, C_s = 1.0-1.1 us, C_v = 10-11 ns fit
+/// every factorisation within 13 % (two runs with faer's default two threads: these constants);
+/// on one thread, as the runs factorise, R = 3.1e10, C_s = 0.97 us, C_v = 6.3 ns within 8 %, a
+/// solve 2.4 ns per value. The constants weigh a factor's values about 1.3x more than one thread
+/// costs them, which favours AMD (the smaller factor); either set makes the same choice on the
+/// six cases. A factorisation's time is mostly its supernodes and its values, not its
+/// multiply-adds (on the 300 x 96 grid AMD makes 7.5x the supernodes of nested dissection and
+/// factorises 1.4x slower with 0.57x the multiply-adds).
 const FACTOR_RATE: f64 = 3.8e10;
 const SUPERNODE_SECONDS: f64 = 1.05e-6;
 const VALUE_SECONDS: f64 = 10.3e-9;
@@ -1546,6 +1552,8 @@ impl SpdSolver {
             None => None,
         };
         let (count, taken) = self.analysed.get();
+        let supernodal =
+            |x: &SymbolicCholesky<u32>| matches!(x.raw(), SymbolicCholeskyRaw::Supernodal(_));
         let chosen = match nested {
             Some(nd) if self.params.ordering == FillOrdering::NestedDissection => nd,
             Some(nd) => {
@@ -1556,7 +1564,10 @@ impl SpdSolver {
                 let fits = |x: &SymbolicCholesky<u32>| {
                     self.params.precond != Precond::Auto || x.len_val() as f64 <= limit
                 };
-                if ordering_cost(&nd) < ORDERING_TIE * ordering_cost(&amd)
+                // (the model is of the supernodal factorisation: a simplicial one keeps AMD)
+                if supernodal(&nd)
+                    && supernodal(&amd)
+                    && ordering_cost(&nd) < ORDERING_TIE * ordering_cost(&amd)
                     && (fits(&nd) || !fits(&amd))
                 {
                     nd
@@ -1566,8 +1577,9 @@ impl SpdSolver {
                 }
             }
             None => {
+                let amd = analyse(SymmetricOrdering::Amd)?;
                 self.analysed.set((count + 1, taken));
-                return analyse(SymmetricOrdering::Amd);
+                return Ok(amd);
             }
         };
         self.analysed.set((count + 1, taken + 1));
@@ -2055,10 +2067,16 @@ impl SpdSolver {
     }
 
     /// The factor's size in the statistics ([`SolverStats::factor_mb_max`]).
-    fn note_factor(&mut self) {
+    /// Record the symbolic analyses made since the last call ([`SolverStats::analyses`]).
+    fn take_analyses(&mut self) {
         let (count, taken) = self.analysed.take();
         self.stats.analyses += count;
         self.stats.nested_analyses += taken;
+    }
+
+    /// Record the analyses made and the size of the factor held ([`SolverStats`]).
+    fn note_factor(&mut self) {
+        self.take_analyses();
         if let PrecondState::Chol(f) = &self.precond {
             let mb = f.nnz() as f64 * 8.0 / 1e6;
             self.stats.factor_mb_max = self.stats.factor_mb_max.max(mb);
@@ -2067,6 +2085,8 @@ impl SpdSolver {
 
     fn factorise(&mut self, a: &SpdMatrix) -> Result<()> {
         let out = self.factorise_with(a);
+        // (also on a failure: the analyses it made are counted)
+        self.take_analyses();
         // (a core made by `auto` serves the factorisation it was made for, and no later one)
         self.fresh_core = false;
         out
@@ -2145,7 +2165,11 @@ impl SpdSolver {
                             let sym = match self.symbolic.take().filter(|_| whole) {
                                 Some(sym) => sym,
                                 None => {
-                                    if let Some(make) = &self.coords {
+                                    if let Some(make) = self
+                                        .coords
+                                        .as_ref()
+                                        .filter(|_| self.params.ordering != FillOrdering::Amd)
+                                    {
                                         coords.get_or_insert_with(|| make());
                                     }
                                     std::sync::Arc::new(self.symbolic_factor(
@@ -2653,8 +2677,11 @@ mod tests {
         let limit = 0.5 * (mb(&amd) + mb(&nd));
         let (_, st) = analyse(&a, &pos, with(FillOrdering::Auto, Precond::Auto, limit));
         assert_eq!((st.analyses, st.nested_analyses), (1, 0));
-        // (with `cholesky` no limit applies)
+        // (with `cholesky` no limit applies, and where neither fits, the cheaper)
         let (_, st) = analyse(&a, &pos, with(FillOrdering::Auto, Precond::Cholesky, limit));
+        assert_eq!(st.nested_analyses, 1);
+        let below = 0.5 * mb(&amd);
+        let (_, st) = analyse(&a, &pos, with(FillOrdering::Auto, Precond::Auto, below));
         assert_eq!(st.nested_analyses, 1);
         // two unknowns per cell on a small grid: AMD is the cheaper
         let (b, pos) = grid_operator(150, 48, 2);
@@ -2683,6 +2710,8 @@ mod tests {
     #[test]
     #[ignore]
     fn factorisation_time_against_its_counts() {
+        // one thread, as the runs factorise (`--threads 1`)
+        faer::set_global_parallelism(Par::Seq);
         struct Row {
             case: (usize, usize, usize),
             ordering: FillOrdering,

@@ -623,6 +623,36 @@ fn fill_solver_defaults(doc: &mut toml::Table) {
     }
 }
 
+/// `numerics.nested_dissection` (a bool, before 2026-12-24) is read as the solvers' `ordering`
+/// (`true`: `"nested_dissection"`, `false`: `"amd"`) where a solver table does not set one, so
+/// that the resolved scene of an older run loads and runs as it ran.
+fn migrate_nested_dissection(doc: &mut toml::Table) -> std::result::Result<(), String> {
+    let Some(toml::Value::Table(num)) = doc.get_mut("numerics") else {
+        return Ok(());
+    };
+    let Some(old) = num.remove("nested_dissection") else {
+        return Ok(());
+    };
+    let Some(nd) = old.as_bool() else {
+        return Err(format!(
+            "key `numerics.nested_dissection`: expected true or false (it is replaced by \
+             `numerics.momentum_solver.ordering` and `numerics.pressure_solver.ordering`: \
+             \"auto\", \"amd\" or \"nested_dissection\"), got {old}"
+        ));
+    };
+    let ordering = if nd { "nested_dissection" } else { "amd" };
+    for key in ["momentum_solver", "pressure_solver"] {
+        let t = num
+            .entry(key)
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(t) = t {
+            t.entry("ordering")
+                .or_insert_with(|| toml::Value::String(ordering.into()));
+        }
+    }
+    Ok(())
+}
+
 pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path) -> Result<()> {
     for o in overrides {
         let Some((key, raw)) = o.split_once('=') else {
@@ -702,6 +732,7 @@ impl Scene {
             },
             other => other,
         })?;
+        migrate_nested_dissection(&mut doc).map_err(|m| input_err(path, m))?;
         fill_solver_defaults(&mut doc);
         let spec: SceneFile =
             SceneFile::deserialize(toml::Value::Table(doc)).map_err(|e| serde_err(path, &e))?;
@@ -1720,6 +1751,40 @@ mod tests {
         assert_eq!(doc["c"]["d"].as_str(), Some("x"));
         assert_eq!(doc["e"].as_str(), Some("word"));
         assert!(apply_overrides(&mut doc, &["a.b.c=1".into()], Path::new("s.toml")).is_err());
+    }
+
+    /// The replaced `numerics.nested_dissection` of an older resolved scene is read as both
+    /// solvers' `ordering` where they set none; anything but a bool is an error naming the key
+    /// and its replacement.
+    #[test]
+    fn the_old_nested_dissection_key_is_read_as_the_ordering() {
+        use crate::linsolve::FillOrdering;
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("validation/dry_collapse/collapse_a0.5.toml");
+        let orderings = |set: &[&str]| {
+            let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+            let n = Scene::load(&path, &set).unwrap().spec.numerics;
+            (n.momentum_solver.ordering, n.pressure_solver.ordering)
+        };
+        assert_eq!(orderings(&[]), (FillOrdering::Auto, FillOrdering::Auto));
+        assert_eq!(
+            orderings(&["numerics.nested_dissection=false"]),
+            (FillOrdering::Amd, FillOrdering::Amd)
+        );
+        assert_eq!(
+            orderings(&[
+                "numerics.nested_dissection=true",
+                "numerics.pressure_solver.ordering=\"auto\""
+            ]),
+            (FillOrdering::NestedDissection, FillOrdering::Auto)
+        );
+        let e = Scene::load(&path, &["numerics.nested_dissection=2".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("numerics.nested_dissection") && e.contains("ordering"),
+            "{e}"
+        );
     }
 
     /// A pressure-solver table (or a `--set` into one) that names only the preconditioner keeps

@@ -144,6 +144,7 @@ fn two_phase_column_with_nested_dissection_matches_amd() {
     let (_, _, s0, sum0, _d1) = run(with("amd"));
     let (_, _, s1, sum1, _d2) = run(with("nested_dissection"));
     // every analysis took the ordering asked for
+    assert!(sum0.momentum_analyses > 0 && sum0.pressure_analyses > 0);
     assert_eq!(
         sum0.momentum_nested_analyses + sum0.pressure_nested_analyses,
         0
