@@ -1148,17 +1148,33 @@ fn schur_shift(c: &[f64], d: &[f64]) -> Vec<f64> {
 
 /// The unknowns of `m` that couple: not reducible (`mask`), a non-zero value off the diagonal,
 /// or a diagonal that is not positive (left to the factorisation to report).
+///
+/// (A pass over the leading block's values at every factorisation: read as slices of each
+/// column, whose rows ascend, up to its first row beyond the block; through
+/// [`Leading::column`]'s filtered entries it took 3.4 % of the dense Rondon column's step.)
 fn coupled_unknowns(m: Leading, mask: &[bool]) -> Vec<bool> {
-    (0..m.n())
+    let n = m.n();
+    (0..n)
         .map(|j| {
-            !mask[j]
-                || m.column(j).any(|(i, k)| {
-                    let v = m.value(i == j, j, k);
-                    if i == j {
-                        !(v > 0.0 && v.is_finite())
-                    } else {
-                        v != 0.0
-                    }
+            if !mask[j] {
+                return true;
+            }
+            let range = m.a.col_range(j);
+            let rows = &m.a.row_idx[range.clone()];
+            let vals = &m.a.values[range];
+            let end = rows.partition_point(|&i| (i as usize) < n);
+            let (rows, vals) = (&rows[..end], &vals[..end]);
+            let off_diagonal = rows
+                .iter()
+                .zip(vals)
+                .any(|(&i, &v)| i as usize != j && v != 0.0);
+            off_diagonal
+                || rows.binary_search(&(j as u32)).is_ok_and(|p| {
+                    let d = match m.shift {
+                        Some(s) => vals[p] - s[j],
+                        None => vals[p],
+                    };
+                    !(d > 0.0 && d.is_finite())
                 })
         })
         .collect()
@@ -1415,9 +1431,19 @@ fn split_coupling(a: &SpdMatrix, split: usize) -> Option<(Vec<f64>, Vec<f64>, f6
     if n != 2 * split || split == 0 {
         return None;
     }
+    // the diagonal first (a search per column), then one pass over the second half's columns
+    // for the coupling and the row sums (two passes took 1.6 % of the dense Rondon column's step)
+    let d: Vec<f64> = (split..n)
+        .map(|j| a.slot(j, j).map_or(0.0, |k| a.values[k]))
+        .collect();
+    if !d.iter().all(|&x| x > 0.0 && x.is_finite()) {
+        return None;
+    }
+    let isd: Vec<f64> = d.iter().map(|x| 1.0 / x.sqrt()).collect();
     let mut c = vec![0.0; split];
-    let mut d = vec![0.0; split];
+    let mut g: f64 = 0.0;
     for j in split..n {
+        let mut row = 0.0;
         for k in a.col_range(j) {
             let i = a.row_idx[k] as usize;
             if i < split {
@@ -1425,21 +1451,7 @@ fn split_coupling(a: &SpdMatrix, split: usize) -> Option<(Vec<f64>, Vec<f64>, f6
                     return None;
                 }
                 c[i] = a.values[k];
-            } else if i == j {
-                d[j - split] = a.values[k];
-            }
-        }
-    }
-    if !d.iter().all(|&x| x > 0.0 && x.is_finite()) {
-        return None;
-    }
-    let isd: Vec<f64> = d.iter().map(|x| 1.0 / x.sqrt()).collect();
-    let mut g: f64 = 0.0;
-    for j in split..n {
-        let mut row = 0.0;
-        for k in a.col_range(j) {
-            let i = a.row_idx[k] as usize;
-            if i >= split && i != j {
+            } else if i != j {
                 row += a.values[k].abs() * isd[i - split];
             }
         }

@@ -127,6 +127,54 @@ fn row_of(strains: &[Arc<StrainOperator>], t: &Term) -> Row {
     r.shifted(t.shift)
 }
 
+/// The rows of one cell's terms, made once for the three or four consecutive terms on it (the
+/// deviatoric and bulk terms of a cell are rows combined from its `D_xx`, `D_yy` and `t/3`):
+/// the rows of [`row_of`] to the bit. An assembly pass spent about 5 % of the dense Rondon
+/// column's step making rows again (perf, 88 steps at 300 x 96).
+#[derive(Default)]
+struct CellRows {
+    key: Option<(u8, u32)>,
+    dxx: Row,
+    dyy: Row,
+    third: Option<Row>,
+}
+
+impl CellRows {
+    #[inline]
+    fn row(&mut self, strains: &[Arc<StrainOperator>], t: &Term) -> Row {
+        use RowKind::*;
+        if !matches!(t.kind, Dxx | Dyy | DevXx | DevYy | Third | Trace) {
+            return row_of(strains, t);
+        }
+        let key = (t.strain, t.at);
+        if self.key != Some(key) {
+            let s = &strains[t.strain as usize];
+            let c = t.at as usize;
+            self.dxx = s.dxx(c);
+            self.dyy = s.dyy(c);
+            self.third = None;
+            self.key = Some(key);
+        }
+        let (a, b) = (&self.dxx, &self.dyy);
+        let r = match t.kind {
+            Dxx => *a,
+            Dyy => *b,
+            Trace => Row::combine(1.0, a, 1.0, b),
+            _ => {
+                let third = *self
+                    .third
+                    .get_or_insert_with(|| Row::combine(1.0 / 3.0, a, 1.0 / 3.0, b));
+                match t.kind {
+                    DevXx => Row::combine(1.0, a, -1.0, &third),
+                    DevYy => Row::combine(1.0, b, -1.0, &third),
+                    _ => third,
+                }
+            }
+        };
+        r.shifted(t.shift)
+    }
+}
+
 /// The quadratic terms `w_k (r_k . x + c_k)^2 / 2` of a dissipation potential, before the pattern is
 /// built: the stress terms of one or more phases (each with its own unknowns, strain operator and
 /// coefficient fields), and pair or single terms (the drag `beta V (v - u)^2 / 2`, a wall
@@ -538,12 +586,13 @@ impl ViscousOperator {
     /// Add `theta K(fields)` to the matrix.
     fn add_fields(&mut self, fields: &[&[f64]], theta: f64) {
         let (col_ptr, _, vals) = self.matrix.parts_mut();
+        let mut rows = CellRows::default();
         for (k, t) in self.terms.iter().enumerate() {
             let w = theta * Self::weight(t, fields);
             if w == 0.0 {
                 continue;
             }
-            let row = row_of(&self.strains, t);
+            let row = rows.row(&self.strains, t);
             let mut p = self.pair_start[k] as usize;
             for (_, ca) in row.entries() {
                 for (b, cb) in row.entries() {
@@ -692,13 +741,14 @@ impl ViscousOperator {
     /// corrected velocity `x`; `x = y` gives [`Self::dissipation_by_field`]).
     pub fn work_by_field(&self, x: &[f64], y: &[f64], fields: &[&[f64]]) -> Vec<f64> {
         let mut out = vec![0.0; fields.len()];
+        let mut rows = CellRows::default();
         for t in &self.terms {
             // (a term without weight, such as the grains' outside contact, adds nothing)
             let w = Self::weight(t, fields);
             if w == 0.0 {
                 continue;
             }
-            let row = row_of(&self.strains, t);
+            let row = rows.row(&self.strains, t);
             out[t.field as usize] += w * row.eval(x) * row.eval(y);
         }
         out
@@ -1078,6 +1128,48 @@ mod tests {
             "{kept} bytes for {} values",
             op.matrix.nnz()
         );
+    }
+
+    #[test]
+    fn a_cells_rows_made_once_are_the_terms_rows_to_the_bit() {
+        // every form on a stretched grid with walls, two phases and a drag, so that the terms
+        // of a cell follow each other, cells repeat across phases, and pairs come between
+        let (g, dofs, s) = setup(5, Boundaries::closed_box(), true);
+        let n = dofs.n();
+        let mut set = TermSet::default();
+        let forms = [
+            StressForm::FULL,
+            StressForm {
+                deviatoric: true,
+                bulk: true,
+            },
+            StressForm {
+                deviatoric: false,
+                bulk: true,
+            },
+        ];
+        for (p, form) in forms.iter().enumerate() {
+            set.push_stress(&g, &s, *form, (p * n) as u32, [0, 1, 2, 1]);
+        }
+        for d in 0..n {
+            set.push_pair(d, d + n, 3, d, 1.0);
+        }
+        let mut rows = CellRows::default();
+        let mut cellwise = 0;
+        for t in &set.terms {
+            let (a, b) = (rows.row(&set.strains, t), row_of(&set.strains, t));
+            let bits = |r: &Row| {
+                (
+                    r.dofs,
+                    r.len,
+                    r.coefs.map(f64::to_bits),
+                    r.constant.to_bits(),
+                )
+            };
+            assert_eq!(bits(&a), bits(&b), "{t:?}");
+            cellwise += matches!(t.kind, RowKind::DevXx | RowKind::Trace) as usize;
+        }
+        assert!(cellwise > 2 * g.ncells(), "{cellwise} combined rows");
     }
 
     #[test]
