@@ -121,6 +121,9 @@ pub struct PicardStats {
     pub unconverged: u64,
     pub change_max: f64,
     pub log_change_sum: f64,
+    /// the inexact passes (`numerics.picard_forcing`; `picard_forced_passes` in summary.json)
+    #[serde(default)]
+    pub forced: u64,
 }
 
 impl PicardStats {

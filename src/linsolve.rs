@@ -2369,8 +2369,21 @@ impl SpdSolver {
         w
     }
 
-    /// Solve `A x = b`; `x` holds the initial guess (e.g. the previous step's solution).
+    /// Solve `A x = b` to the solver's `rel_tol`; `x` holds the initial guess (e.g. the
+    /// previous step's solution).
     pub fn solve(&mut self, a: &SpdMatrix, b: &[f64], x: &mut [f64]) -> Result<SolveInfo> {
+        self.solve_to(a, b, x, self.params.rel_tol)
+    }
+
+    /// [`Self::solve`] to the true relative residual `tol` instead of `rel_tol` (an inexact
+    /// Picard pass; the solver's choices, such as the elimination, stay those of `rel_tol`).
+    pub fn solve_to(
+        &mut self,
+        a: &SpdMatrix,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+    ) -> Result<SolveInfo> {
         assert_eq!(b.len(), a.n());
         assert_eq!(x.len(), a.n());
         let mut info = SolveInfo::default();
@@ -2391,14 +2404,13 @@ impl SpdSolver {
             let s = 2f64.powi(-e);
             let bs: Vec<f64> = b.iter().map(|v| v * s).collect();
             x.iter_mut().for_each(|v| *v *= s);
-            let out = self.solve(a, &bs, x);
+            let out = self.solve_to(a, &bs, x, tol);
             x.iter_mut().for_each(|v| *v /= s);
             return out;
         }
         if !x.iter().all(|v| v.is_finite()) {
             x.iter_mut().for_each(|v| *v = 0.0);
         }
-        let tol = self.params.rel_tol;
         let mut refreshed = false;
         if self.stale
             || self.precond() == Precond::Direct

@@ -75,6 +75,10 @@ pub struct Numerics {
     /// two-phase: a step whose passes end with a relative change above this is redone with a
     /// smaller dt (0: never)
     pub picard_reject: f64,
+    /// two-phase: the forcing of the inexact passes: a pass between the first and the last
+    /// solves the momentum to `picard_forcing` times the previous pass's change (within
+    /// `[rel_tol, PASS_TOL_MAX]`) instead of `rel_tol` (0: every pass to `rel_tol`)
+    pub picard_forcing: f64,
 }
 
 impl Default for Numerics {
@@ -111,6 +115,7 @@ impl Default for Numerics {
             picard_anderson: 0,
             rate_passes: 0,
             picard_reject: 0.0,
+            picard_forcing: 1e-3,
         }
     }
 }

@@ -992,6 +992,14 @@ impl Scene {
                 "must be a finite number >= 0 (0: never reject a step for its passes)",
             ));
         }
+        if !(0.0..=0.1).contains(&n.picard_forcing) {
+            return Err(value_err(
+                f,
+                "numerics.picard_forcing",
+                n.picard_forcing,
+                "must be in [0, 0.1] (0: every pass solves the momentum to its rel_tol)",
+            ));
+        }
         pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),

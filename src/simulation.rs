@@ -143,6 +143,10 @@ pub struct Summary {
     pub picard_change_max: f64,
     #[serde(default, deserialize_with = "nan_if_null")]
     pub picard_change_geomean: f64,
+    /// two-phase: the passes that solved the momentum to a forced tolerance
+    /// (`numerics.picard_forcing`) rather than its `rel_tol`
+    #[serde(default)]
+    pub picard_forced_passes: u64,
     /// largest fraction of flowing grain cells outside the well-posed range of mu(I)
     #[serde(deserialize_with = "nan_if_null")]
     pub max_ill_posed_fraction: f64,
@@ -159,6 +163,7 @@ impl Summary {
         self.picard_unconverged_steps = p.unconverged;
         self.picard_change_max = p.change_max;
         self.picard_change_geomean = p.geomean();
+        self.picard_forced_passes = p.forced;
     }
 
     /// The round-off-accepted solves of the momentum and pressure solvers together.

@@ -426,6 +426,21 @@ fn negative_picard_reject() {
 }
 
 #[test]
+fn picard_forcing_out_of_range() {
+    for v in ["-1e-3", "0.5"] {
+        let set = format!("numerics.picard_forcing={v}");
+        scene_case(
+            &base_scene(),
+            &[&set],
+            &[
+                "numerics.picard_forcing",
+                "must be in [0, 0.1] (0: every pass solves the momentum to its rel_tol)",
+            ],
+        );
+    }
+}
+
+#[test]
 fn zero_or_negative_resolution() {
     scene_case(
         &scene_with(

@@ -208,6 +208,52 @@ fn holding_the_rate_converges_the_dense_columns_passes() {
     );
 }
 
+/// `numerics.picard_forcing` (src/twophase/stepper.rs, step 6): the passes between the first and
+/// the last solve the momentum only to 1e-3 times the previous pass's change. On the dense
+/// column's first 0.05 s at 75 x 24 with the scene's four passes, every step forces its middle
+/// two; the accepted velocities are solves to `rel_tol` (the helper checks the residual), the
+/// momentum takes fewer CG iterations, and the state is that of the exact passes to well below
+/// the passes' own change.
+#[test]
+fn inexact_passes_save_iterations_and_keep_the_state() {
+    let run = |forcing: &str| {
+        let (_scene, s, dir) = run_two_phase_scene_in(
+            "validation/rondon/dense.toml",
+            &[
+                "time.t_end=0.05",
+                &format!("numerics.picard_forcing={forcing}"),
+            ],
+        );
+        let d = Series::read(&dir.path().join("diagnostics.csv"));
+        (s, d)
+    };
+    let (exact, de) = run("0");
+    let (forced, df) = run("1e-3");
+    let steps = de.t.len() as u64;
+    eprintln!(
+        "{steps} / {} steps; forced passes {} / {}; momentum CG iterations per solve {:.3} against {:.3}",
+        df.t.len(),
+        forced.picard_forced_passes,
+        exact.picard_forced_passes,
+        forced.momentum_iters_per_solve,
+        exact.momentum_iters_per_solve
+    );
+    assert_eq!(exact.picard_forced_passes, 0);
+    assert!(
+        forced.picard_forced_passes >= steps,
+        "{} forced passes in {steps} steps",
+        forced.picard_forced_passes
+    );
+    assert!(forced.momentum_iters_per_solve < exact.momentum_iters_per_solve);
+    let change = exact.picard_change_geomean;
+    for col in ["X_g", "E_kin_solid", "h_wall"] {
+        let (a, b) = (de.last(col), df.last(col));
+        let rel = (a - b).abs() / a.abs().max(1e-300);
+        eprintln!("{col}: {a:.6e} against {b:.6e} ({rel:.1e}; the passes' change {change:.1e})");
+        assert!(rel < 0.1 * change, "{col}: {a:.6e} against {b:.6e}");
+    }
+}
+
 /// `numerics.picard_reject` (validation/rondon/README.md finding 11): with its passes converged
 /// (the rate held) and a step of 0.0025 s, the dense column's creep is interrupted by release
 /// cascades (tens to hundreds of contact cells released in one step, the passes' change of order

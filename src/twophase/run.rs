@@ -534,6 +534,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             st.num.picard_max_iters,
             st.num.picard_tol,
         );
+        picard.forced += rep.forced_passes as u64;
         let vol = s.phi.integral(&grid);
         outflow_vol += rep.grain_outflow;
         let mass_error = (vol + outflow_vol - v0).abs() / v0.max(1e-300);

@@ -93,7 +93,18 @@
 //!    `numerics.tension_passes`, default 2, passes beyond `picard_max_iters`), so the accepted
 //!    velocity never felt a tension unless that cap ends the passes;
 //! 6. Picard: repeat 2-5 with the new iterate (and its pore pressure in the predictor) until the
-//!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached; then
+//!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached. The passes
+//!    are inexact (`numerics.picard_forcing = f`, the forcing term of an inexact Newton method,
+//!    Eisenstat & Walker 1996): a pass after the first and before the last that
+//!    `picard_max_iters` schedules, following a pass whose change `c` was not below
+//!    `picard_tol`, solves the momentum to `clamp(f c, rel_tol, PASS_TOL_MAX)` instead of
+//!    `rel_tol` (the pass's own error is about `c`: a residual 1000 times below it buys
+//!    nothing), and cannot end the passes by its change; the first pass, the last and those
+//!    beyond it (`tension_passes`) solve to `rel_tol`, so the accepted velocity is a solve to
+//!    `rel_tol` and the step's `momentum_residual` is that of those passes (a forced pass is
+//!    held to its own tolerance by the solver, which fails the step otherwise). On the dense
+//!    Rondon column at 300 x 96 (4 passes, changes of 1e-4-1e-3) this takes about a fifth of the
+//!    momentum's CG iterations away and moves the state by 1e-7-1e-6 in 88 steps; then
 //!    transport `phi^{n+1}` by FCT with the new solid velocity (bounded, conservative;
 //!    [`crate::advection::transport_fct_counted`]: a compressing velocity cannot pack a cell
 //!    beyond `phi_max`, the packing limiter keeps the excess grains in their donor cells).
@@ -191,6 +202,9 @@ use crate::wall_friction::{self, WallFriction};
 use std::sync::Arc;
 
 /// The coefficient fields of the coupled operator, in the slice passed to its assembly.
+/// The loosest tolerance an inexact pass solves the momentum to (`numerics.picard_forcing`).
+pub const PASS_TOL_MAX: f64 = 1e-6;
+
 const F_S_CELL: u8 = 0;
 const F_S_NODE: u8 = 1;
 const F_S_BULK: u8 = 2;
@@ -428,9 +442,13 @@ pub struct TwoPhaseReport {
     pub pressure: SolveInfo,
     pub momentum_iters: usize,
     pub pressure_iters: usize,
+    /// the largest true relative residual of the momentum solves held to `rel_tol` (not the
+    /// inexact passes', each held to its own tolerance)
     pub momentum_residual: f64,
     pub pressure_residual: f64,
     pub picard_iters: usize,
+    /// the inexact passes (`numerics.picard_forcing`)
+    pub forced_passes: usize,
     pub picard_change: f64,
     pub retries: usize,
     pub courant: f64,
@@ -1374,9 +1392,22 @@ impl TwoPhaseStepper {
             let x_k: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
             self.op.add_rhs_fields(&x_k, &x_k, &fields, 1.0, &mut rhs);
             x_star = x_k;
+            // an inexact pass (module doc, step 6): between the first and the last, after a
+            // pass that did not converge
+            let tight = self.mom_solver.params.rel_tol;
+            let forced = self.num.picard_forcing > 0.0
+                && it >= 1
+                && it + 1 < max_passes
+                && report.picard_change >= self.num.picard_tol;
+            let tol = if forced {
+                (self.num.picard_forcing * report.picard_change)
+                    .clamp(tight, PASS_TOL_MAX.max(tight))
+            } else {
+                tight
+            };
             let mi = self
                 .mom_solver
-                .solve(&self.op.matrix, &rhs, &mut x_star)
+                .solve_to(&self.op.matrix, &rhs, &mut x_star, tol)
                 .map_err(Reject::Solve)?;
             // the two-field projection (pore and solid pressure) with the drag eliminated per face
             let mut w_star = vec![0.0; n];
@@ -1463,12 +1494,15 @@ impl TwoPhaseStepper {
             report.pressure = pi;
             report.momentum_iters += mi.iterations;
             report.pressure_iters += pi.iterations;
-            report.momentum_residual = report.momentum_residual.max(mi.tolerance_residual());
+            if !forced {
+                report.momentum_residual = report.momentum_residual.max(mi.tolerance_residual());
+            }
+            report.forced_passes += forced as usize;
             report.pressure_residual = report.pressure_residual.max(pi.tolerance_residual());
             it += 1;
             let set_settled = newly_released == 0 && re_engaged == 0;
             let done = (set_settled
-                && (report.picard_change < self.num.picard_tol || it >= max_passes))
+                && ((report.picard_change < self.num.picard_tol && !forced) || it >= max_passes))
                 || it >= max_passes + self.num.tension_passes;
             // Anderson acceleration of the passes (numerics.picard_anderson): the next iterate
             // mixes this pass's image with the last ones', by the velocities' residuals; the
