@@ -76,8 +76,9 @@ pub struct Numerics {
     /// smaller dt (0: never)
     pub picard_reject: f64,
     /// two-phase: the forcing of the inexact passes: a pass between the first and the last
-    /// solves the momentum to `picard_forcing` times the previous pass's change (within
-    /// `[rel_tol, PASS_TOL_MAX]`) instead of `rel_tol` (0: every pass to `rel_tol`)
+    /// solves the momentum until its residual is `picard_forcing` times the one its iterate
+    /// leaves (within `[rel_tol, PASS_TOL_MAX]`) instead of to `rel_tol` (0: every pass to
+    /// `rel_tol`)
     pub picard_forcing: f64,
 }
 

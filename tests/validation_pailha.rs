@@ -130,3 +130,48 @@ fn dense_layer_triggers_and_reaches_the_steady_flow() {
     assert!((late / o.u_ss - 1.0).abs() < 0.01);
     assert!(t[k] > 20.0, "triggered at {}", t[k]);
 }
+
+/// The inexact passes (`numerics.picard_forcing`, src/twophase/stepper.rs step 6) converge the
+/// dense layer's twelve passes as the exact ones do: over its first 30 s the same passes per
+/// step and unconverged steps, the same creep, and fewer factorisations (the reused factor holds
+/// for the looser solves). A forcing relative to the right-hand side alone stalled them (a solve
+/// near convergence returned the iterate unchanged: 11.4 against 9.4 passes a step, 594 against
+/// 386 unconverged steps of 660); measured with the forcing of the residual the iterate leaves:
+/// 9.41 passes a step both, 386 unconverged both, 1343 against 5854 factorisations.
+#[test]
+fn inexact_passes_converge_the_dense_layer_as_the_exact_ones() {
+    let run = |forcing: &str| {
+        let (_scene, s, dir) = run_two_phase_scene_in(
+            "validation/pailha/dense.toml",
+            &[
+                "time.t_end=30",
+                &format!("numerics.picard_forcing={forcing}"),
+            ],
+        );
+        let probes = Series::read(&dir.path().join("probes.csv"));
+        (s, probes)
+    };
+    let (exact, pe) = run("0");
+    let (forced, pf) = run("1e-3");
+    eprintln!(
+        "passes a step {:.4} / {:.4}, unconverged {} / {}, forced {}, factorisations {} / {}",
+        forced.picard_iters_per_step,
+        exact.picard_iters_per_step,
+        forced.picard_unconverged_steps,
+        exact.picard_unconverged_steps,
+        forced.picard_forced_passes,
+        forced.momentum_factorisations,
+        exact.momentum_factorisations
+    );
+    assert!(forced.picard_forced_passes > 0);
+    assert!(forced.picard_iters_per_step <= 1.01 * exact.picard_iters_per_step);
+    assert!(
+        forced.picard_unconverged_steps as f64
+            <= 1.01 * exact.picard_unconverged_steps as f64 + 1.0
+    );
+    assert!(forced.momentum_factorisations < exact.momentum_factorisations);
+    // the surface probe's creep (mm/s-scale over 2-30 s)
+    let (a, b) = (pe.mean("v_x_2", 2.0, 30.0), pf.mean("v_x_2", 2.0, 30.0));
+    eprintln!("surface creep {a:.6e} against {b:.6e} m/s");
+    assert!((a - b).abs() <= 1e-4 * a.abs(), "{a:.6e} against {b:.6e}");
+}

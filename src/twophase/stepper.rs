@@ -96,15 +96,21 @@
 //!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached. The passes
 //!    are inexact (`numerics.picard_forcing = f`, the forcing term of an inexact Newton method,
 //!    Eisenstat & Walker 1996): a pass after the first and before the last that
-//!    `picard_max_iters` schedules, following a pass whose change `c` was not below
-//!    `picard_tol`, solves the momentum to `clamp(f c, rel_tol, PASS_TOL_MAX)` instead of
-//!    `rel_tol` (the pass's own error is about `c`: a residual 1000 times below it buys
-//!    nothing), and cannot end the passes by its change; the first pass, the last and those
-//!    beyond it (`tension_passes`) solve to `rel_tol`, so the accepted velocity is a solve to
-//!    `rel_tol` and the step's `momentum_residual` is that of those passes (a forced pass is
-//!    held to its own tolerance by the solver, which fails the step otherwise). On the dense
-//!    Rondon column at 300 x 96 (4 passes, changes of 1e-4-1e-3) this takes about a fifth of the
-//!    momentum's CG iterations away and moves the state by 1e-7-1e-6 in 88 steps; then
+//!    `picard_max_iters` schedules, following a pass whose change was not below `picard_tol`,
+//!    solves the momentum only until its residual is `f` times the residual the iterate leaves
+//!    in the pass's system, `r_0 = |b - A x_k| / |b|`: to `clamp(f r_0, rel_tol, PASS_TOL_MAX)`
+//!    instead of `rel_tol` (the pass's own error is of the order of its change, 1e-4-1e-3 on the
+//!    dense Rondon column: a residual far below it buys nothing). Relative to `r_0`, not to `b`
+//!    alone, so that a pass near convergence still improves on the iterate (a tolerance fixed
+//!    relative to `b` let such a solve return the iterate unchanged, and the Pailha layer's
+//!    passes stalled). The first pass, the last and those beyond it (`tension_passes`) solve to
+//!    `rel_tol`; the step's `momentum_residual` is that of those passes (a forced solve is held to
+//!    its own tolerance by the solver, which fails the step otherwise), and a step whose passes
+//!    converge at a forced pass accepts it. On the dense Rondon column at 300 x 96 (4 passes,
+//!    `r_0` above 1e-3: the cap sets the tolerance) the momentum's CG takes 0.85x the time and
+//!    the state moves by 1e-7-1e-6 in 88 steps until a contact release falls at another step
+//!    (the creep's chaos); on the Pailha layer its reused factor then holds for more passes (a
+//!    fifth of the factorisations, 0.8x the CPU to 200 s). Then
 //!    transport `phi^{n+1}` by FCT with the new solid velocity (bounded, conservative;
 //!    [`crate::advection::transport_fct_counted`]: a compressing velocity cannot pack a cell
 //!    beyond `phi_max`, the packing limiter keeps the excess grains in their donor cells).
@@ -202,7 +208,8 @@ use crate::wall_friction::{self, WallFriction};
 use std::sync::Arc;
 
 /// The coefficient fields of the coupled operator, in the slice passed to its assembly.
-/// The loosest tolerance an inexact pass solves the momentum to (`numerics.picard_forcing`).
+/// The loosest tolerance (true residual relative to the right-hand side) an inexact pass solves
+/// the momentum to (`numerics.picard_forcing`).
 pub const PASS_TOL_MAX: f64 = 1e-6;
 
 const F_S_CELL: u8 = 0;
@@ -1400,8 +1407,11 @@ impl TwoPhaseStepper {
                 && it + 1 < max_passes
                 && report.picard_change >= self.num.picard_tol;
             let tol = if forced {
-                (self.num.picard_forcing * report.picard_change)
-                    .clamp(tight, PASS_TOL_MAX.max(tight))
+                // relative to the residual the iterate leaves (one product): a pass near
+                // convergence still improves on it (a tolerance relative to b alone let such a
+                // solve return the iterate unchanged, and the passes stalled: the Pailha layer)
+                let r0 = SpdSolver::true_residual(&self.op.matrix, &rhs, &x_star);
+                (self.num.picard_forcing * r0).clamp(tight, PASS_TOL_MAX.max(tight))
             } else {
                 tight
             };
@@ -1502,7 +1512,7 @@ impl TwoPhaseStepper {
             it += 1;
             let set_settled = newly_released == 0 && re_engaged == 0;
             let done = (set_settled
-                && ((report.picard_change < self.num.picard_tol && !forced) || it >= max_passes))
+                && (report.picard_change < self.num.picard_tol || it >= max_passes))
                 || it >= max_passes + self.num.tension_passes;
             // Anderson acceleration of the passes (numerics.picard_anderson): the next iterate
             // mixes this pass's image with the last ones', by the velocities' residuals; the
