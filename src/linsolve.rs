@@ -2543,7 +2543,9 @@ impl SpdSolver {
                     self.direct_until = self.solves_done + self.direct_span;
                 }
                 self.cycle = (self.factor_w + solve_w, 1);
-                if refactor_in_loop == 0.0 || before_switch > 0 {
+                // (a fresh solve's work at the solver's own tolerance: a looser one, an inexact
+                // Picard pass's, would shrink a reused hierarchy's cap for the exact solves)
+                if (refactor_in_loop == 0.0 || before_switch > 0) && tol >= self.params.rel_tol {
                     self.fresh_w = solve_w;
                 }
                 self.stale = self.solves_done < self.direct_until;
@@ -3373,6 +3375,43 @@ mod tests {
     /// far above any tolerance, while its backward error is 1e-16. The solve is accepted at the
     /// round-off floor (before: CG restarted to its iteration limit and the solve failed), says
     /// so, and counts it.
+    /// `solve_to` stops at its own tolerance, also through the rescaling of a right-hand side
+    /// near the end of the exponent range, and the solver's `rel_tol` is not touched by it.
+    #[test]
+    fn a_solve_to_a_looser_tolerance_stops_there() {
+        let a = poisson(24, 1e3);
+        let n = a.n();
+        for scale in [1.0, 1e-120] {
+            let b: Vec<f64> = (0..n)
+                .map(|k| scale * (((k * 37) % 11) as f64 - 5.0))
+                .collect();
+            let mut s = SpdSolver::new(
+                "test",
+                SolverParams {
+                    precond: Precond::Ic0,
+                    rel_tol: 1e-10,
+                    max_iters: 500,
+                    ..Default::default()
+                },
+            );
+            let mut x = vec![0.0; n];
+            let loose = s.solve_to(&a, &b, &mut x, 1e-4).unwrap();
+            assert!(loose.rel_residual <= 1e-4, "{scale:e}: {loose:?}");
+            assert!(
+                loose.rel_residual > 1e-10,
+                "{scale:e}: went on to rel_tol: {loose:?}"
+            );
+            let mut y = vec![0.0; n];
+            let tight = s.solve(&a, &b, &mut y).unwrap();
+            assert!(tight.rel_residual <= 1e-10, "{scale:e}: {tight:?}");
+            assert!(
+                loose.iterations < tight.iterations,
+                "{loose:?} against {tight:?}"
+            );
+            assert_eq!(s.params.rel_tol, 1e-10);
+        }
+    }
+
     #[test]
     fn a_badly_scaled_system_is_accepted_at_the_round_off_floor() {
         let n = 40;

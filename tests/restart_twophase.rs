@@ -4,7 +4,8 @@
 //!   uninterrupted run to 0.2 s: the same diagnostics.csv, probes.csv and wellposed.csv to the last digit (the
 //!   wall-clock column aside), the same summary numbers and the same final fields. The solvers'
 //!   reused Cholesky factors are not checkpointed, so both runs factorise at every solve
-//!   (`precond = "direct"`); with the default reuse a restart agrees within the solvers' tolerance.
+//!   (`precond = "direct"`); with the default reuse a restart agrees within the solvers'
+//!   tolerance (up to 1e-6 in the inexact Picard passes, `numerics.picard_forcing`).
 //! * A run killed by SIGKILL leaves a readable directory and `--restart` takes it to the end.
 
 mod common;
@@ -125,6 +126,7 @@ fn a_restarted_two_phase_run_continues_bit_for_bit() {
         "picard_unconverged_steps",
         "picard_change_max",
         "picard_change_geomean",
+        "picard_forced_passes",
         "rejected_steps",
         "collapse",
         "max_ill_posed_fraction",

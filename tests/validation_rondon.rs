@@ -209,11 +209,13 @@ fn holding_the_rate_converges_the_dense_columns_passes() {
 }
 
 /// `numerics.picard_forcing` (src/twophase/stepper.rs, step 6): the passes between the first and
-/// the last solve the momentum only to 1e-3 times the previous pass's change. On the dense
-/// column's first 0.05 s at 75 x 24 with the scene's four passes, every step forces its middle
-/// two; the accepted velocities are solves to `rel_tol` (the helper checks the residual), the
-/// momentum takes fewer CG iterations, and the state is that of the exact passes to well below
-/// the passes' own change.
+/// the last solve the momentum only until its residual is 1e-3 times the one their iterate
+/// leaves (at most 1e-6 relative to the right-hand side). On the dense column's first 0.05 s at
+/// 75 x 24 with the scene's four passes, none of which converges, every step forces its middle
+/// two; the last pass of every step is a solve to `rel_tol` (the helper checks the residual of
+/// those), the momentum takes fewer CG iterations, and the state is that of the exact passes to
+/// well below the passes' own change (measured: 2.1e-6 in the grains' kinetic energy, 1.3e-10 in
+/// X_g, against a change of 5.2e-4).
 #[test]
 fn inexact_passes_save_iterations_and_keep_the_state() {
     let run = |forcing: &str| {
@@ -229,7 +231,11 @@ fn inexact_passes_save_iterations_and_keep_the_state() {
     };
     let (exact, de) = run("0");
     let (forced, df) = run("1e-3");
-    let steps = de.t.len() as u64;
+    let steps = df.t.len() as u64;
+    assert_eq!(
+        forced.picard_unconverged_steps, steps,
+        "a step converged its passes"
+    );
     eprintln!(
         "{steps} / {} steps; forced passes {} / {}; momentum CG iterations per solve {:.3} against {:.3}",
         df.t.len(),
@@ -239,10 +245,10 @@ fn inexact_passes_save_iterations_and_keep_the_state() {
         exact.momentum_iters_per_solve
     );
     assert_eq!(exact.picard_forced_passes, 0);
-    assert!(
-        forced.picard_forced_passes >= steps,
-        "{} forced passes in {steps} steps",
-        forced.picard_forced_passes
+    assert_eq!(
+        forced.picard_forced_passes,
+        2 * steps,
+        "the two middle passes of every step"
     );
     assert!(forced.momentum_iters_per_solve < exact.momentum_iters_per_solve);
     let change = exact.picard_change_geomean;
@@ -250,7 +256,7 @@ fn inexact_passes_save_iterations_and_keep_the_state() {
         let (a, b) = (de.last(col), df.last(col));
         let rel = (a - b).abs() / a.abs().max(1e-300);
         eprintln!("{col}: {a:.6e} against {b:.6e} ({rel:.1e}; the passes' change {change:.1e})");
-        assert!(rel < 0.1 * change, "{col}: {a:.6e} against {b:.6e}");
+        assert!(rel < 0.02 * change, "{col}: {a:.6e} against {b:.6e}");
     }
 }
 

@@ -207,11 +207,11 @@ use crate::timestepper::{
 use crate::wall_friction::{self, WallFriction};
 use std::sync::Arc;
 
-/// The coefficient fields of the coupled operator, in the slice passed to its assembly.
 /// The loosest tolerance (true residual relative to the right-hand side) an inexact pass solves
 /// the momentum to (`numerics.picard_forcing`).
 pub const PASS_TOL_MAX: f64 = 1e-6;
 
+/// The coefficient fields of the coupled operator, in the slice passed to its assembly.
 const F_S_CELL: u8 = 0;
 const F_S_NODE: u8 = 1;
 const F_S_BULK: u8 = 2;
@@ -1402,19 +1402,26 @@ impl TwoPhaseStepper {
             // an inexact pass (module doc, step 6): between the first and the last, after a
             // pass that did not converge
             let tight = self.mom_solver.params.rel_tol;
-            let forced = self.num.picard_forcing > 0.0
+            let inexact = self.num.picard_forcing > 0.0
                 && it >= 1
                 && it + 1 < max_passes
                 && report.picard_change >= self.num.picard_tol;
-            let tol = if forced {
+            let tol = if inexact {
                 // relative to the residual the iterate leaves (one product): a pass near
                 // convergence still improves on it (a tolerance relative to b alone let such a
                 // solve return the iterate unchanged, and the passes stalled: the Pailha layer)
                 let r0 = SpdSolver::true_residual(&self.op.matrix, &rhs, &x_star);
-                (self.num.picard_forcing * r0).clamp(tight, PASS_TOL_MAX.max(tight))
+                let t = self.num.picard_forcing * r0;
+                if t.is_finite() {
+                    t.max(tight).min(PASS_TOL_MAX.max(tight))
+                } else {
+                    tight
+                }
             } else {
                 tight
             };
+            // (a pass whose forced tolerance is the solver's own is an exact one)
+            let forced = tol > tight;
             let mi = self
                 .mom_solver
                 .solve_to(&self.op.matrix, &rhs, &mut x_star, tol)
