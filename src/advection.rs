@@ -20,6 +20,26 @@
 //! stays one to two cells wide, for a phi that is a sharp marker of the granular medium. At an outlet the ghost value is the inner one
 //! on outflow and zero (ambient without grains) on inflow.
 //!
+//! ### The surface of a packing
+//!
+//! [`PhiFlux::Surface`] takes the Lax-Wendroff flux on the faces inside a packing (both cells at
+//! or above a threshold `phi_pile`, where phi varies smoothly by dilatancy and compaction) and
+//! the compressive one on every other face (the packing's surface and the suspension beyond):
+//!
+//! ```text
+//!   F^H_f = F^L_f + dt U_f A_f (phi_dn - phi_up) * ((1 - |c_f|)/2  if min(phi_L, phi_R) >= phi_pile,
+//!                                                   1             otherwise)
+//! ```
+//!
+//! The two-phase model takes `phi_pile = phi_contact`: a cell below it is a suspension without
+//! stress, so a surface smeared over three or four cells by the Lax-Wendroff flux turns the
+//! grains of its outer cells into a frictionless suspension that falls and runs as a current.
+//! On the Rondon and 003 collapses that numerical suspension set the dense columns' run-out:
+//! they ran out as far as the loose ones. The flux is downwind-biased on every face below the
+//! threshold, so it also sharpens a smooth dilute front into steps: on the 003 loose column at
+//! small St its run-out is the farther from converged of the two at 003's resolution
+//! (validation/rondon/README.md finding 15, with the grid study of both).
+//!
 //! ## Momentum
 //!
 //! `(u . grad) u` on each velocity unknown's control volume, in flux form with the divergence
@@ -67,6 +87,14 @@ pub enum PhiFlux {
     /// volume fraction that is a sharp marker (the dry one-velocity model, phi = 0 or phi_max),
     /// not for a field that varies smoothly inside the pile
     Compressive,
+    /// Lax-Wendroff inside a packing (a face both of whose cells hold at least the packing
+    /// threshold: the two-phase model's `phi_contact`, a dry scene's `phi_max`), compressive
+    /// elsewhere: at the packing's surface and in the suspension beyond it, where phi marks
+    /// where grains are. A pile's surface is a contact discontinuity of the transport (carried
+    /// at the grains' velocity on both sides), which the Lax-Wendroff flux smears over more
+    /// cells as the steps accumulate, and in the two-phase model a cell below `phi_contact`
+    /// carries no stress: see the module doc, "The surface of a packing"
+    Surface,
 }
 
 /// Slope limiter of the momentum advection.
@@ -274,12 +302,15 @@ pub fn transport_fct(
     phi_max: f64,
     flux: PhiFlux,
 ) -> (CellField, f64) {
-    let (out, outflow, _) = transport_fct_counted(grid, bc, phi, u, dt, phi_max, flux);
+    let (out, outflow, _) = transport_fct_counted(grid, bc, phi, u, dt, phi_max, flux, phi_max);
     (out, outflow)
 }
 
 /// [`transport_fct`], also returning the number of cells whose incoming donor-cell fluxes the
-/// packing limiter cut ([`limit_packing`]; always 0 for a divergence-free velocity).
+/// packing limiter cut ([`limit_packing`]; always 0 for a divergence-free velocity). `phi_pile`
+/// is the packing threshold of [`PhiFlux::Surface`] (unused by the other fluxes; a dry scene's
+/// [`transport_fct`] passes `phi_max`).
+#[allow(clippy::too_many_arguments)]
 pub fn transport_fct_counted(
     grid: &Grid,
     bc: &Boundaries,
@@ -288,6 +319,7 @@ pub fn transport_fct_counted(
     dt: f64,
     phi_max: f64,
     flux: PhiFlux,
+    phi_pile: f64,
 ) -> (CellField, f64, usize) {
     let faces = transport_faces(grid, bc, u);
     let n = grid.ncells();
@@ -322,6 +354,8 @@ pub fn transport_fct_counted(
             anti[k] = match flux {
                 PhiFlux::LaxWendroff => q * 0.5 * (1.0 - c) * (dn - up),
                 PhiFlux::Compressive => q * (dn - up),
+                PhiFlux::Surface if pl.min(pr) >= phi_pile => q * 0.5 * (1.0 - c) * (dn - up),
+                PhiFlux::Surface => q * (dn - up),
             };
         }
     }
@@ -826,6 +860,100 @@ mod tests {
         let (e1, e2) = (err(64), err(128));
         let p = (e1 / e2).log2();
         assert!(p > 1.7, "L1 errors {e1:.3e} {e2:.3e}, order {p:.2}");
+    }
+
+    /// Uniform translation in periodic x on an n x 2 grid: the FCT stepped `steps` times over
+    /// one period's `frac`, with the surface threshold `pile`.
+    fn translate(
+        n: usize,
+        phi0: impl Fn(f64) -> f64,
+        flux: PhiFlux,
+        pile: f64,
+        frac: f64,
+    ) -> Vec<f64> {
+        let g = Grid::uniform(1.0, 1.0, n, 2, true).unwrap();
+        let bc = Boundaries {
+            left: Wall::Periodic,
+            right: Wall::Periodic,
+            bottom: Wall::FreeSlip,
+            top: Wall::FreeSlip,
+        };
+        let u = FaceVelocity {
+            x: XFaceField::constant(&g, 1.0),
+            y: YFaceField::zeros(&g),
+        };
+        let mut phi = CellField::from_fn(&g, |x, _| phi0(x));
+        let mass0 = phi.integral(&g);
+        let steps = (2.5 * n as f64 * frac).round() as usize;
+        let dt = frac / steps as f64;
+        for _ in 0..steps {
+            phi = transport_fct_counted(&g, &bc, &phi, &u, dt, 0.6, flux, pile).0;
+            assert!(
+                phi.min() >= -1e-14 && phi.max() <= 0.6 + 1e-14,
+                "{flux:?} bounds"
+            );
+        }
+        let mass = phi.integral(&g);
+        assert!(
+            ((mass - mass0) / mass0).abs() < 1e-13,
+            "{flux:?} mass {mass} vs {mass0}"
+        );
+        (0..n).map(|i| phi.at(i, 0)).collect()
+    }
+
+    /// Inside a packing (every cell at or above the threshold) the surface flux is the
+    /// Lax-Wendroff one, to the bit.
+    #[test]
+    fn the_surface_flux_is_lax_wendroff_inside_a_packing() {
+        let f = |x: f64| 0.57 + 0.025 * (2.0 * std::f64::consts::PI * x).sin();
+        let lw = translate(64, f, PhiFlux::LaxWendroff, 0.5, 1.0);
+        let surf = translate(64, f, PhiFlux::Surface, 0.5, 1.0);
+        assert_eq!(lw, surf);
+        // and with a threshold above part of the profile, it is not
+        let part = translate(64, f, PhiFlux::Surface, 0.57, 1.0);
+        assert_ne!(lw, part);
+    }
+
+    /// A packed block (phi = 0.6, with a smooth compaction inside it) translated over half a
+    /// period: the surface flux keeps both of its surfaces two cells wide or less, where the
+    /// Lax-Wendroff flux spreads them over more; inside the block it is the Lax-Wendroff
+    /// profile, away from the surfaces.
+    #[test]
+    fn the_surface_flux_keeps_the_surface_of_a_packing_sharp() {
+        let n = 100;
+        let block = |x: f64| {
+            if (0.2..0.6).contains(&x) {
+                0.58 + 0.02 * (std::f64::consts::PI * (x - 0.2) / 0.4).sin()
+            } else {
+                0.0
+            }
+        };
+        // cells strictly inside (0.05, 0.95) of the packed fraction: the surfaces' width
+        let width = |p: &[f64]| p.iter().filter(|&&v| v > 0.03 && v < 0.55).count();
+        let lw = translate(n, block, PhiFlux::LaxWendroff, 0.5, 0.5);
+        let surf = translate(n, block, PhiFlux::Surface, 0.5, 0.5);
+        let (w_lw, w_surf) = (width(&lw), width(&surf));
+        assert!(
+            w_surf <= 4,
+            "surface flux: {w_surf} surface cells (two surfaces)"
+        );
+        assert!(
+            w_lw >= w_surf + 3,
+            "Lax-Wendroff {w_lw} vs surface {w_surf} surface cells"
+        );
+        // the block's interior, now at (0.7, 1.1), five cells in from its surfaces: within a
+        // tenth of the profile's variation (0.02) of the exact profile translated by 0.5, where
+        // the Lax-Wendroff surfaces have spread into it (measured 1.3e-3 and 1.3e-2)
+        let err = |p: &[f64]| {
+            (75..105)
+                .map(|i| (p[i % n] - block((i as f64 + 0.5) / n as f64 - 0.5)).abs())
+                .fold(0.0, f64::max)
+        };
+        let (e_lw, e_surf) = (err(&lw), err(&surf));
+        assert!(
+            e_surf < 2e-3 && e_lw > 3.0 * e_surf,
+            "interior error {e_surf:.2e} (Lax-Wendroff {e_lw:.2e})"
+        );
     }
 
     #[test]

@@ -1569,6 +1569,7 @@ impl TwoPhaseStepper {
             dt,
             ph.phi_max,
             self.num.phi_flux,
+            ph.phi_contact,
         );
         report.grain_outflow = outflow;
         report.packing_limited = limited;
