@@ -427,3 +427,56 @@ fn a_first_attempt_that_stands_is_not_listed_as_rejected() {
     assert!(rows[5][3].contains("first attempt stands"), "{text}");
     assert!(!rows[..5].iter().any(|r| r[3].contains("stands")), "{text}");
 }
+
+/// The run-out contrast of Rondon et al. (2011), "the loose column runs out about twice as far as
+/// the dense one", on the full runs at 75 x 24 (loose to 3 s, dense to 16 s): with the scenes'
+/// surface flux (Lax-Wendroff inside the packing, compressive at its surface) the loose column's
+/// trace runs out at least 1.4 times as far as the dense one's, and its grains' centre of mass
+/// moves at least three times as far from the initial L_i / 2 (measured: traces 1.99 and 1.01 L_i,
+/// X_g 7.55 and 3.78 cm; the dense column's trace moves by +-13 % with the output times the
+/// steps land on, 1.01 / 1.19 / 1.32 at every 1 / 0.05 / 0.5 s, its X_g by +-3 %, the loose
+/// column's by 0.2 % and 0.03 %). With the Lax-Wendroff flux everywhere the pile's surface
+/// smears into cells below phi_contact whose grains run as a frictionless suspension, and the
+/// two traces are within a fifth of each other (measured 2.80 and 2.58 L_i at every 0.05 s): the
+/// numerical surface, not the rheology, set them (validation/rondon/README.md finding 15).
+#[test]
+fn the_loose_column_runs_out_about_twice_as_far_as_the_dense_one() {
+    let runout = |scene: &str, t_end: f64, flux: &str| {
+        let s = common::run_two_phase_scene(
+            &repo(scene).display().to_string(),
+            &[
+                &format!("time.t_end={t_end}"),
+                "output.every=1",
+                "output.well_posedness=false",
+                &format!("numerics.phi_flux=\"{flux}\""),
+            ],
+        );
+        let c = s.collapse.expect("a collapse scene");
+        eprintln!(
+            "{scene} ({flux}): trace {:.3} L_i, X_g {:.2} cm, H_f/L_i {:.3}, {} steps, {:.1} CPU s",
+            c.runout_trace_end,
+            100.0 * c.x_g_end,
+            c.final_height_end,
+            s.steps,
+            s.cpu_time_s
+        );
+        (c.runout_trace_end, c.x_g_end)
+    };
+    let (rl, xl) = runout("validation/rondon/loose.toml", 3.0, "surface");
+    let (rd, xd) = runout("validation/rondon/dense.toml", 16.0, "surface");
+    assert!(
+        rl > 1.4 * rd,
+        "surface flux: loose trace {rl:.3} against dense {rd:.3} L_i"
+    );
+    let x0 = 0.5 * 0.06;
+    assert!(
+        xl - x0 > 3.0 * (xd - x0),
+        "surface flux: loose X_g {xl:.4} against dense {xd:.4} m (from {x0} m)"
+    );
+    let (rl, _) = runout("validation/rondon/loose.toml", 3.0, "lax_wendroff");
+    let (rd, _) = runout("validation/rondon/dense.toml", 16.0, "lax_wendroff");
+    assert!(
+        rl < 1.2 * rd,
+        "Lax-Wendroff: loose trace {rl:.3} against dense {rd:.3} L_i (the contrast it lost)"
+    );
+}
