@@ -832,38 +832,20 @@ mod tests {
     #[test]
     fn fct_converges_on_a_smooth_profile() {
         // uniform translation in periodic x of a smooth bump, one period
+        let f = |x: f64| 0.3 + 0.2 * (2.0 * std::f64::consts::PI * x).sin();
         let err = |n: usize| {
+            let phi = translate(n, f, PhiFlux::LaxWendroff, 0.0, 1.0);
             let g = Grid::uniform(1.0, 1.0, n, 2, true).unwrap();
-            let bc = Boundaries {
-                left: Wall::Periodic,
-                right: Wall::Periodic,
-                bottom: Wall::FreeSlip,
-                top: Wall::FreeSlip,
-            };
-            let u = FaceVelocity {
-                x: XFaceField::constant(&g, 1.0),
-                y: YFaceField::zeros(&g),
-            };
-            let f = |x: f64| 0.3 + 0.2 * (2.0 * std::f64::consts::PI * x).sin();
-            let mut phi = CellField::from_fn(&g, |x, _| f(x));
-            let steps = 2 * n;
-            let dt = 1.0 / steps as f64;
-            for _ in 0..steps {
-                phi = transport_fct(&g, &bc, &phi, &u, dt, 1.0, PhiFlux::LaxWendroff).0;
-            }
-            let e: f64 = (0..n)
-                .map(|i| (phi.at(i, 0) - f(g.x.c(i))).abs())
-                .sum::<f64>()
-                / n as f64;
-            e
+            (0..n).map(|i| (phi[i] - f(g.x.c(i))).abs()).sum::<f64>() / n as f64
         };
         let (e1, e2) = (err(64), err(128));
         let p = (e1 / e2).log2();
         assert!(p > 1.7, "L1 errors {e1:.3e} {e2:.3e}, order {p:.2}");
     }
 
-    /// Uniform translation in periodic x on an n x 2 grid: the FCT stepped `steps` times over
-    /// one period's `frac`, with the surface threshold `pile`.
+    /// Uniform translation at unit speed in periodic x on a unit n x 2 grid over the fraction
+    /// `frac` of a period, at Courant 0.4, with the surface threshold `pile` and phi_max = 0.6;
+    /// checks the bounds at every step and the mass at the end; returns the bottom row.
     fn translate(
         n: usize,
         phi0: impl Fn(f64) -> f64,
