@@ -431,11 +431,12 @@ fn a_first_attempt_that_stands_is_not_listed_as_rejected() {
 /// The run-out contrast of Rondon et al. (2011), "the loose column runs out about twice as far as
 /// the dense one", on the full runs at 75 x 24 (loose to 3 s, dense to 16 s): with the scenes'
 /// surface flux (Lax-Wendroff inside the packing, compressive at its surface) the loose column's
-/// trace runs out at least 1.4 times as far as the dense one's, and its grains' centre of mass
+/// trace runs out at least 1.3 times as far as the dense one's, and its grains' centre of mass
 /// moves at least three times as far from the initial L_i / 2 (measured: traces 1.99 and 1.01 L_i,
-/// X_g 7.55 and 3.78 cm; the dense column's trace moves by +-13 % with the output times the
-/// steps land on, 1.01 / 1.19 / 1.32 at every 1 / 0.05 / 0.5 s, its X_g by +-3 %, the loose
-/// column's by 0.2 % and 0.03 %). With the Lax-Wendroff flux everywhere the pile's surface
+/// X_g 7.55 and 3.78 cm). The dense column's creep is chaotic (finding 13): with the output
+/// times its steps land on, every 1 / 0.05 / 0.5 / 0.25 / 2 / 0.1 s, its trace is 1.01 / 1.19 /
+/// 1.32 / 1.08 / 0.98 / 1.10 and its X_g 3.78-3.99 cm, the loose column's within 0.2 % and
+/// 0.03 %: the bounds leave room for that spread (ratios 1.51-2.03 and 4.6-5.8). With the Lax-Wendroff flux everywhere the pile's surface
 /// smears into cells below phi_contact whose grains run as a frictionless suspension, and the
 /// two traces are within a fifth of each other (measured 2.80 and 2.58 L_i at every 0.05 s): the
 /// numerical surface, not the rheology, set them (validation/rondon/README.md finding 15).
@@ -465,7 +466,7 @@ fn the_loose_column_runs_out_about_twice_as_far_as_the_dense_one() {
     let (rl, xl) = runout("validation/rondon/loose.toml", 3.0, "surface");
     let (rd, xd) = runout("validation/rondon/dense.toml", 16.0, "surface");
     assert!(
-        rl > 1.4 * rd,
+        rl > 1.3 * rd,
         "surface flux: loose trace {rl:.3} against dense {rd:.3} L_i"
     );
     let x0 = 0.5 * 0.06;
