@@ -759,15 +759,18 @@ mod tests {
     use super::*;
     use crate::field::{XFaceField, YFaceField};
 
-    fn periodic_box(n: usize) -> (Grid, Boundaries) {
-        let g = Grid::uniform(1.0, 1.0, n, n, true).unwrap();
-        let bc = Boundaries {
+    /// Periodic in x, free-slip top and bottom.
+    fn periodic_x() -> Boundaries {
+        Boundaries {
             left: Wall::Periodic,
             right: Wall::Periodic,
             bottom: Wall::FreeSlip,
             top: Wall::FreeSlip,
-        };
-        (g, bc)
+        }
+    }
+
+    fn periodic_box(n: usize) -> (Grid, Boundaries) {
+        (Grid::uniform(1.0, 1.0, n, n, true).unwrap(), periodic_x())
     }
 
     /// Solid-body rotation about the box centre (discretely divergence free: from a stream function).
@@ -854,12 +857,7 @@ mod tests {
         frac: f64,
     ) -> Vec<f64> {
         let g = Grid::uniform(1.0, 1.0, n, 2, true).unwrap();
-        let bc = Boundaries {
-            left: Wall::Periodic,
-            right: Wall::Periodic,
-            bottom: Wall::FreeSlip,
-            top: Wall::FreeSlip,
-        };
+        let bc = periodic_x();
         let u = FaceVelocity {
             x: XFaceField::constant(&g, 1.0),
             y: YFaceField::zeros(&g),
@@ -955,12 +953,7 @@ mod tests {
         // u = sin(2 pi x) (periodic), v = 0: (u.grad)u = u du/dx
         let err = |n: usize| {
             let g = Grid::uniform(1.0, 1.0, n, 4, true).unwrap();
-            let bc = Boundaries {
-                left: Wall::Periodic,
-                right: Wall::Periodic,
-                bottom: Wall::FreeSlip,
-                top: Wall::FreeSlip,
-            };
+            let bc = periodic_x();
             let dofs = FaceDofs::new(&g, &bc);
             let tp = 2.0 * std::f64::consts::PI;
             let u = FaceVelocity {
