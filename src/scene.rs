@@ -341,6 +341,11 @@ pub struct OutputSpec {
     pub growth: f64,
     /// write VTK snapshots
     pub vtk: bool,
+    /// shorten the steps to land exactly on the output times (the default); with `false` a
+    /// snapshot is the state after the first step that reaches or passes each output time, and
+    /// the steps are those of a run without output: the results do not depend on the output
+    /// times (to the bit), the snapshots' times are the steps' own
+    pub land: bool,
     /// wall-clock seconds between checkpoints (also written at every snapshot)
     pub checkpoint_every_s: f64,
     /// two-phase runs: the Hadamard well-posedness of the grains' stress in every contact cell
@@ -356,6 +361,16 @@ impl OutputSpec {
     pub fn is_output_time(&self, t_end: f64, t: f64) -> bool {
         let eps = 1e-12 * t_end;
         t > 0.0 && (self.next_output_after(t_end, t - eps) - t).abs() <= eps
+    }
+
+    /// The time the next step may not pass: the next output time `next_out` when the steps land
+    /// on the output times ([`Self::land`]), else only `t_end`.
+    pub fn landing_target(&self, t_end: f64, next_out: f64) -> f64 {
+        if self.land {
+            next_out.min(t_end)
+        } else {
+            t_end
+        }
     }
 
     /// The first output time after `t` (strictly), for a run to `t_end`: the times are
@@ -384,6 +399,7 @@ impl Default for OutputSpec {
             every: None,
             growth: 1.0,
             vtk: true,
+            land: true,
             checkpoint_every_s: 300.0,
             well_posedness: true,
             vtk_options: Default::default(),

@@ -826,7 +826,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     };
     runner.next_out = next_out;
     // the last step landed on an output time (a restart from the checkpoint written there, too)
-    let mut landed = restarting && output.is_output_time(time.t_end, state.t);
+    let mut landed = restarting && output.land && output.is_output_time(time.t_end, state.t);
     let dt_init = time.dt_init.unwrap_or(
         0.05 * scene.spec.numerics.cfl * grid.min_spacing() / runner.stepper.model.velocity_scale(),
     );
@@ -850,7 +850,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             runner
                 .stepper
                 .propose_dt_from(&state, dt_prev, time.dt_max, dt_init),
-            next_out.min(time.t_end),
+            output.landing_target(time.t_end, next_out),
             eps,
         );
         let u_old = state.u.clone();
@@ -870,12 +870,15 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             }
         };
         runner.record(&state, &rep)?;
-        landed = state.t >= next_out - eps;
-        if landed {
+        let at_output = state.t >= next_out - eps;
+        // the steps grow back from a landing step (not from one that only passed the time)
+        landed = at_output && output.land;
+        if at_output {
             runner.write_snapshot(&state)?;
             runner.checkpoint(&state, &ckpt_path)?;
             last_ckpt = Instant::now();
-            next_out = output.next_output_after(time.t_end, next_out);
+            // past every output time the step reached (more than one when it does not land)
+            next_out = output.next_output_after(time.t_end, next_out.max(state.t));
             runner.next_out = next_out;
         } else if last_ckpt.elapsed().as_secs_f64() > scene.spec.output.checkpoint_every_s {
             runner.checkpoint(&state, &ckpt_path)?;

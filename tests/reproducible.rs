@@ -62,3 +62,64 @@ fn a_dry_run_is_bit_reproducible() {
         &["mesh.refine=1", "time.t_end=0.5", "output.vtk=false"],
     );
 }
+
+/// The diagnostics rows (one a step) of `scene` run with the output spacing `every`.
+fn rows_with_outputs(scene: &str, overrides: &[&str], every: &str, land: bool) -> Vec<String> {
+    let mut ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    ov.push(format!("output.every={every}"));
+    ov.push(format!("output.land={land}"));
+    let (_, s, d) = load_and_run(scene, ov);
+    assert!(s.completed, "{scene}: {}", s.stop_reason);
+    let rows = csv_without_wall(&d.path().join("diagnostics.csv"));
+    assert!(rows.len() > 10, "{scene}: only {} rows", rows.len());
+    rows
+}
+
+/// With `output.land = false` the steps do not depend on the output times: two runs with
+/// snapshots every 0.01 s and every 0.05 s write the same diagnostics.csv to the last digit. With
+/// the default landing they do not (the steps are cut to the output times), which shows that
+/// the comparison can fail.
+fn independent_of_output_times(scene: &str, overrides: &[&str]) {
+    let fine = rows_with_outputs(scene, overrides, "0.01", false);
+    let coarse = rows_with_outputs(scene, overrides, "0.05", false);
+    if let Some(k) = (0..fine.len().min(coarse.len())).find(|&k| fine[k] != coarse[k]) {
+        panic!(
+            "{scene}: without landing the runs differ from row {k}:\n{}\n{}",
+            fine[k], coarse[k]
+        );
+    }
+    assert_eq!(fine.len(), coarse.len(), "{scene}: rows");
+    let fine_l = rows_with_outputs(scene, overrides, "0.01", true);
+    let coarse_l = rows_with_outputs(scene, overrides, "0.05", true);
+    assert!(
+        fine_l != coarse_l,
+        "{scene}: with landing the two spacings gave the same steps"
+    );
+    eprintln!(
+        "{scene}: {} steps without landing whatever the output times; with landing {} and {}",
+        fine.len(),
+        fine_l.len(),
+        coarse_l.len()
+    );
+}
+
+#[test]
+fn a_two_phase_run_without_landing_does_not_depend_on_its_output_times() {
+    independent_of_output_times(
+        "validation/collapse003/collapse003.toml",
+        &[
+            "time.t_end=0.2",
+            "mesh.x.cells=48",
+            "mesh.y.cells=13",
+            "output.vtk=false",
+        ],
+    );
+}
+
+#[test]
+fn a_dry_run_without_landing_does_not_depend_on_its_output_times() {
+    independent_of_output_times(
+        "validation/dry_collapse/collapse_a0.5.toml",
+        &["mesh.refine=1", "time.t_end=0.3", "output.vtk=false"],
+    );
+}

@@ -429,7 +429,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         output.next_output_after(time.t_end, s.t * (1.0 + 1e-12))
     };
     // the last step landed on an output time (a restart from the checkpoint written there, too)
-    let mut landed = restarting && output.is_output_time(time.t_end, s.t);
+    let mut landed = restarting && output.land && output.is_output_time(time.t_end, s.t);
     let dt_init = time
         .dt_init
         .unwrap_or(1e-3 * st.model.phys.relaxation_time().max(1e-6));
@@ -490,7 +490,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         let dt = crate::timestepper::land_on(
             s.t,
             st.propose_dt_from(&s, dt_prev, time.dt_max, dt_init),
-            next_out.min(time.t_end),
+            output.landing_target(time.t_end, next_out),
             1e-12 * time.t_end,
         );
         let advanced = st.advance(&mut s, dt);
@@ -628,8 +628,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             ]);
         }
         probe_csv.row(&row)?;
-        landed = s.t >= next_out * (1.0 - 1e-12);
-        if landed {
+        let at_output = s.t >= next_out * (1.0 - 1e-12);
+        // the steps grow back from a landing step (not from one that only passed the time)
+        landed = at_output && output.land;
+        if at_output {
             write_snapshot(&mut st, &s)?;
             next_out = output.next_output_after(time.t_end, s.t * (1.0 + 1e-12));
             save(
