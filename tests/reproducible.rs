@@ -24,20 +24,19 @@ fn same_twice(scene: &str, overrides: &[&str]) {
         csv_without_wall(&d2.path().join("diagnostics.csv")),
     );
     assert!(a.len() > 10, "{scene}: only {} rows", a.len());
+    assert_same_rows(&a, &b, scene);
+    eprintln!("{scene}: two runs of {} steps, identical", s1.steps);
+}
+
+/// The two runs' diagnostics.csv rows are the same, to the last digit.
+fn assert_same_rows(a: &[String], b: &[String], what: &str) {
     if let Some(k) = (0..a.len().min(b.len())).find(|&k| a[k] != b[k]) {
         panic!(
-            "{scene}: the runs differ from row {k} of diagnostics.csv ({} and {} steps):\n{}\n{}",
-            s1.steps, s2.steps, a[k], b[k]
+            "{what}: the runs differ from row {k} of diagnostics.csv:\n{}\n{}",
+            a[k], b[k]
         );
     }
-    assert_eq!(
-        a.len(),
-        b.len(),
-        "{scene}: {} and {} rows",
-        a.len(),
-        b.len()
-    );
-    eprintln!("{scene}: two runs of {} steps, identical", s1.steps);
+    assert_eq!(a.len(), b.len(), "{what}: {} and {} rows", a.len(), b.len());
 }
 
 #[test]
@@ -82,13 +81,7 @@ fn rows_with_outputs(scene: &str, overrides: &[&str], every: &str, land: bool) -
 fn independent_of_output_times(scene: &str, overrides: &[&str]) {
     let fine = rows_with_outputs(scene, overrides, "0.01", false);
     let coarse = rows_with_outputs(scene, overrides, "0.05", false);
-    if let Some(k) = (0..fine.len().min(coarse.len())).find(|&k| fine[k] != coarse[k]) {
-        panic!(
-            "{scene}: without landing the runs differ from row {k}:\n{}\n{}",
-            fine[k], coarse[k]
-        );
-    }
-    assert_eq!(fine.len(), coarse.len(), "{scene}: rows");
+    assert_same_rows(&fine, &coarse, &format!("{scene} without landing"));
     let fine_l = rows_with_outputs(scene, overrides, "0.01", true);
     let coarse_l = rows_with_outputs(scene, overrides, "0.05", true);
     assert!(
