@@ -351,12 +351,13 @@ pub fn transport_fct_counted(
         let c = (f.u * dt / f.dc).abs().min(1.0);
         low_flux[k] = q * up;
         if f.low.is_some() && f.high.is_some() {
-            anti[k] = match flux {
-                PhiFlux::LaxWendroff => q * 0.5 * (1.0 - c) * (dn - up),
-                PhiFlux::Compressive => q * (dn - up),
-                PhiFlux::Surface if pl.min(pr) >= phi_pile => q * 0.5 * (1.0 - c) * (dn - up),
-                PhiFlux::Surface => q * (dn - up),
+            let lax_wendroff = match flux {
+                PhiFlux::LaxWendroff => true,
+                PhiFlux::Compressive => false,
+                PhiFlux::Surface => pl.min(pr) >= phi_pile,
             };
+            let weight = if lax_wendroff { 0.5 * (1.0 - c) } else { 1.0 };
+            anti[k] = q * weight * (dn - up);
         }
     }
     let limited = limit_packing(&faces, &mut low_flux, phi, &vol, phi_max);

@@ -432,11 +432,12 @@ fn a_first_attempt_that_stands_is_not_listed_as_rejected() {
 /// the dense one", on the full runs at 75 x 24 (loose to 3 s, dense to 16 s): with the scenes'
 /// surface flux (Lax-Wendroff inside the packing, compressive at its surface) the loose column's
 /// trace runs out at least 1.3 times as far as the dense one's, and its grains' centre of mass
-/// moves at least three times as far from the initial L_i / 2 (measured: traces 1.99 and 1.01 L_i,
-/// X_g 7.55 and 3.78 cm). The dense column's creep is chaotic (finding 13): with the output
-/// times its steps land on, every 1 / 0.05 / 0.5 / 0.25 / 2 / 0.1 s, its trace is 1.01 / 1.19 /
-/// 1.32 / 1.08 / 0.98 / 1.10 and its X_g 3.78-3.99 cm, the loose column's within 0.2 % and
-/// 0.03 %: the bounds leave room for that spread (ratios 1.51-2.03 and 4.6-5.8). With the Lax-Wendroff flux everywhere the pile's surface
+/// moves at least three times as far from the initial L_i / 2. The runs do not land on their
+/// output times (`output.land = false`), so their steps do not depend on them. The dense
+/// column's creep is chaotic (finding 13): when its steps land on the output times, every 1 /
+/// 0.05 / 0.5 / 0.25 / 2 / 0.1 s, its trace is 1.01 / 1.19 / 1.32 / 1.08 / 0.98 / 1.10 and its X_g
+/// 3.78-3.99 cm (1.154 and 3.86 cm without landing); the bounds leave room for that spread
+/// (ratios 1.51-2.03 and 4.6-5.8), which another machine's round-off could also produce. With the Lax-Wendroff flux everywhere the pile's surface
 /// smears into cells below phi_contact whose grains run as a frictionless suspension, and the
 /// two traces are within a fifth of each other (measured 2.80 and 2.58 L_i at every 0.05 s): the
 /// numerical surface, not the rheology, set them (validation/rondon/README.md finding 15).
@@ -448,6 +449,7 @@ fn the_loose_column_runs_out_about_twice_as_far_as_the_dense_one() {
             &[
                 &format!("time.t_end={t_end}"),
                 "output.every=1",
+                "output.land=false",
                 "output.well_posedness=false",
                 &format!("numerics.phi_flux=\"{flux}\""),
             ],
