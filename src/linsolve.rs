@@ -498,13 +498,19 @@ pub struct SolverParams {
 /// part of `A_22` against its diagonal. With `g` the largest row sum of `|A_22 - D|` scaled
 /// symmetrically by `D`, the condition number is about `(1 + g) / (1 - g)` (measured on the
 /// Rondon column at 300 x 96: `g` = 0.23, 8-11 iterations for a residual reduction of 1e-10, a
-/// rate of 0.1 per iteration, where that bound predicts 0.12).
+/// rate of 0.1 per iteration, where that bound predicts 0.12). The bound is a Gershgorin bound
+/// and says nothing once `g >= 1`, where the fluid's viscous rows outweigh their diagonals
+/// somewhere: the elimination may still converge fast (the loose 003 column at 192 x 52, most
+/// of its steps with `g >= 1`: 19 iterations a solve) or slowly (the dense one at St = 6e-3, a
+/// clear fluid of 1.3 Pa s above the column: 138), so `auto` also weighs the iterations it
+/// measured.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Elimination {
     /// at every factorisation, whichever costs fewer counted operations for a fresh factor's
-    /// solve: the whole factor and one iteration, or the eliminated factor and the iterations
-    /// the bound on `g` predicts (the whole factor where `g >= 1`)
+    /// solve: the whole factor and one iteration, or the eliminated factor and its iterations,
+    /// the fewer of the bound on `g` and those its last fresh factor took (measured); with
+    /// `precond = "auto"`, the whole factor only within `factor_limit_mb`
     #[default]
     Auto,
     /// always the whole operator
@@ -1390,6 +1396,9 @@ pub struct SpdSolver {
     /// diagonal ([`Elimination`]), and what its factorisations keep
     split: Option<usize>,
     split_cache: SplitCache,
+    /// the CG iterations of the last solve to `rel_tol` that began with a fresh eliminated
+    /// factor: what the elimination costs, measured, against the bound of its `g`
+    elim_iters: Option<u32>,
     /// the unknowns that may be left out of a factor where their rows are decoupled
     /// ([`SpdSolver::set_reducible`]), and the cores made so far (one per size of matrix
     /// factorised: the whole operator, a split operator's Schur complement)
@@ -1495,6 +1504,7 @@ impl SpdSolver {
             auto_choice: None,
             split: None,
             split_cache: SplitCache::default(),
+            elim_iters: None,
             reducible: None,
             cores: Vec::new(),
             resumed_cores: Vec::new(),
@@ -1695,20 +1705,29 @@ impl SpdSolver {
             };
             let w_whole = whole_work + iteration_work(a, whole_len);
             let it_s = iteration_work(a, s_nnz) + 4.0 * split as f64;
-            let take = match (
-                self.params.elimination,
+            // with `auto` on the factor, the whole one only within its limit: `auto` chose the
+            // factor on the size of this one (also where `g >= 1` bounds no iterations: the
+            // whole factor of the 003 collapse at 384 x 104 is 201 MB against the core's 15,
+            // and its steps cost 2.3x the eliminated ones)
+            let over_limit = self.params.precond == Precond::Auto
+                && whole_len as f64 * 8.0 / 1e6 > self.params.factor_limit_mb;
+            // the iterations: the bound of `g` (an upper bound, none where `g >= 1`) or those the
+            // elimination took at its last fresh factor, whichever is fewer. The bound alone
+            // kept the whole factor where the elimination converges fast: on the loose 003
+            // column at 192 x 52 (St = 0.06) 1.5x the CPU and 1.7x the memory
+            let measured = self.elim_iters.map(|m| m as f64);
+            let iterations = match (
                 eliminated_iterations(g, 0.5 * self.params.rel_tol),
+                measured,
             ) {
+                (Some(b), Some(m)) => Some(b.min(m)),
+                (b, m) => b.or(m),
+            };
+            let take = match (self.params.elimination, iterations) {
                 (Elimination::Off, _) => false,
                 (Elimination::On, _) => true,
-                // (with `auto` on the factor, the whole one only within its limit: `auto` chose
-                // the factor on the size of this one)
-                (Elimination::Auto, Some(k)) => {
-                    s_work + k * it_s < w_whole
-                        || (self.params.precond == Precond::Auto
-                            && whole_len as f64 * 8.0 / 1e6 > self.params.factor_limit_mb)
-                }
-                (Elimination::Auto, None) => false,
+                (Elimination::Auto, Some(k)) => s_work + k * it_s < w_whole || over_limit,
+                (Elimination::Auto, None) => over_limit,
             };
             if take {
                 // (an analysis of the whole operator made for its cost is not kept)
@@ -2019,6 +2038,17 @@ impl SpdSolver {
         }
     }
 
+    /// The iterations of the last fresh eliminated solve ([`Elimination`]), for a checkpoint.
+    pub fn elim_iters(&self) -> Option<u32> {
+        self.elim_iters
+    }
+
+    /// Go on with the iterations an earlier segment of the run measured (a restart), so that
+    /// the choice of the elimination is the one the uninterrupted run makes.
+    pub fn resume_elim_iters(&mut self, iters: Option<u32>) {
+        self.elim_iters = iters;
+    }
+
     /// Ask for a fresh preconditioner at the next solve (e.g. after dt changed a lot).
     pub fn invalidate(&mut self) {
         self.stale = true;
@@ -2038,25 +2068,25 @@ impl SpdSolver {
     fn choose_auto(&mut self, a: &SpdMatrix, eliminated: bool) -> Result<()> {
         // (a core analysed here to size the factor counts as a rebuild only if it is used)
         let rebuilds = self.stats.core_rebuilds;
-        let core_len = match (self.reducible.is_some(), eliminated) {
-            (false, _) => None,
-            (true, false) => self
+        // (with the elimination, its factor decides: the split path makes the whole one only
+        // within the limit, also where the fluid's coupling is strong, g >= 1)
+        let split = self.split.filter(|_| eliminated);
+        let coupling = split.map(|k| (k, split_coupling(a, k)));
+        let core_len = match (self.reducible.is_some(), coupling) {
+            // (an operator not split as declared is factorised whole)
+            (false, None) | (_, Some((_, None))) => None,
+            (true, None) => self
                 .core_of(Leading::whole(a))?
                 .map(|c| c.symbolic.len_val()),
-            (true, true) => {
-                let split = self.split.expect("eliminated: split");
-                let tol = 0.5 * self.params.rel_tol;
-                let on = self.params.elimination == Elimination::On;
-                match split_coupling(a, split) {
-                    // (where the fluid's coupling is too strong to eliminate, g >= 1, only the
-                    // whole factor serves: it decides)
-                    Some((c, d, g)) if on || eliminated_iterations(g, tol).is_some() => {
-                        let shift = schur_shift(&c, &d);
-                        self.core_of(Leading::schur(a, &shift))?
-                            .map(|c| c.symbolic.len_val())
-                    }
-                    _ => None,
-                }
+            (true, Some((_, Some((c, d, _))))) => {
+                let shift = schur_shift(&c, &d);
+                self.core_of(Leading::schur(a, &shift))?
+                    .map(|c| c.symbolic.len_val())
+            }
+            // (no core: the Schur complement has the first half's pattern)
+            (false, Some((k, Some(_)))) => {
+                let (m, _) = principal_block(a, 0, k);
+                Some(self.symbolic_factor(&m, None)?.len_val())
             }
         };
         let (len, sym) = match core_len {
@@ -2529,6 +2559,16 @@ impl SpdSolver {
         }
         info.solve_seconds += t0.elapsed().as_secs_f64() - refactor_in_loop;
         info.multigrid = self.precond() == Precond::Amg;
+        // what a fresh eliminated factor took, for the next choice of the elimination
+        let eliminated = matches!(&self.precond, PrecondState::Chol(f) if f.elim.is_some());
+        if eliminated
+            && info.factorised
+            && refactor_in_loop == 0.0
+            && before_switch == 0
+            && tol >= self.params.rel_tol
+        {
+            self.elim_iters = Some(info.iterations as u32);
+        }
         // the work of this solve's iterations (with the preconditioner that converged)
         let solve_w = (info.iterations - before_switch) as f64 * self.iter_w;
         if self.precond().reusable() {
@@ -3021,6 +3061,119 @@ mod tests {
         assert!(split_coupling(&coupled, coupled.n() / 2).is_none());
         let (_, k, _) = solve(&coupled, Elimination::On);
         assert_eq!(k, 0);
+    }
+
+    /// [`split_operator`] with the second half's viscous part `nu L^2` (a squared Poisson
+    /// operator: SPD but not diagonally dominant, as the fluid's deviatoric stress is not), so
+    /// that its `g` reaches 1 at a modest `nu` and the bound predicts nothing.
+    fn split_operator_squared(m: usize, nu: f64) -> SpdMatrix {
+        let a = split_operator(m, 0.0, false);
+        let l = poisson(m, 1.0);
+        let n = l.n();
+        // L^2 column by column (dense products of a small operator)
+        let mut pairs = Vec::new();
+        let mut vals = Vec::new();
+        for c in 0..a.n() {
+            for k in a.col_range(c) {
+                pairs.push((a.row_idx[k] as usize, c));
+                vals.push(a.values[k]);
+            }
+        }
+        let (mut e, mut lc, mut l2c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for c in 0..n {
+            e[c] = 1.0;
+            l.apply(&e, &mut lc);
+            l.apply(&lc, &mut l2c);
+            e[c] = 0.0;
+            for (r, &v) in l2c.iter().enumerate().filter(|(_, v)| **v != 0.0) {
+                pairs.push((n + r, n + c));
+                vals.push(nu * v);
+            }
+        }
+        let (mut b, slots) = SpdMatrix::from_pairs(2 * n, &pairs);
+        for (s, v) in slots.iter().zip(vals) {
+            b.values_mut()[*s] += v;
+        }
+        b
+    }
+
+    /// `auto`'s elimination keeps to `factor_limit_mb` where `g >= 1` gives no bound (the whole
+    /// momentum factor of the 003 collapse at 384 x 104 was 201 MB, beyond the limit of 64), and
+    /// keeps eliminating where the elimination it measured converged in few iterations though
+    /// `g` has reached 1 (the loose 003 column at 192 x 52: 1.5x the CPU with the whole factor).
+    #[test]
+    fn the_elimination_keeps_to_its_limit_and_to_the_iterations_it_measured() {
+        let m = 40;
+        let rhs = |a: &SpdMatrix| {
+            let xs: Vec<f64> = (0..a.n()).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
+            let mut b = vec![0.0; a.n()];
+            a.apply(&xs, &mut b);
+            b
+        };
+        let run = |s: &mut SpdSolver, a: &SpdMatrix| {
+            let mut x = vec![0.0; a.n()];
+            let info = s.solve(a, &rhs(a), &mut x).unwrap();
+            assert!(info.rel_residual <= 1e-10, "{info:?}");
+            info
+        };
+        let weak = split_operator_squared(m, 0.002);
+        let strong = split_operator_squared(m, 0.05);
+        let g = |a: &SpdMatrix| split_coupling(a, a.n() / 2).expect("split").2;
+        assert!(g(&weak) < 0.5, "{}", g(&weak));
+        assert!(g(&strong) >= 1.0, "{}", g(&strong));
+        let params = |precond, limit| SolverParams {
+            rel_tol: 1e-10,
+            precond,
+            factor_limit_mb: limit,
+            ..Default::default()
+        };
+        // the factors' sizes, whole and eliminated
+        let size = |e| {
+            let mut s = SpdSolver::new(
+                "split",
+                SolverParams {
+                    elimination: e,
+                    ..params(Precond::Cholesky, 64.0)
+                },
+            );
+            s.set_split(strong.n() / 2);
+            let info = run(&mut s, &strong);
+            (s.stats.factor_mb_max, info.iterations)
+        };
+        let ((whole_mb, _), (elim_mb, elim_iters)) =
+            (size(Elimination::Off), size(Elimination::On));
+        eprintln!(
+            "whole factor {whole_mb:.3} MB, eliminated {elim_mb:.3} MB ({elim_iters} iterations)"
+        );
+        assert!(elim_mb < 0.5 * whole_mb);
+        // the limit: with no bound and nothing measured, the whole factor within it and the
+        // elimination beyond it
+        for (limit, eliminated) in [(10.0 * whole_mb, 0), ((elim_mb * whole_mb).sqrt(), 1)] {
+            let mut s = SpdSolver::new("split", params(Precond::Auto, limit));
+            s.set_split(strong.n() / 2);
+            run(&mut s, &strong);
+            assert_eq!(
+                s.stats.eliminated_factorisations, eliminated,
+                "limit {limit} MB"
+            );
+            assert!(s.stats.factor_mb_max <= limit);
+        }
+        // measured: eliminated on the weak operator (the bound), then still on the strong one
+        // (the iterations it took), and its iterations are measured again there
+        let mut s = SpdSolver::new("split", params(Precond::Direct, 64.0));
+        s.set_split(strong.n() / 2);
+        let first = run(&mut s, &weak);
+        assert_eq!(s.stats.eliminated_factorisations, 1);
+        assert_eq!(s.elim_iters(), Some(first.iterations as u32));
+        let second = run(&mut s, &strong);
+        assert_eq!(s.stats.eliminated_factorisations, 2, "{second:?}");
+        assert_eq!(s.elim_iters(), Some(second.iterations as u32));
+        assert_eq!(second.iterations, elim_iters);
+        // and without the measurement (a fresh solver), the whole factor
+        let mut s = SpdSolver::new("split", params(Precond::Direct, 64.0));
+        s.set_split(strong.n() / 2);
+        run(&mut s, &strong);
+        assert_eq!(s.stats.eliminated_factorisations, 0);
     }
 
     /// `a` with the off-diagonal values of its first `n1` unknowns zeroed wherever one of the

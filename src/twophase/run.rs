@@ -155,6 +155,10 @@ struct Carry {
     /// factorises the same unknowns in the same order
     #[serde(default)]
     cores: [Vec<crate::linsolve::CoreState>; 2],
+    /// the momentum's measured elimination ([`crate::linsolve::SpdSolver::elim_iters`]): a
+    /// restart chooses the elimination as the uninterrupted run would
+    #[serde(default)]
+    elim_iters: Option<u32>,
 }
 
 /// Run a scene with `[two_phase]`; with `opts.restart`, continue the run in `opts.out_dir` from
@@ -217,6 +221,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     st.p_solver.resume_auto_choice(before.auto_choice[1]);
     st.mom_solver.resume_cores(before.cores[0].clone());
     st.p_solver.resume_cores(before.cores[1].clone());
+    st.mom_solver.resume_elim_iters(before.elim_iters);
     let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
     atomic_write(
         &out.join("scene.resolved.toml"),
@@ -462,6 +467,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             wall_scale: st.walls_s.saved_scale(),
             auto_choice: [st.mom_solver.auto_choice(), st.p_solver.auto_choice()],
             cores: [st.mom_solver.core_states(), st.p_solver.core_states()],
+            elim_iters: st.mom_solver.elim_iters(),
         };
         let c = serde_json::to_value(c).unwrap_or(serde_json::Value::Null);
         s.write_checkpoint(&grid, &ckpt_path, c)
