@@ -1707,14 +1707,14 @@ impl SpdSolver {
             let it_s = iteration_work(a, s_nnz) + 4.0 * split as f64;
             // with `auto` on the factor, the whole one only within its limit: `auto` chose the
             // factor on the size of this one (also where `g >= 1` bounds no iterations: the
-            // whole factor of the 003 collapse at 384 x 104 is 201 MB against the core's 15,
-            // and its steps cost 2.3x the eliminated ones)
+            // whole factor of the dense 003 collapse at 384 x 104 is 201 MB against the
+            // eliminated core's 8.8, a peak of 385 MB against 184)
             let over_limit = self.params.precond == Precond::Auto
                 && whole_len as f64 * 8.0 / 1e6 > self.params.factor_limit_mb;
             // the iterations: the bound of `g` (an upper bound, none where `g >= 1`) or those the
             // elimination took at its last fresh factor, whichever is fewer. The bound alone
             // kept the whole factor where the elimination converges fast: on the loose 003
-            // column at 192 x 52 (St = 0.06) 1.5x the CPU and 1.7x the memory
+            // column at 192 x 52 (St = 0.06) 1.8x the CPU and 1.7x the memory
             let measured = self.elim_iters.map(|m| m as f64);
             let iterations = match (
                 eliminated_iterations(g, 0.5 * self.params.rel_tol),
@@ -3100,7 +3100,7 @@ mod tests {
     /// `auto`'s elimination keeps to `factor_limit_mb` where `g >= 1` gives no bound (the whole
     /// momentum factor of the 003 collapse at 384 x 104 was 201 MB, beyond the limit of 64), and
     /// keeps eliminating where the elimination it measured converged in few iterations though
-    /// `g` has reached 1 (the loose 003 column at 192 x 52: 1.5x the CPU with the whole factor).
+    /// `g` has reached 1 (the loose 003 column at 192 x 52: 1.8x the CPU with the whole factor).
     #[test]
     fn the_elimination_keeps_to_its_limit_and_to_the_iterations_it_measured() {
         let m = 40;
