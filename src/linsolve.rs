@@ -2083,10 +2083,14 @@ impl SpdSolver {
                 self.core_of(Leading::schur(a, &shift))?
                     .map(|c| c.symbolic.len_val())
             }
-            // (no core: the Schur complement has the first half's pattern)
+            // (no core: the Schur complement has the first half's pattern; its analysis is
+            // kept for the split path's first factorisation)
             (false, Some((k, Some(_)))) => {
                 let (m, _) = principal_block(a, 0, k);
-                Some(self.symbolic_factor(&m, None)?.len_val())
+                let sym = std::sync::Arc::new(self.symbolic_factor(&m, None)?);
+                let len = sym.len_val();
+                self.split_cache.schur = Some(sym);
+                Some(len)
             }
         };
         let (len, sym) = match core_len {
@@ -2103,6 +2107,7 @@ impl SpdSolver {
         } else {
             self.auto_choice = Some(Precond::Amg);
             self.cores.clear();
+            self.split_cache.schur = None;
             self.stats.core_rebuilds = rebuilds;
         }
         Ok(())
