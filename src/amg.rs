@@ -78,13 +78,19 @@ impl AmgParams {
     }
 }
 
-/// A borrowed square matrix in compressed rows (the operator of
-/// [`crate::linsolve::SpdMatrix`], symmetric, so its compressed columns are its rows).
+/// A borrowed symmetric matrix read as rows: the operator of [`crate::linsolve::SpdMatrix`],
+/// its upper triangle in compressed columns (`ptr`, `idx`, `val`: column `i` is row `i`'s
+/// entries in the columns `j <= i`), and a transposed index of it
+/// ([`crate::linsolve::UpperRows`]: `tptr`, `tcol`, `tslot`, row `i`'s entries in the columns
+/// `j > i` and their slots in `val`), so that each row is read in ascending columns.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct CsrView<'a> {
     pub(crate) ptr: &'a [u32],
     pub(crate) idx: &'a [u32],
     pub(crate) val: &'a [f64],
+    pub(crate) tptr: &'a [u32],
+    pub(crate) tcol: &'a [u32],
+    pub(crate) tslot: &'a [u32],
 }
 
 impl CsrView<'_> {
@@ -92,11 +98,16 @@ impl CsrView<'_> {
     fn range(&self, i: usize) -> std::ops::Range<usize> {
         self.ptr[i] as usize..self.ptr[i + 1] as usize
     }
+    #[inline]
+    fn trange(&self, i: usize) -> std::ops::Range<usize> {
+        self.tptr[i] as usize..self.tptr[i + 1] as usize
+    }
 }
 
 /// The row access that the set-up, the smoother and the residual need, on owned matrices (the
-/// coarse levels) and borrowed ones (the finest level: the operator's own storage, read as rows
-/// of its transpose, which is itself, so that the set-up copies nothing of it).
+/// coarse levels) and borrowed ones (the finest level: the operator's own storage, its upper
+/// triangle read as rows through a transposed index, so that the set-up copies none of its
+/// values).
 pub(crate) trait Rows {
     fn n(&self) -> usize;
     /// stored entries
@@ -118,6 +129,23 @@ pub(crate) trait Rows {
                 d
             })
             .collect()
+    }
+    /// One Gauss-Seidel sweep on `A x = b`, forward or backward, `x_i += (b - A x)_i d_i`
+    /// with the current `x`.
+    fn gauss_seidel(&self, inv_diag: &[f64], b: &[f64], x: &mut [f64], forward: bool) {
+        let mut step = |i: usize| {
+            let s = b[i] - self.dot_row(i, x);
+            x[i] += s * inv_diag[i];
+        };
+        if forward {
+            (0..self.n()).for_each(&mut step);
+        } else {
+            (0..self.n()).rev().for_each(&mut step);
+        }
+    }
+    /// `b - A x`.
+    fn residual(&self, b: &[f64], x: &[f64]) -> Vec<f64> {
+        (0..self.n()).map(|i| b[i] - self.dot_row(i, x)).collect()
     }
     /// An owned copy (a hierarchy whose coarsening stops at the finest level keeps it).
     fn to_csr(&self) -> Csr {
@@ -166,31 +194,35 @@ impl<T: Copy + Default + Into<f64>> Rows for Csr<T> {
 }
 
 impl CsrView<'_> {
-    /// `y = A x` with the arrays read as compressed *columns*, the operator's own storage: an
-    /// assembled operator is symmetric only to round-off (`w ca cb` and `w cb ca` round
-    /// differently), and at a viscosity contrast of 1e6 the products by its rows and by its
-    /// columns differ by 1e-8 of the right-hand side, so that a CG on the rows stalls at that
-    /// true residual. The smoother may use the rows (a preconditioner needs no exactness).
+    /// `y = A x` from the stored upper triangle, as the operator's own product computes it
+    /// (`SpdMatrix::apply`), so that this CG's true residual is the caller's. (Before the upper
+    /// triangle the operator was symmetric only to round-off, and a CG on its rows stalled at
+    /// the difference, 1e-8 of the right-hand side at a viscosity contrast of 1e6.)
     fn apply_columns(&self, x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
         for (c, &xc) in x.iter().enumerate() {
-            if xc == 0.0 {
-                continue;
-            }
             let r = self.range(c);
+            let mut s = 0.0;
             for (&i, &a) in self.idx[r.clone()].iter().zip(&self.val[r]) {
-                y[i as usize] += a * xc;
+                let i = i as usize;
+                if i == c {
+                    s += a * xc;
+                } else {
+                    s += a * x[i];
+                    y[i] += a * xc;
+                }
             }
+            y[c] += s;
         }
     }
 
-    /// The diagonal entry of row `i` (0 if not stored).
+    /// The diagonal entry of row `i` (0 if not stored): its column's last.
     fn diag(&self, i: usize) -> f64 {
         let r = self.range(i);
-        self.idx[r.clone()]
-            .iter()
-            .position(|&j| j as usize == i)
-            .map_or(0.0, |k| self.val[r.start + k])
+        match r.end.checked_sub(1) {
+            Some(k) if k >= r.start && self.idx[k] as usize == i => self.val[k],
+            _ => 0.0,
+        }
     }
 }
 
@@ -198,17 +230,71 @@ impl Rows for CsrView<'_> {
     fn n(&self) -> usize {
         self.ptr.len() - 1
     }
+    /// (both triangles: the rows' entries)
     fn nnz(&self) -> usize {
-        self.val.len()
+        self.val.len() + self.tcol.len()
     }
     #[inline]
     fn dot_row(&self, i: usize, x: &[f64]) -> f64 {
         let r = self.range(i);
-        self.idx[r.clone()]
+        let lower: f64 = self.idx[r.clone()]
             .iter()
             .zip(&self.val[r])
             .map(|(&j, &a)| a * x[j as usize])
-            .sum()
+            .sum();
+        let t = self.trange(i);
+        lower
+            + self.tcol[t.clone()]
+                .iter()
+                .zip(&self.tslot[t])
+                .map(|(&j, &k)| self.val[k as usize] * x[j as usize])
+                .sum::<f64>()
+    }
+    /// The sweep on the stored columns, each read once or twice and none through the
+    /// transposed index (the multigrid's finest level spends its cycles here: through the
+    /// rows, which read half their entries through the index, the dry collapse at 94,080 cells
+    /// took about 1.13x the CPU of the full storage). Row `i` is column `i`'s entries (`k <= i`)
+    /// and the later columns' entries in row `i`: forward, those are the old values, summed
+    /// first by one pass over the columns (`u = U x`); backward, the new ones, scattered from
+    /// each column once its unknown is updated.
+    fn gauss_seidel(&self, inv_diag: &[f64], b: &[f64], x: &mut [f64], forward: bool) {
+        let n = self.n();
+        let mut u = vec![0.0; n];
+        let column = |c: usize| {
+            let r = self.range(c);
+            self.idx[r.clone()].iter().zip(&self.val[r])
+        };
+        if forward {
+            for c in 0..n {
+                let xc = x[c];
+                for (&k, &a) in column(c) {
+                    if k as usize != c {
+                        u[k as usize] += a * xc;
+                    }
+                }
+            }
+            for i in 0..n {
+                let g: f64 = column(i).map(|(&k, &a)| a * x[k as usize]).sum();
+                x[i] += (b[i] - g - u[i]) * inv_diag[i];
+            }
+        } else {
+            for i in (0..n).rev() {
+                let g: f64 = column(i).map(|(&k, &a)| a * x[k as usize]).sum();
+                x[i] += (b[i] - g - u[i]) * inv_diag[i];
+                let xi = x[i];
+                for (&k, &a) in column(i) {
+                    if k as usize != i {
+                        u[k as usize] += a * xi;
+                    }
+                }
+            }
+        }
+    }
+    fn residual(&self, b: &[f64], x: &[f64]) -> Vec<f64> {
+        let mut r = vec![0.0; b.len()];
+        self.apply_columns(x, &mut r);
+        r.iter_mut().zip(b).for_each(|(ri, bi)| *ri = bi - *ri);
+        r
     }
     #[inline]
     fn for_row(&self, i: usize, mut f: impl FnMut(usize, f64)) {
@@ -217,6 +303,11 @@ impl Rows for CsrView<'_> {
             .iter()
             .zip(&self.val[r])
             .for_each(|(&j, &a)| f(j as usize, a));
+        let t = self.trange(i);
+        self.tcol[t.clone()]
+            .iter()
+            .zip(&self.tslot[t])
+            .for_each(|(&j, &k)| f(j as usize, self.val[k as usize]));
     }
 }
 
@@ -980,16 +1071,7 @@ fn dense_cholesky<A: Rows>(a: &A) -> Option<Vec<f64>> {
 }
 
 fn gauss_seidel<A: Rows>(a: &A, inv_diag: &[f64], b: &[f64], x: &mut [f64], forward: bool) {
-    let n = a.n();
-    let mut step = |i: usize| {
-        let s = b[i] - a.dot_row(i, x);
-        x[i] += s * inv_diag[i];
-    };
-    if forward {
-        (0..n).for_each(&mut step);
-    } else {
-        (0..n).rev().for_each(&mut step);
-    }
+    a.gauss_seidel(inv_diag, b, x, forward);
 }
 
 /// What [`coarsen`] made of a level.
@@ -1238,7 +1320,7 @@ impl Amg {
             gauss_seidel(a, inv_diag, b, x, true);
         }
         let nc = lv.p.ncols;
-        let r: Vec<f64> = (0..a.n()).map(|i| b[i] - a.dot_row(i, x)).collect();
+        let r = a.residual(b, x);
         let mut bc = vec![0.0; nc];
         // restriction by P^T, a scatter over P's rows (P^T is not stored)
         for (i, &ri) in r.iter().enumerate() {
@@ -1396,6 +1478,7 @@ pub(crate) fn pcg(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::linsolve::{SpdMatrix, UpperRows};
 
     /// Variable-coefficient 5-point Poisson operator plus a mass term on an `n x n` grid,
     /// coefficient `contrast` in a checkerboard of blocks.
@@ -1444,24 +1527,27 @@ mod tests {
         }
     }
 
-    /// The matrix with `usize` indices, for a [`CsrView`].
-    /// The arrays of a [`CsrView`] of `a` (the operator's storage: 32-bit pointers).
-    fn wide(a: &Csr) -> (Vec<u32>, Vec<u32>, Vec<f64>) {
-        (
-            a.ptr.iter().map(|&p| p as u32).collect(),
-            a.idx.clone(),
-            a.val.clone(),
-        )
+    /// The symmetric `a` as the operator stores it (its upper triangle, the values of `a`'s
+    /// entries `(i, j)`, `i <= j`) and its rows' index, for a [`CsrView`].
+    fn upper(a: &Csr) -> (SpdMatrix, UpperRows) {
+        let pairs: Vec<(usize, usize)> = (0..a.nrows)
+            .flat_map(|i| a.row(i).0.iter().map(move |&j| (i, j as usize)))
+            .collect();
+        let (mut m, slots) = SpdMatrix::from_pairs(a.nrows, &pairs);
+        let vals: Vec<f64> = (0..a.nrows).flat_map(|i| a.row(i).1.to_vec()).collect();
+        for ((&(i, j), &s), &v) in pairs.iter().zip(&slots).zip(&vals) {
+            if i <= j {
+                m.values_mut()[s] = v;
+            }
+        }
+        let rows = UpperRows::new(&m);
+        (m, rows)
     }
 
     /// Iterations of [`super::pcg`] to a relative residual of 1e-8.
     fn pcg(a: &Csr, m: &Amg, b: &[f64]) -> usize {
-        let (ptr, idx, val) = wide(a);
-        let v = CsrView {
-            ptr: &ptr,
-            idx: &idx,
-            val: &val,
-        };
+        let (op, rows) = upper(a);
+        let v = rows.view(&op);
         let mut x = vec![0.0; b.len()];
         super::pcg(v, m, b, &mut x, 1e-8, 500).unwrap_or(usize::MAX)
     }
@@ -1519,12 +1605,8 @@ mod tests {
             }
         }
         let scale = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let (ptr32, idx32, val32) = wide(&a);
-        let view = CsrView {
-            ptr: &ptr32,
-            idx: &idx32,
-            val: &val32,
-        };
+        let (op, rows) = upper(&a);
+        let view = rows.view(&op);
         let mut work = 0.0;
         // the values of `p` are exact in `f32`
         let p32 = p.clone().into_single();
@@ -1618,12 +1700,8 @@ mod tests {
         let u: Vec<f64> = (0..n).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
         let v: Vec<f64> = (0..n).map(|k| ((k * 5) % 9) as f64 - 4.0).collect();
         let (mut mu, mut mv) = (vec![0.0; n], vec![0.0; n]);
-        let (ptr, idx, val) = wide(&a);
-        let view = CsrView {
-            ptr: &ptr,
-            idx: &idx,
-            val: &val,
-        };
+        let (op, rows) = upper(&a);
+        let view = rows.view(&op);
         m.apply_to(view, &u, &mut mu);
         m.apply_to(view, &v, &mut mv);
         let a1: f64 = v.iter().zip(&mu).map(|(a, b)| a * b).sum();

@@ -66,14 +66,19 @@ use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering,
     factorize_symbolic_cholesky,
 };
-use faer::sparse::linalg::matmul::sparse_dense_matmul;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Accum, Conj, MatMut, MatRef, Par, Side};
+use faer::{Conj, MatMut, MatRef, Par, Side};
 use std::time::Instant;
 
-/// A symmetric sparse matrix in full (both triangles) compressed-column storage, with a map from
-/// the assembly triplets to value slots so that refilling the values on the fixed pattern costs one
-/// scatter per triplet.
+/// A symmetric sparse matrix stored as its upper triangle in compressed columns: column `c`
+/// holds the entries `(r, c)` with `r <= c`, rows ascending, so that its diagonal (every SPD
+/// operator stores it) comes last. An entry off the diagonal is one value for `a_rc` and
+/// `a_cr`, so the operator is symmetric to the bit and costs 12 bytes a pair of entries where
+/// both triangles took 24 (the two-phase momentum at 89,856 cells: 24 MB against 44). Its
+/// products read each stored value once for both of its entries ([`Self::apply`]); faer's
+/// factorisations read it as `Side::Upper`; the multigrid's rows go through a transposed index
+/// ([`UpperRows`]). Assemblies keep each entry's slot, so that refilling the values on the fixed
+/// pattern costs one scatter per contribution.
 #[derive(Clone, Debug)]
 pub struct SpdMatrix {
     n: usize,
@@ -85,15 +90,16 @@ pub struct SpdMatrix {
 }
 
 impl SpdMatrix {
-    /// Build the pattern from `(row, col)` pairs (duplicates allowed; both triangles must be
-    /// listed). Returns the matrix (values zero) and, for each pair, its slot in `values`.
+    /// Build the pattern from `(row, col)` pairs (duplicates allowed; a pair and its mirror are
+    /// one entry, so either or both may be listed). Returns the matrix (values zero) and, for
+    /// each pair, its slot in `values` (a pair and its mirror share it).
     pub fn from_pairs(n: usize, pairs: &[(usize, usize)]) -> (Self, Vec<usize>) {
         let (m, slots) = Self::from_pattern(n, || pairs.iter().copied());
         (m, slots.into_iter().map(|s| s as usize).collect())
     }
 
-    /// The pattern of the `(row, col)` pairs of `pairs()` (duplicates allowed; both triangles
-    /// must be listed), values zero. `pairs()` is called twice and must give the same sequence
+    /// The pattern of the `(row, col)` pairs of `pairs()` (duplicates allowed; a pair and its
+    /// mirror are one entry, stored in the upper triangle), values zero. `pairs()` is called twice and must give the same sequence
     /// each time, so that a pair list too large to hold is never stored: memory besides the
     /// matrix is 4 bytes per pair (a column-bucketed row list, dropped on return), where a list
     /// of `(usize, usize)` pairs and per-column vectors took 40 (at 10^5 cells the viscous
@@ -103,7 +109,7 @@ impl SpdMatrix {
         let mut start = vec![0usize; n + 1];
         for (r, c) in pairs() {
             debug_assert!(r < n && c < n);
-            start[c + 1] += 1;
+            start[r.max(c) + 1] += 1;
         }
         for c in 0..n {
             start[c + 1] += start[c];
@@ -116,6 +122,7 @@ impl SpdMatrix {
         let mut bucket = vec![0u32; total];
         let mut fill = start.clone();
         for (r, c) in pairs() {
+            let (r, c) = (r.min(c), r.max(c));
             bucket[fill[c]] = r as u32;
             fill[c] += 1;
         }
@@ -159,21 +166,36 @@ impl SpdMatrix {
         (m, slots)
     }
 
-    /// The place of the entry `(r, c)` in column `c` as a byte (an assembly keeps it instead
-    /// of a 4-byte slot: the columns of the MAC operators hold a few tens of entries). Panics if
-    /// the entry is not in the pattern or its column holds 255 entries or more.
+    /// The matrix of a symmetric list of entries (both triangles listed, or the upper one): the
+    /// pattern of all the pairs, the sum of the values of those on or above the diagonal.
+    pub fn from_triplets(n: usize, pairs: &[(usize, usize)], vals: &[f64]) -> Self {
+        assert_eq!(pairs.len(), vals.len());
+        let (mut m, slots) = Self::from_pairs(n, pairs);
+        for ((&(r, c), &s), &v) in pairs.iter().zip(&slots).zip(vals) {
+            if r <= c {
+                m.values[s] += v;
+            }
+        }
+        m
+    }
+
+    /// The place of the entry `(r, c)` in its stored column, `max(r, c)`, as a byte (an
+    /// assembly keeps it instead of a 4-byte slot: the columns of the MAC operators hold a few
+    /// tens of entries); [`Self::at`] turns it back into a slot. Panics if the entry is not in
+    /// the pattern or its column holds 255 entries or more.
     pub fn offset(&self, r: usize, c: usize) -> u8 {
         let s = self.slot(r, c).expect("entry in pattern");
-        u8::try_from(s - self.col_range(c).start)
+        u8::try_from(s - self.col_range(r.max(c)).start)
             .ok()
             .filter(|&o| o != u8::MAX)
             .expect("a matrix column of fewer than 255 entries")
     }
 
-    /// The slot in `values` of the entry `(r, c)`, if it is in the pattern (a binary search in
-    /// column `c`).
+    /// The slot in `values` of the entry `(r, c)` (and of its mirror `(c, r)`), if it is in
+    /// the pattern (a binary search in column `max(r, c)`).
     #[inline]
     pub fn slot(&self, r: usize, c: usize) -> Option<usize> {
+        let (r, c) = (r.min(c), r.max(c));
         let range = self.col_range(c);
         let rows = &self.row_idx[range.clone()];
         rows.binary_search(&(r as u32))
@@ -184,9 +206,27 @@ impl SpdMatrix {
     pub fn n(&self) -> usize {
         self.n
     }
+    /// The stored entries (the upper triangle's).
     #[inline]
     pub fn nnz(&self) -> usize {
         self.values.len()
+    }
+    /// The entries of both triangles: those a product reads and the work counts weigh
+    /// ([`iteration_work`]).
+    pub fn nnz_full(&self) -> usize {
+        let diagonal = (0..self.n)
+            .filter(|&c| {
+                let r = self.col_range(c);
+                !r.is_empty() && self.row_idx[r.end - 1] as usize == c
+            })
+            .count();
+        2 * self.values.len() - diagonal
+    }
+    /// The slot of the entry whose place in column `col` is `offset` ([`Self::offset`]: `col`
+    /// is the larger of its row and column).
+    #[inline]
+    pub fn at(col_ptr: &[u32], col: usize, offset: u8) -> usize {
+        col_ptr[col] as usize + offset as usize
     }
     #[inline]
     pub fn values_mut(&mut self) -> &mut [f64] {
@@ -212,7 +252,7 @@ impl SpdMatrix {
     pub fn col_range(&self, c: usize) -> std::ops::Range<usize> {
         self.col_ptr[c] as usize..self.col_ptr[c + 1] as usize
     }
-    /// A faer view of the matrix.
+    /// A faer view of the stored upper triangle (for faer's factorisations, `Side::Upper`).
     pub fn as_faer(&self) -> SparseColMatRef<'_, u32, f64> {
         // SAFETY: the pattern is built by `from_pairs`: column pointers increase, row indices
         // are sorted, unique and below n in every column (checked once in debug builds)
@@ -228,40 +268,160 @@ impl SpdMatrix {
         };
         SparseColMatRef::new(sym, &self.values)
     }
-    /// `y = A x`.
+    /// `y = A x`: each stored value once, for its column's dot product and, off the diagonal,
+    /// its mirror's scatter into `y` (one pass over the upper triangle, half the bytes that a
+    /// product by both triangles read).
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        let xm = MatRef::from_column_major_slice(x, self.n, 1);
-        let ym = MatMut::from_column_major_slice_mut(y, self.n, 1);
-        sparse_dense_matmul(ym, Accum::Replace, self.as_faer(), xm, 1.0, Par::Seq);
-    }
-    /// The diagonal.
-    pub fn diagonal(&self) -> Vec<f64> {
-        let mut d = vec![0.0; self.n];
+        assert!(x.len() == self.n && y.len() == self.n);
+        y.fill(0.0);
         for c in 0..self.n {
-            for k in self.col_range(c) {
-                if self.row_idx[k] as usize == c {
-                    d[c] = self.values[k];
+            let range = self.col_range(c);
+            let xc = x[c];
+            let mut s = 0.0;
+            for (&r, &v) in self.row_idx[range.clone()].iter().zip(&self.values[range]) {
+                let r = r as usize;
+                if r == c {
+                    s += v * xc;
+                } else {
+                    s += v * x[r];
+                    y[r] += v * xc;
+                }
+            }
+            y[c] += s;
+        }
+    }
+    /// `s_i += sum_j |a_ij| |x_j|` (the scale of a componentwise backward error).
+    fn add_abs_apply(&self, x: &[f64], s: &mut [f64]) {
+        for c in 0..self.n {
+            let range = self.col_range(c);
+            let xc = x[c].abs();
+            for (&r, &v) in self.row_idx[range.clone()].iter().zip(&self.values[range]) {
+                let r = r as usize;
+                s[r] += v.abs() * xc;
+                if r != c {
+                    s[c] += v.abs() * x[r].abs();
                 }
             }
         }
-        d
     }
-    /// Largest relative asymmetry |a_ij - a_ji| / max|a| (a test helper).
-    pub fn asymmetry(&self) -> f64 {
-        let amax = self.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let mut worst = 0.0f64;
-        for c in 0..self.n {
-            for k in self.col_range(c) {
-                let r = self.row_idx[k] as usize;
-                let rows = &self.row_idx[self.col_range(r)];
-                let t = match rows.binary_search(&(c as u32)) {
-                    Ok(p) => self.values[self.col_ptr[r] as usize + p],
-                    Err(_) => 0.0,
-                };
-                worst = worst.max((self.values[k] - t).abs());
+    /// The diagonal (0 where not stored).
+    pub fn diagonal(&self) -> Vec<f64> {
+        (0..self.n)
+            .map(|c| {
+                let r = self.col_range(c);
+                match r.end.checked_sub(1) {
+                    Some(k) if k >= r.start && self.row_idx[k] as usize == c => self.values[k],
+                    _ => 0.0,
+                }
+            })
+            .collect()
+    }
+}
+
+/// The operator as faer's CG applies it ([`SpdMatrix::apply`]).
+#[derive(Debug, Clone, Copy)]
+struct Upper<'a>(&'a SpdMatrix);
+
+impl LinOp<f64> for Upper<'_> {
+    fn apply_scratch(&self, _: usize, _: Par) -> StackReq {
+        StackReq::EMPTY
+    }
+    fn nrows(&self) -> usize {
+        self.0.n
+    }
+    fn ncols(&self) -> usize {
+        self.0.n
+    }
+    fn apply(&self, mut out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, _: Par, _: &mut MemStack) {
+        for j in 0..rhs.ncols() {
+            // (faer's CG passes contiguous columns)
+            let x = rhs.col(j).try_as_col_major().expect("a contiguous column");
+            let y = faer::reborrow::ReborrowMut::rb_mut(&mut out)
+                .col_mut(j)
+                .try_as_col_major_mut()
+                .expect("a contiguous column");
+            self.0.apply(x.as_slice(), y.as_slice_mut());
+        }
+    }
+    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, s: &mut MemStack) {
+        self.apply(out, rhs, par, s);
+    }
+}
+
+/// The rows of an upper-triangle matrix, for the multigrid: row `i` is column `i`'s stored
+/// entries (the columns `j <= i`) and then, through this index, the entries `(i, j)`, `j > i`,
+/// of the later columns (their columns and slots; 8 bytes a stored entry off the diagonal, made
+/// once for a pattern), so that every row is read in ascending columns.
+#[derive(Debug)]
+pub(crate) struct UpperRows {
+    ptr: Vec<u32>,
+    col: Vec<u32>,
+    slot: Vec<u32>,
+    /// the pattern it was made for: its size and stored entries
+    shape: (usize, usize),
+}
+
+impl UpperRows {
+    pub(crate) fn new(a: &SpdMatrix) -> Self {
+        let n = a.n;
+        let mut ptr = vec![0u32; n + 1];
+        for c in 0..n {
+            for k in a.col_range(c) {
+                let r = a.row_idx[k] as usize;
+                if r != c {
+                    ptr[r + 1] += 1;
+                }
             }
         }
-        if amax > 0.0 { worst / amax } else { 0.0 }
+        for i in 0..n {
+            ptr[i + 1] += ptr[i];
+        }
+        let total = ptr[n] as usize;
+        let mut col = vec![0u32; total];
+        let mut slot = vec![0u32; total];
+        let mut fill: Vec<u32> = ptr[..n].to_vec();
+        // (columns ascending: each row's later columns come out ascending)
+        for c in 0..n {
+            for k in a.col_range(c) {
+                let r = a.row_idx[k] as usize;
+                if r != c {
+                    let p = fill[r] as usize;
+                    col[p] = c as u32;
+                    slot[p] = k as u32;
+                    fill[r] += 1;
+                }
+            }
+        }
+        Self {
+            ptr,
+            col,
+            slot,
+            shape: (n, a.nnz()),
+        }
+    }
+    /// `f(j, a_ij)` for the entries of row `i` of `a`, columns ascending.
+    pub(crate) fn for_row(&self, a: &SpdMatrix, i: usize, mut f: impl FnMut(usize, f64)) {
+        for k in a.col_range(i) {
+            f(a.row_idx[k] as usize, a.values[k]);
+        }
+        for p in self.ptr[i] as usize..self.ptr[i + 1] as usize {
+            f(self.col[p] as usize, a.values[self.slot[p] as usize]);
+        }
+    }
+    /// Made for the pattern of `a` (its size and stored entries).
+    pub(crate) fn fits(&self, a: &SpdMatrix) -> bool {
+        self.shape == (a.n, a.nnz())
+    }
+    pub(crate) fn view<'a>(&'a self, a: &'a SpdMatrix) -> crate::amg::CsrView<'a> {
+        debug_assert!(self.fits(a));
+        crate::amg::CsrView {
+            ptr: &a.col_ptr,
+            idx: &a.row_idx,
+            val: &a.values,
+            tptr: &self.ptr,
+            tcol: &self.col,
+            tslot: &self.slot,
+        }
     }
 }
 
@@ -308,26 +468,27 @@ fn nd_recurse(
     for &v in &set {
         side[v] = if coords[v][axis] < cut { 1 } else { 2 };
     }
+    // the separator: the high unknowns with a low neighbour (each stored entry `(w, v)`,
+    // `w <= v`, is an edge of both: the upper triangle holds every edge once)
     let (cp, ri) = (a.col_ptr(), a.row_idx());
+    for &v in &set {
+        for &w in &ri[cp[v] as usize..cp[v + 1] as usize] {
+            let w = w as usize;
+            match (side[v], side[w]) {
+                (2, 1) => side[v] = 3,
+                (1, 2) => side[w] = 3,
+                _ => {}
+            }
+        }
+    }
     let mut low = Vec::new();
     let mut high = Vec::new();
     let mut sep = Vec::new();
     for &v in &set {
-        if side[v] == 2
-            && ri[cp[v] as usize..cp[v + 1] as usize]
-                .iter()
-                .any(|&w| side[w as usize] == 1)
-        {
-            sep.push(v);
-        }
-    }
-    for &v in &sep {
-        side[v] = 3;
-    }
-    for &v in &set {
         match side[v] {
             1 => low.push(v),
             2 => high.push(v),
+            3 => sep.push(v),
             _ => {}
         }
         side[v] = 0;
@@ -915,9 +1076,11 @@ fn ordering_cost(sym: &SymbolicCholesky<u32>) -> f64 {
 }
 
 /// The work of one CG iteration preconditioned by a factor of `factor_nnz` stored values: the
-/// two triangular solves, the product with `a` and the vector updates, in multiply-adds.
+/// two triangular solves, the product with `a` (both triangles' entries: the counts, and the
+/// decisions they drive, are those of the full storage that preceded the upper triangle) and the
+/// vector updates, in multiply-adds.
 fn iteration_work(a: &SpdMatrix, factor_nnz: usize) -> f64 {
-    (2 * factor_nnz + a.nnz() + 5 * a.n()) as f64
+    (2 * factor_nnz + a.nnz_full() + 5 * a.n()) as f64
 }
 
 impl LinOp<f64> for CholFactor {
@@ -976,7 +1139,7 @@ fn llt_numeric(
         .factorize_numeric_llt(
             values,
             m.as_faer(),
-            Side::Lower,
+            Side::Upper,
             LltRegularization::default(),
             par,
             MemStack::new(&mut buf),
@@ -1155,49 +1318,56 @@ fn schur_shift(c: &[f64], d: &[f64]) -> Vec<f64> {
 /// The unknowns of `m` that couple: not reducible (`mask`), a non-zero value off the diagonal,
 /// or a diagonal that is not positive (left to the factorisation to report).
 ///
-/// (A pass over the leading block's values at every factorisation: read as slices of each
-/// column, whose rows ascend, up to its first row beyond the block; through
-/// [`Leading::column`]'s filtered entries it took 3.4 % of the dense Rondon column's step.)
+/// (A pass over the leading block's values at every factorisation, read as slices of its
+/// columns, which hold the block's rows only, each entry off the diagonal coupling both its
+/// unknowns; through [`Leading::column`]'s filtered entries of both triangles it took 3.4 % of
+/// the dense Rondon column's step.)
 fn coupled_unknowns(m: Leading, mask: &[bool]) -> Vec<bool> {
     let n = m.n();
-    (0..n)
-        .map(|j| {
-            if !mask[j] {
-                return true;
+    let mut coupled: Vec<bool> = mask[..n].iter().map(|&r| !r).collect();
+    // (the block's columns `j < n` hold rows `i <= j` only: the upper triangle)
+    for j in 0..n {
+        let range = m.a.col_range(j);
+        let rows = &m.a.row_idx[range.clone()];
+        let vals = &m.a.values[range];
+        for (&i, &v) in rows.iter().zip(vals) {
+            let i = i as usize;
+            if i == j {
+                let d = match m.shift {
+                    Some(s) => v - s[j],
+                    None => v,
+                };
+                if !(d > 0.0 && d.is_finite()) {
+                    coupled[j] = true;
+                }
+            } else if v != 0.0 {
+                coupled[i] = true;
+                coupled[j] = true;
             }
-            let range = m.a.col_range(j);
-            let rows = &m.a.row_idx[range.clone()];
-            let vals = &m.a.values[range];
-            let end = rows.partition_point(|&i| (i as usize) < n);
-            let (rows, vals) = (&rows[..end], &vals[..end]);
-            let off_diagonal = rows
-                .iter()
-                .zip(vals)
-                .any(|(&i, &v)| i as usize != j && v != 0.0);
-            off_diagonal
-                || rows.binary_search(&(j as u32)).is_ok_and(|p| {
-                    let d = match m.shift {
-                        Some(s) => vals[p] - s[j],
-                        None => vals[p],
-                    };
-                    !(d > 0.0 && d.is_finite())
-                })
-        })
-        .collect()
+        }
+    }
+    coupled
 }
 
 /// `set` grown by `layers` layers of reducible unknowns through the pattern of `m` (from a
 /// reducible member to a reducible neighbour only, so that a non-reducible unknown, coupled to
 /// everything around it, does not take the whole matrix in).
 fn grow(m: Leading, mask: &[bool], set: &mut [bool], layers: usize) {
-    let mut front: Vec<usize> = (0..m.n()).filter(|&j| set[j] && mask[j]).collect();
+    let n = m.n();
+    let mut front: Vec<bool> = (0..n).map(|j| set[j] && mask[j]).collect();
     for _ in 0..layers {
-        let mut next = Vec::new();
-        for &j in &front {
-            for (i, _) in m.column(j) {
-                if mask[i] && !set[i] {
-                    set[i] = true;
-                    next.push(i);
+        // a pass over the block's stored entries a layer: each is an edge both ways
+        let mut next = vec![false; n];
+        for c in 0..n {
+            for (i, _) in m.column(c) {
+                if i == c {
+                    continue;
+                }
+                for (from, to) in [(c, i), (i, c)] {
+                    if front[from] && mask[to] && !set[to] {
+                        set[to] = true;
+                        next[to] = true;
+                    }
                 }
             }
         }
@@ -1234,7 +1404,7 @@ impl LinOp<f64> for Jacobi {
 impl FaerPrecond<f64> for Jacobi {}
 
 /// Incomplete Cholesky with zero fill, stored as the ILU(0) factors of the symmetric matrix in
-/// row-compressed form (the transpose of the full CSC storage is itself).
+/// row-compressed form (both triangles, expanded from the stored upper one).
 #[derive(Debug)]
 struct Ic0 {
     n: usize,
@@ -1248,9 +1418,18 @@ struct Ic0 {
 impl Ic0 {
     fn new(a: &SpdMatrix) -> Result<Self> {
         let n = a.n();
-        let ptr: Vec<usize> = a.col_ptr().iter().map(|&p| p as usize).collect();
-        let idx: Vec<usize> = a.row_idx().iter().map(|&i| i as usize).collect();
-        let mut lu = a.values().to_vec();
+        let t = UpperRows::new(a);
+        let mut ptr = Vec::with_capacity(n + 1);
+        let mut idx = Vec::with_capacity(a.nnz_full());
+        let mut lu = Vec::with_capacity(a.nnz_full());
+        ptr.push(0);
+        for i in 0..n {
+            t.for_row(a, i, |j, v| {
+                idx.push(j);
+                lu.push(v);
+            });
+            ptr.push(idx.len());
+        }
         let mut diag = vec![usize::MAX; n];
         for i in 0..n {
             for k in ptr[i]..ptr[i + 1] {
@@ -1375,6 +1554,8 @@ pub struct SpdSolver {
     /// every unknown a node, the constant vector); made for each set-up and dropped after it
     /// (at 94,080 cells the velocity candidates and nodes are 5.4 MB)
     near_null: Option<Source<NearNull>>,
+    /// the operator's rows for the multigrid ([`UpperRows`]), made at its first set-up
+    upper_rows: Option<UpperRows>,
     /// (work, solves) since the last factorisation, for the amortised refresh (work in the
     /// units of [`factor_work`])
     cycle: (f64, u64),
@@ -1450,9 +1631,10 @@ fn split_coupling(a: &SpdMatrix, split: usize) -> Option<(Vec<f64>, Vec<f64>, f6
     }
     let isd: Vec<f64> = d.iter().map(|x| 1.0 / x.sqrt()).collect();
     let mut c = vec![0.0; split];
-    let mut g: f64 = 0.0;
+    // (the second half's columns hold all its rows' entries in the first half, and each of its
+    // own entries off the diagonal once, for both rows)
+    let mut row = vec![0.0; split];
     for j in split..n {
-        let mut row = 0.0;
         for k in a.col_range(j) {
             let i = a.row_idx[k] as usize;
             if i < split {
@@ -1461,11 +1643,13 @@ fn split_coupling(a: &SpdMatrix, split: usize) -> Option<(Vec<f64>, Vec<f64>, f6
                 }
                 c[i] = a.values[k];
             } else if i != j {
-                row += a.values[k].abs() * isd[i - split];
+                let v = a.values[k].abs();
+                row[j - split] += v * isd[i - split];
+                row[i - split] += v * isd[j - split];
             }
         }
-        g = g.max(row * isd[j - split]);
     }
+    let g = row.iter().zip(&isd).fold(0.0f64, |g, (r, s)| g.max(r * s));
     Some((c, d, g))
 }
 
@@ -1505,6 +1689,7 @@ impl SpdSolver {
             split: None,
             split_cache: SplitCache::default(),
             elim_iters: None,
+            upper_rows: None,
             reducible: None,
             cores: Vec::new(),
             resumed_cores: Vec::new(),
@@ -1546,7 +1731,7 @@ impl SpdSolver {
         let analyse = |ordering: SymmetricOrdering<'_, u32>| {
             factorize_symbolic_cholesky(
                 sub.as_faer().symbolic(),
-                Side::Lower,
+                Side::Upper,
                 ordering,
                 CholeskySymbolicParams {
                     supernodal_flop_ratio_threshold: threshold,
@@ -2258,12 +2443,12 @@ impl SpdSolver {
             Precond::Amg => {
                 // the old hierarchy is dropped before the new one is built
                 self.precond = PrecondState::None;
-                // the operator's own storage, read as rows (it is symmetric): no copy of it
-                let view = crate::amg::CsrView {
-                    ptr: &a.col_ptr,
-                    idx: &a.row_idx,
-                    val: &a.values,
-                };
+                // the operator's own storage, read as rows through a transposed index: no copy
+                // of its values
+                if !self.upper_rows.as_ref().is_some_and(|t| t.fits(a)) {
+                    self.upper_rows = Some(UpperRows::new(a));
+                }
+                let view = self.upper_rows.as_ref().expect("made above").view(a);
                 let near_null = self
                     .near_null
                     .as_ref()
@@ -2286,7 +2471,7 @@ impl SpdSolver {
                     Err(e) => return Err(e),
                 };
                 self.factor_w = m.setup_work() / AMG_SETUP_SPEED_RATIO;
-                self.iter_w = m.cycle_work() + (a.nnz() + 5 * a.n()) as f64;
+                self.iter_w = m.cycle_work() + (a.nnz_full() + 5 * a.n()) as f64;
                 self.precond = PrecondState::Amg(m);
             }
             Precond::Jacobi => {
@@ -2323,7 +2508,7 @@ impl SpdSolver {
             max_iters,
             ..Default::default()
         };
-        let am = a.as_faer();
+        let am = Upper(a);
         let bm = MatRef::from_column_major_slice(b, n, 1);
         let xm = MatMut::from_column_major_slice_mut(x, n, 1);
         macro_rules! run {
@@ -2339,11 +2524,12 @@ impl SpdSolver {
             PrecondState::Ic0(f) => run!(f),
             PrecondState::Jacobi(f) => run!(f),
             PrecondState::Amg(m) => {
-                let view = crate::amg::CsrView {
-                    ptr: &a.col_ptr,
-                    idx: &a.row_idx,
-                    val: &a.values,
-                };
+                let view = self
+                    .upper_rows
+                    .as_ref()
+                    .filter(|t| t.fits(a))
+                    .expect("the rows made at the set-up")
+                    .view(a);
                 crate::amg::pcg(view, m, b, x, tol, max_iters).map_err(|e| match e {
                     crate::amg::PcgFailure::NoConvergence => CgError::NoConvergence {
                         abs_residual: f64::NAN,
@@ -2388,12 +2574,7 @@ impl SpdSolver {
         let mut r = vec![0.0; n];
         a.apply(x, &mut r);
         let mut s: Vec<f64> = b.iter().map(|v| v.abs()).collect();
-        for c in 0..n {
-            let xc = x[c].abs();
-            for k in a.col_range(c) {
-                s[a.row_idx[k] as usize] += a.values[k].abs() * xc;
-            }
-        }
+        a.add_abs_apply(x, &mut s);
         let mut w: f64 = 0.0;
         for i in 0..n {
             let d = (b[i] - r[i]).abs();
@@ -2657,10 +2838,7 @@ mod tests {
                 vals.push(diag);
             }
         }
-        let (mut a, slots) = SpdMatrix::from_pairs(n * n, &pairs);
-        for (s, v) in slots.iter().zip(vals) {
-            a.values_mut()[*s] += v;
-        }
+        let a = SpdMatrix::from_triplets(n * n, &pairs, &vals);
         a
     }
 
@@ -2698,10 +2876,7 @@ mod tests {
                 }
             }
         }
-        let (mut m, slots) = SpdMatrix::from_pairs(comps * nx * ny, &pairs);
-        for (s, v) in slots.iter().zip(vals) {
-            m.values_mut()[*s] += v;
-        }
+        let m = SpdMatrix::from_triplets(comps * nx * ny, &pairs, &vals);
         let pos = (0..comps * nx * ny)
             .map(|k| [((k / comps) % nx) as f64, ((k / comps) / nx) as f64])
             .collect();
@@ -2933,10 +3108,7 @@ mod tests {
                 vals.push(if i == j { n as f64 + 1.0 } else { 1.0 });
             }
         }
-        let (mut a, slots) = SpdMatrix::from_pairs(n, &pairs);
-        for (s, v) in slots.iter().zip(vals) {
-            a.values_mut()[*s] += v;
-        }
+        let a = SpdMatrix::from_triplets(n, &pairs, &vals);
         let mut solver = SpdSolver::new("dense", SolverParams::default());
         let b = vec![1.0; n];
         let mut x = vec![0.0; n];
@@ -3003,10 +3175,7 @@ mod tests {
             pairs.push((n + 1, 0));
             vals.push(-0.1);
         }
-        let (mut a, slots) = SpdMatrix::from_pairs(2 * n, &pairs);
-        for (s, v) in slots.iter().zip(vals) {
-            a.values_mut()[*s] += v;
-        }
+        let a = SpdMatrix::from_triplets(2 * n, &pairs, &vals);
         a
     }
 
@@ -3095,10 +3264,7 @@ mod tests {
                 vals.push(nu * v);
             }
         }
-        let (mut b, slots) = SpdMatrix::from_pairs(2 * n, &pairs);
-        for (s, v) in slots.iter().zip(vals) {
-            b.values_mut()[*s] += v;
-        }
+        let b = SpdMatrix::from_triplets(2 * n, &pairs, &vals);
         b
     }
 
@@ -3387,7 +3553,6 @@ mod tests {
     #[test]
     fn every_preconditioner_reaches_the_true_residual() {
         let a = poisson(24, 1e4);
-        assert!(a.asymmetry() < 1e-15);
         let xs: Vec<f64> = (0..a.n()).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
         let mut b = vec![0.0; a.n()];
         a.apply(&xs, &mut b);
@@ -3498,11 +3663,11 @@ mod tests {
 
     #[test]
     fn an_indefinite_operator_is_a_typed_error() {
-        let (mut a, slots) = SpdMatrix::from_pairs(2, &[(0, 0), (1, 1), (0, 1), (1, 0)]);
-        let v = [1.0f64, 1.0, 2.0, 2.0];
-        for (s, x) in slots.iter().zip(v) {
-            a.values_mut()[*s] += x;
-        }
+        let a = SpdMatrix::from_triplets(
+            2,
+            &[(0, 0), (1, 1), (0, 1), (1, 0)],
+            &[1.0f64, 1.0, 2.0, 2.0],
+        );
         let mut s = SpdSolver::new(
             "test",
             SolverParams {
@@ -3586,10 +3751,7 @@ mod tests {
                 vals.push(v);
             }
         }
-        let (mut a, slots) = SpdMatrix::from_pairs(n, &pairs);
-        for (s, v) in slots.iter().zip(vals) {
-            a.values_mut()[*s] += v;
-        }
+        let a = SpdMatrix::from_triplets(n, &pairs, &vals);
         let b: Vec<f64> = (0..n).map(|k| ((k * 37) % 11) as f64 - 5.0).collect();
         for p in [Precond::Cholesky, Precond::Direct] {
             let mut s = SpdSolver::new(

@@ -97,6 +97,33 @@ struct Term {
     weight: f64,
 }
 
+/// The products of a row's entries that the matrix stores (its upper triangle): each unordered
+/// pair of entries once, as `(r, c, coef_r, coef_c)` with `r <= c` (a row's unknowns are
+/// distinct: [`Row`] merges duplicates), in the order of the entries' pairs `(ka, kb)`,
+/// `ka <= kb`. The value `(w coef_r) coef_c` of a term is that of the entry `(r, c)` when both
+/// triangles were stored, to the bit.
+#[inline]
+fn upper_products(row: &Row) -> impl Iterator<Item = (usize, usize, f64, f64)> + '_ {
+    let len = row.len as usize;
+    (0..len).flat_map(move |ka| {
+        (ka..len).map(move |kb| {
+            let (a, ca) = (row.dofs[ka] as usize, row.coefs[ka]);
+            let (b, cb) = (row.dofs[kb] as usize, row.coefs[kb]);
+            if a <= b {
+                (a, b, ca, cb)
+            } else {
+                (b, a, cb, ca)
+            }
+        })
+    })
+}
+
+/// The products a row of `len` entries stores ([`upper_products`]).
+#[inline]
+fn upper_count(len: u32) -> u32 {
+    len * (len + 1) / 2
+}
+
 /// The row of a term.
 #[inline]
 fn row_of(strains: &[Arc<StrainOperator>], t: &Term) -> Row {
@@ -373,7 +400,7 @@ impl ViscousOperator {
         let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
         // the slots of a term's products: a term on the same unknowns, in the same order, as one
         // of the few before it shares its slots (the deviatoric and bulk terms of a cell are four
-        // rows on the cell's four face unknowns: 16 slots instead of 64)
+        // rows on the cell's four face unknowns: 10 slots instead of 40)
         const LOOKBACK: usize = 4;
         let mut pair_start = Vec::with_capacity(terms.len() + 1);
         let mut unique = Vec::with_capacity(terms.len());
@@ -393,12 +420,12 @@ impl ViscousOperator {
                 None => {
                     pair_start.push(k);
                     unique.push(true);
-                    k += (len as u32).pow(2);
+                    k += upper_count(len as u32);
                 }
             }
         }
         pair_start.push(k);
-        // every (a, b) product of every term with slots of its own, in order
+        // every stored (a, b) product (`a <= b`) of every term with slots of its own, in order
         let products = || {
             terms
                 .iter()
@@ -406,9 +433,12 @@ impl ViscousOperator {
                 .filter(|(_, u)| **u)
                 .flat_map(|(t, _)| {
                     let row = row_of(&strains, t);
-                    (0..row.len as usize).flat_map(move |ka| {
-                        (0..row.len as usize)
-                            .map(move |kb| (row.dofs[ka] as usize, row.dofs[kb] as usize))
+                    let len = row.len as usize;
+                    (0..len).flat_map(move |ka| {
+                        (ka..len).map(move |kb| {
+                            let (a, b) = (row.dofs[ka] as usize, row.dofs[kb] as usize);
+                            (a.min(b), a.max(b))
+                        })
                     })
                 })
         };
@@ -512,14 +542,11 @@ impl ViscousOperator {
                 continue;
             }
             let row = row_of(&self.strains, t);
-            let mut p = self.pair_start[k] as usize;
-            for _ in row.entries() {
-                for (b, _) in row.entries() {
-                    let slot = self.slots[p];
-                    if slot != CROSS {
-                        written[col_ptr[b] as usize + slot as usize] = true;
-                    }
-                    p += 1;
+            let p0 = self.pair_start[k] as usize;
+            for (p, (_, b, _, _)) in upper_products(&row).enumerate() {
+                let slot = self.slots[p0 + p];
+                if slot != CROSS {
+                    written[SpdMatrix::at(col_ptr, b, slot)] = true;
                 }
             }
         }
@@ -593,14 +620,11 @@ impl ViscousOperator {
                 continue;
             }
             let row = rows.row(&self.strains, t);
-            let mut p = self.pair_start[k] as usize;
-            for (_, ca) in row.entries() {
-                for (b, cb) in row.entries() {
-                    let slot = self.slots[p];
-                    if slot != CROSS {
-                        vals[col_ptr[b] as usize + slot as usize] += w * ca * cb;
-                    }
-                    p += 1;
+            let p0 = self.pair_start[k] as usize;
+            for (p, (_, b, ca, cb)) in upper_products(&row).enumerate() {
+                let slot = self.slots[p0 + p];
+                if slot != CROSS {
+                    vals[SpdMatrix::at(col_ptr, b, slot)] += w * ca * cb;
                 }
             }
         }
@@ -653,20 +677,19 @@ impl ViscousOperator {
             }
             return;
         }
-        for (k, t) in self.terms.iter().enumerate() {
+        for t in &self.terms {
             let w = Self::weight(t, fields);
             if w == 0.0 {
                 continue;
             }
             let row = row_of(&self.strains, t);
-            if self.split.is_some() {
-                let mut p = self.pair_start[k] as usize;
+            if let Some(split) = self.split {
+                // (every ordered pair across the blocks, in the order of the entries)
                 for (a, ca) in row.entries() {
                     for (b, cb) in row.entries() {
-                        if self.slots[p] == CROSS {
+                        if (a < split) != (b < split) {
                             rhs[a] -= w * ca * cb * x_cross[b];
                         }
-                        p += 1;
                     }
                 }
             }
@@ -1194,7 +1217,6 @@ mod tests {
             let lam = CellField::constant(&g, 3.0);
             let m = vec![1e-3; dofs.n()];
             op.assemble(&m, &eta_c, &eta_n, Some(&lam), 1.0);
-            assert!(op.matrix.asymmetry() < 1e-14);
             // x^T K x = dissipation (x with c = 0 walls)
             let x: Vec<f64> = (0..dofs.n()).map(|k| ((k * 7) % 5) as f64 - 2.0).collect();
             let mut kx = vec![0.0; dofs.n()];

@@ -20,8 +20,9 @@ use crate::operators::FaceGeometry;
 #[derive(Clone, Debug)]
 pub struct PressureOperator {
     /// per velocity unknown: the places in their columns (a byte each, [`SpdMatrix::offset`]) of
-    /// (L,L), (R,R), (L,R), (R,L); a one-sided unknown has the first only
-    slots: Vec<[u8; 4]>,
+    /// (L,L), (R,R) and (L,R) (stored once for both triangles, in column max(L, R)); a one-sided
+    /// unknown has the first only
+    slots: Vec<[u8; 3]>,
     pin: Option<u32>,
     pub matrix: SpdMatrix,
 }
@@ -49,11 +50,14 @@ impl PressureOperator {
         let matrix = SpdMatrix::pattern(ncells, pairs);
         let slots = (0..geo.length.len())
             .map(|d| match (geo.low(d), geo.high(d)) {
-                (Some(l), Some(r)) => {
-                    [(l, l), (r, r), (l, r), (r, l)].map(|(a, b)| matrix.offset(a, b))
-                }
-                (Some(c), None) | (None, Some(c)) => [matrix.offset(c, c), NONE, NONE, NONE],
-                (None, None) => [NONE; 4],
+                // (the upper triangle: one entry off the diagonal, in column max(l, r))
+                (Some(l), Some(r)) => [
+                    matrix.offset(l, l),
+                    matrix.offset(r, r),
+                    matrix.offset(l, r),
+                ],
+                (Some(c), None) | (None, Some(c)) => [matrix.offset(c, c), NONE, NONE],
+                (None, None) => [NONE; 3],
             })
             .collect();
         let pin = (!has_outlet).then(|| matrix.slot(0, 0).expect("the diagonal") as u32);
@@ -71,8 +75,7 @@ impl PressureOperator {
                 (Some(l), Some(r)) => {
                     vals[at(l, s[0])] += w;
                     vals[at(r, s[1])] += w;
-                    vals[at(r, s[2])] -= w;
-                    vals[at(l, s[3])] -= w;
+                    vals[at(l.max(r), s[2])] -= w;
                 }
                 (Some(c), None) | (None, Some(c)) => vals[at(c, s[0])] += w,
                 (None, None) => {}
@@ -124,7 +127,6 @@ mod tests {
                 .map(|d| if d % 3 == 0 { 1e-3 } else { 1.0 })
                 .collect();
             op.assemble(&geo, &a);
-            assert!(op.matrix.asymmetry() < 1e-15);
             let u_star: Vec<f64> = (0..dofs.n()).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
             let b = rhs(&geo, &u_star, g.ncells());
             let mut phi = vec![0.0; g.ncells()];

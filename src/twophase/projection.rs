@@ -44,6 +44,9 @@ use crate::operators::FaceGeometry;
 /// (the pore pressure first, `f` = 0, then the solid pressure, `s` = 1).
 const BLOCK: [(usize, usize); 4] = [(0, 0), (0, 1), (1, 0), (1, 1)];
 
+/// The slot of a block's entry that the matrix does not store (below its diagonal).
+const SKIP: u8 = u8::MAX;
+
 /// The cells `(row, column)` of the blocks (L,L), (R,R), (L,R), (R,L) of a face, the first only
 /// where the face has one cell.
 fn blocks(low: Option<usize>, high: Option<usize>) -> [Option<(usize, usize)>; 4] {
@@ -58,7 +61,9 @@ fn blocks(low: Option<usize>, high: Option<usize>) -> [Option<(usize, usize)>; 4
 #[derive(Clone, Debug)]
 pub struct TwoFieldProjection {
     /// per face and block ([`blocks`]): the places of the block's four entries in their columns
-    /// (a byte each, [`SpdMatrix::offset`]: 16 bytes a face where 32-bit slots took 64)
+    /// (a byte each, [`SpdMatrix::offset`]: 16 bytes a face where 32-bit slots took 64), `SKIP`
+    /// for an entry below the diagonal (the matrix stores the upper triangle: its mirror above
+    /// holds the value)
     slots: Vec<[[u8; 4]; 4]>,
     /// per cell: slot of the (s, s) diagonal and of the (f, f) diagonal
     diag_s: Vec<u32>,
@@ -80,8 +85,11 @@ impl TwoFieldProjection {
         let slots = (0..nf)
             .map(|d| {
                 blocks(geo.low(d), geo.high(d)).map(|blk| match blk {
-                    Some((a, b)) => BLOCK.map(|(fa, fb)| matrix.offset(2 * a + fa, 2 * b + fb)),
-                    None => [u8::MAX; 4],
+                    Some((a, b)) => BLOCK.map(|(fa, fb)| {
+                        let (r, c) = (2 * a + fa, 2 * b + fb);
+                        if r <= c { matrix.offset(r, c) } else { SKIP }
+                    }),
+                    None => [SKIP; 4],
                 })
             })
             .collect();
@@ -111,8 +119,10 @@ impl TwoFieldProjection {
                     continue;
                 };
                 for k in 0..4 {
-                    let col = 2 * cb + BLOCK[k].1;
-                    vals[col_ptr[col] as usize + s[b][k] as usize] += sign * e[k];
+                    if s[b][k] != SKIP {
+                        let col = 2 * cb + BLOCK[k].1;
+                        vals[SpdMatrix::at(col_ptr, col, s[b][k])] += sign * e[k];
+                    }
                 }
             }
         }
@@ -207,7 +217,6 @@ mod tests {
                 .map(|(c, l)| l.map(|l| g.area(c % 10, c / 10) / l))
                 .collect();
             op.assemble(&geo, &mob, &closure);
-            assert!(op.matrix.asymmetry() < 1e-14);
             let v: Vec<f64> = (0..n).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
             let u: Vec<f64> = (0..n).map(|k| ((k * 5) % 9) as f64 - 4.0).collect();
             let w: Vec<f64> = (0..n)
