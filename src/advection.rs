@@ -174,19 +174,59 @@ pub fn max_courant(grid: &Grid, u: &FaceVelocity) -> f64 {
     m
 }
 
-/// One face of the transport: the cells on either side (None beyond an outlet), its velocity,
-/// length and centre distance.
+/// One face of the transport over a step `dt`: the cells on either side ([`NO_CELL`] beyond an
+/// outlet, [`PASS`] beyond an outlet with a load, through which grains enter at the inner
+/// fraction), the volume `q = dt u len` that it carries per unit of `phi` (its sign that of the
+/// velocity `u`) and its Courant number `c = min(|u dt / dc|, 1)` (`dc` the centre distance).
+/// 24 bytes a face: with the velocity, length and centre distance and two `Option<usize>` it
+/// took 64, 11.5 MB at the peak of the 003 collapse at 89,856 cells.
 struct TFace {
-    low: Option<usize>,
-    high: Option<usize>,
-    /// an outlet with a load: grains enter at the inner fraction (zero gradient), else none
-    pass: bool,
-    u: f64,
-    len: f64,
-    dc: f64,
+    q: f64,
+    c: f64,
+    low: u32,
+    high: u32,
 }
 
-fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity) -> Vec<TFace> {
+/// No cell beyond the face (an outlet).
+const NO_CELL: u32 = u32::MAX;
+/// No cell beyond the face, an outlet with a load.
+const PASS: u32 = u32::MAX - 1;
+
+impl TFace {
+    #[inline]
+    fn low(&self) -> Option<usize> {
+        (self.low < PASS).then_some(self.low as usize)
+    }
+    #[inline]
+    fn high(&self) -> Option<usize> {
+        (self.high < PASS).then_some(self.high as usize)
+    }
+    /// an outlet with a load
+    #[inline]
+    fn pass(&self) -> bool {
+        self.low == PASS || self.high == PASS
+    }
+}
+
+fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity, dt: f64) -> Vec<TFace> {
+    assert!(
+        grid.ncells() < PASS as usize,
+        "fewer than 2^32 - 2 cells in a transport"
+    );
+    let side = |c: Option<usize>, pass: bool| match c {
+        Some(c) => c as u32,
+        None if pass => PASS,
+        None => NO_CELL,
+    };
+    let face = |low: Option<usize>, high: Option<usize>, pass: bool, u: f64, len: f64, dc: f64| {
+        // (the expressions of the transport before the faces were packed, to the bit)
+        TFace {
+            q: dt * u * len,
+            c: (u * dt / dc).abs().min(1.0),
+            low: side(low, pass),
+            high: side(high, pass),
+        }
+    };
     let mut faces = Vec::with_capacity(grid.n_xfaces() + grid.n_yfaces());
     for j in 0..grid.ny() {
         for i in 0..grid.nfx() {
@@ -198,14 +238,14 @@ fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity) -> Vec<TFace>
             if open {
                 let pass = (i == 0 && bc.left.load().is_some())
                     || (i == grid.nx() && bc.right.load().is_some());
-                faces.push(TFace {
+                faces.push(face(
                     low,
                     high,
                     pass,
-                    u: u.x[grid.xface(i, j)],
-                    len: grid.y.w(j),
-                    dc: grid.x.dc(i),
-                });
+                    u.x[grid.xface(i, j)],
+                    grid.y.w(j),
+                    grid.x.dc(i),
+                ));
             }
         }
     }
@@ -219,14 +259,14 @@ fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity) -> Vec<TFace>
             if open {
                 let pass = (j == 0 && bc.bottom.load().is_some())
                     || (j == grid.ny() && bc.top.load().is_some());
-                faces.push(TFace {
+                faces.push(face(
                     low,
                     high,
                     pass,
-                    u: u.y[grid.yface(i, j)],
-                    len: grid.x.w(i),
-                    dc: grid.y.dc(j),
-                });
+                    u.y[grid.yface(i, j)],
+                    grid.x.w(i),
+                    grid.y.dc(j),
+                ));
             }
         }
     }
@@ -253,13 +293,13 @@ fn limit_packing(
         let mut incoming = vec![0.0; n];
         for (k, f) in faces.iter().enumerate() {
             let q = low_flux[k];
-            if let Some(c) = f.low {
+            if let Some(c) = f.low() {
                 net[c] -= q;
                 if q < 0.0 {
                     incoming[c] -= q;
                 }
             }
-            if let Some(c) = f.high {
+            if let Some(c) = f.high() {
                 net[c] += q;
                 if q > 0.0 {
                     incoming[c] += q;
@@ -281,7 +321,7 @@ fn limit_packing(
         }
         for (k, f) in faces.iter().enumerate() {
             let q = low_flux[k];
-            let receiver = if q > 0.0 { f.high } else { f.low };
+            let receiver = if q > 0.0 { f.high() } else { f.low() };
             if let Some(c) = receiver {
                 low_flux[k] = q * scale[c];
             }
@@ -321,7 +361,7 @@ pub fn transport_fct_counted(
     flux: PhiFlux,
     phi_pile: f64,
 ) -> (CellField, f64, usize) {
-    let faces = transport_faces(grid, bc, u);
+    let faces = transport_faces(grid, bc, u, dt);
     let n = grid.ncells();
     let vol: Vec<f64> = (0..n)
         .map(|c| grid.area(c % grid.nx(), c / grid.nx()))
@@ -333,24 +373,24 @@ pub fn transport_fct_counted(
             Some(c) => phi[c],
             None => {
                 let inner = other.map_or(0.0, |c| phi[c]);
-                let outflow = (f.low.is_some() && f.u > 0.0) || (f.high.is_some() && f.u < 0.0);
-                if outflow || f.pass { inner } else { 0.0 }
+                let outflow = (f.low().is_some() && f.q > 0.0) || (f.high().is_some() && f.q < 0.0);
+                if outflow || f.pass() { inner } else { 0.0 }
             }
         }
     };
     let mut low_flux = vec![0.0; faces.len()];
     let mut anti = vec![0.0; faces.len()];
     for (k, f) in faces.iter().enumerate() {
-        if f.u == 0.0 {
+        if f.q == 0.0 {
             continue;
         }
-        let pl = ghost(f, f.low, f.high);
-        let pr = ghost(f, f.high, f.low);
-        let (up, dn) = if f.u > 0.0 { (pl, pr) } else { (pr, pl) };
-        let q = dt * f.u * f.len;
-        let c = (f.u * dt / f.dc).abs().min(1.0);
+        let (low, high) = (f.low(), f.high());
+        let pl = ghost(f, low, high);
+        let pr = ghost(f, high, low);
+        let (up, dn) = if f.q > 0.0 { (pl, pr) } else { (pr, pl) };
+        let (q, c) = (f.q, f.c);
         low_flux[k] = q * up;
-        if f.low.is_some() && f.high.is_some() {
+        if low.is_some() && high.is_some() {
             let lax_wendroff = match flux {
                 PhiFlux::LaxWendroff => true,
                 PhiFlux::Compressive => false,
@@ -363,7 +403,7 @@ pub fn transport_fct_counted(
     let limited = limit_packing(&faces, &mut low_flux, phi, &vol, phi_max);
     let mut outflow = 0.0;
     for (k, f) in faces.iter().enumerate() {
-        match (f.low, f.high) {
+        match (f.low(), f.high()) {
             (Some(_), None) => outflow += low_flux[k],
             (None, Some(_)) => outflow -= low_flux[k],
             _ => {}
@@ -372,10 +412,10 @@ pub fn transport_fct_counted(
     // donor-cell update
     let mut td = phi.clone();
     for (k, f) in faces.iter().enumerate() {
-        if let Some(c) = f.low {
+        if let Some(c) = f.low() {
             td[c] -= low_flux[k] / vol[c];
         }
-        if let Some(c) = f.high {
+        if let Some(c) = f.high() {
             td[c] += low_flux[k] / vol[c];
         }
     }
@@ -387,7 +427,7 @@ pub fn transport_fct_counted(
         lo[c] = phi[c].min(td[c]);
     }
     for f in &faces {
-        if let (Some(l), Some(r)) = (f.low, f.high) {
+        if let (Some(l), Some(r)) = (f.low(), f.high()) {
             let (ml, mr) = (phi[l].max(td[l]), phi[r].max(td[r]));
             let (nl, nr) = (phi[l].min(td[l]), phi[r].min(td[r]));
             hi[l] = hi[l].max(mr);
@@ -400,7 +440,7 @@ pub fn transport_fct_counted(
     let mut p_plus = vec![0.0; n];
     let mut p_minus = vec![0.0; n];
     for (k, f) in faces.iter().enumerate() {
-        let (Some(l), Some(r)) = (f.low, f.high) else {
+        let (Some(l), Some(r)) = (f.low(), f.high()) else {
             continue;
         };
         let a = anti[k];
@@ -417,11 +457,11 @@ pub fn transport_fct_counted(
             p_minus[r] += a;
         }
     }
-    let mut r_plus = vec![0.0; n];
-    let mut r_minus = vec![0.0; n];
+    // (the bounds' storage holds the ratios: a cell's ratios need its own bounds only)
+    let (mut r_plus, mut r_minus) = (hi, lo);
     for c in 0..n {
-        let hmax = hi[c].min(phi_max);
-        let hmin = lo[c].max(0.0);
+        let hmax = r_plus[c].min(phi_max);
+        let hmin = r_minus[c].max(0.0);
         let q_plus = ((hmax - td[c]) * vol[c]).max(0.0);
         let q_minus = ((hmin - td[c]) * vol[c]).min(0.0);
         r_plus[c] = if p_plus[c] > 0.0 {
@@ -437,7 +477,7 @@ pub fn transport_fct_counted(
     }
     let mut out = td;
     for (k, f) in faces.iter().enumerate() {
-        let (Some(l), Some(r)) = (f.low, f.high) else {
+        let (Some(l), Some(r)) = (f.low(), f.high()) else {
             continue;
         };
         let a = anti[k];
