@@ -84,7 +84,9 @@ enum RowKind {
 
 /// A term `w_k (r_k . x + c_k)^2 / 2`: its row (by [`RowKind`], strain operator `strain`, cell or
 /// node `at`, unknowns moved by `shift`; a `Pair` keeps its second unknown in `shift`), and its
-/// weight `weight * fields[field][index]`.
+/// weight `W(kind, at) * fields[field][at]`, `W` from its set's [`Weights`]. 12 bytes: with its
+/// weight and a coefficient index of its own (always `at`) it took 24, 24 MB of the two-phase
+/// operator at 89,856 cells.
 #[derive(Clone, Copy, Debug)]
 struct Term {
     kind: RowKind,
@@ -92,9 +94,66 @@ struct Term {
     field: u8,
     at: u32,
     shift: u32,
-    index: u32,
-    /// factor times control area
-    weight: f64,
+}
+
+/// The factors that weigh a term set's terms, by kind and `at`: the control areas of its grid's
+/// cells and nodes (a stress term weighs `2 A_c` on a normal or deviatoric rate, `A_c` on the
+/// trace, `4 A_n` on the shear rate, as [`TermSet::push_stress`] says) and the weight of each
+/// pair or single term, by its first unknown (one such term an unknown).
+#[derive(Clone, Debug, Default)]
+struct Weights {
+    cell_area: Vec<f64>,
+    node_area: Vec<f64>,
+    /// NaN where no pair or single term starts
+    pair: Vec<f64>,
+}
+
+impl Weights {
+    /// The factor of `t` (times control area; the products of the stored weights to the bit).
+    #[inline]
+    fn of(&self, t: &Term) -> f64 {
+        let at = t.at as usize;
+        match t.kind {
+            RowKind::Dxx | RowKind::Dyy | RowKind::DevXx | RowKind::DevYy | RowKind::Third => {
+                2.0 * self.cell_area[at]
+            }
+            RowKind::Trace => self.cell_area[at],
+            RowKind::Dxy => 4.0 * self.node_area[at],
+            RowKind::Pair | RowKind::Single => self.pair[at],
+        }
+    }
+
+    /// The areas of `grid` (the same grid for every stress term of a set).
+    fn set_grid(&mut self, grid: &Grid) {
+        let cells: Vec<f64> = (0..grid.ny())
+            .flat_map(|j| (0..grid.nx()).map(move |i| (i, j)))
+            .map(|(i, j)| grid.area(i, j))
+            .collect();
+        let nodes: Vec<f64> = (0..=grid.ny())
+            .flat_map(|j| (0..grid.nfx()).map(move |i| (i, j)))
+            .map(|(i, j)| grid.node_area(i, j))
+            .collect();
+        if self.cell_area.is_empty() {
+            self.cell_area = cells;
+            self.node_area = nodes;
+        } else {
+            assert!(
+                self.cell_area == cells && self.node_area == nodes,
+                "the stress terms of a term set are on one grid"
+            );
+        }
+    }
+
+    fn set_pair(&mut self, a: usize, weight: f64) {
+        if self.pair.len() <= a {
+            self.pair.resize(a + 1, f64::NAN);
+        }
+        assert!(
+            self.pair[a].is_nan(),
+            "one pair or single term an unknown (unknown {a})"
+        );
+        self.pair[a] = weight;
+    }
 }
 
 /// The products of a row's entries that the matrix stores (its upper triangle): each unordered
@@ -210,6 +269,7 @@ impl CellRows {
 pub struct TermSet {
     strains: Vec<Arc<StrainOperator>>,
     terms: Vec<Term>,
+    weights: Weights,
 }
 
 impl TermSet {
@@ -237,17 +297,17 @@ impl TermSet {
         let per_cell = if form.deviatoric { 3 } else { 2 } + form.bulk as usize;
         self.terms
             .reserve_exact(per_cell * grid.ncells() + strain.n_shear_rows());
+        self.weights.set_grid(grid);
         let strains = &self.strains;
         let terms = &mut self.terms;
-        let mut push = |kind: RowKind, field: u8, at: usize, weight: f64| {
+        // (weighed by `Weights::of`: 2 A_c, A_c for the trace, 4 A_n)
+        let mut push = |kind: RowKind, field: u8, at: usize| {
             let t = Term {
                 kind,
                 strain: id,
                 field,
                 at: at as u32,
                 shift,
-                index: at as u32,
-                weight,
             };
             if row_of(strains, &t).len > 0 {
                 terms.push(t);
@@ -256,17 +316,16 @@ impl TermSet {
         for j in 0..grid.ny() {
             for i in 0..grid.nx() {
                 let c = grid.cell(i, j);
-                let area = grid.area(i, j);
                 let kinds: &[RowKind] = if form.deviatoric {
                     &[RowKind::DevXx, RowKind::DevYy, RowKind::Third]
                 } else {
                     &[RowKind::Dxx, RowKind::Dyy]
                 };
                 for &k in kinds {
-                    push(k, fields[0], c, 2.0 * area);
+                    push(k, fields[0], c);
                 }
                 if form.bulk {
-                    push(RowKind::Trace, fields[2], c, area);
+                    push(RowKind::Trace, fields[2], c);
                 }
             }
         }
@@ -279,35 +338,35 @@ impl TermSet {
                     } else {
                         fields[1]
                     };
-                    push(RowKind::Dxy, field, n, 4.0 * grid.node_area(i, j));
+                    push(RowKind::Dxy, field, n);
                 }
             }
         }
     }
 
-    /// A term `w coef_field[index] (x_a - x_b)^2 / 2` (a drag between two unknowns).
-    pub fn push_pair(&mut self, a: usize, b: usize, field: u8, index: usize, weight: f64) {
+    /// A term `w coef_field[a] (x_a - x_b)^2 / 2` (a drag between two unknowns; at most one
+    /// pair or single term an unknown `a`).
+    pub fn push_pair(&mut self, a: usize, b: usize, field: u8, weight: f64) {
+        self.weights.set_pair(a, weight);
         self.terms.push(Term {
             kind: RowKind::Pair,
             strain: 0,
             field,
             at: a as u32,
             shift: b as u32,
-            index: index as u32,
-            weight,
         });
     }
 
-    /// A term `w coef_field[index] x_a^2 / 2` (a wall friction on a tangential unknown).
-    pub fn push_single(&mut self, a: usize, field: u8, index: usize, weight: f64) {
+    /// A term `w coef_field[a] x_a^2 / 2` (a wall friction on a tangential unknown; at most one
+    /// pair or single term an unknown `a`).
+    pub fn push_single(&mut self, a: usize, field: u8, weight: f64) {
+        self.weights.set_pair(a, weight);
         self.terms.push(Term {
             kind: RowKind::Single,
             strain: 0,
             field,
             at: a as u32,
             shift: 0,
-            index: index as u32,
-            weight,
         });
     }
 
@@ -349,6 +408,7 @@ pub struct ViscousOperator {
     strains: Vec<Arc<StrainOperator>>,
     terms: Vec<Term>,
     pair_start: Vec<u32>,
+    weights: Weights,
     /// per product of a term with slots of its own: the place of its entry in its column
     slots: Vec<u8>,
     mass_slots: Vec<u32>,
@@ -396,7 +456,13 @@ impl ViscousOperator {
 
     /// The operator `diag(m) + sum_k w_k r_k r_k^T` of any term set on `ndof` unknowns.
     pub fn from_terms(ndof: usize, set: TermSet, form: StressForm, split: Option<usize>) -> Self {
-        let TermSet { strains, terms } = set;
+        let TermSet {
+            strains,
+            terms,
+            mut weights,
+        } = set;
+        // (the pair weights grew by doubling, one unknown at a time)
+        weights.pair.shrink_to_fit();
         let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
         // the slots of a term's products: a term on the same unknowns, in the same order, as one
         // of the few before it shares its slots (the deviatoric and bulk terms of a cell are four
@@ -473,6 +539,7 @@ impl ViscousOperator {
             strains,
             terms,
             pair_start,
+            weights,
             slots,
             mass_slots,
             matrix,
@@ -489,12 +556,12 @@ impl ViscousOperator {
     }
 
     #[inline]
-    fn weight(t: &Term, fields: &[&[f64]]) -> f64 {
+    fn weight(w: &Weights, t: &Term, fields: &[&[f64]]) -> f64 {
         let f = fields[t.field as usize];
         if f.is_empty() {
             0.0
         } else {
-            t.weight * f[t.index as usize]
+            w.of(t) * f[t.at as usize]
         }
     }
 
@@ -615,7 +682,7 @@ impl ViscousOperator {
         let (col_ptr, _, vals) = self.matrix.parts_mut();
         let mut rows = CellRows::default();
         for (k, t) in self.terms.iter().enumerate() {
-            let w = theta * Self::weight(t, fields);
+            let w = theta * Self::weight(&self.weights, t, fields);
             if w == 0.0 {
                 continue;
             }
@@ -666,7 +733,7 @@ impl ViscousOperator {
             // only the rows' constants contribute
             for &k in &self.constant_terms {
                 let t = &self.terms[k as usize];
-                let w = Self::weight(t, fields);
+                let w = Self::weight(&self.weights, t, fields);
                 if w == 0.0 {
                     continue;
                 }
@@ -678,7 +745,7 @@ impl ViscousOperator {
             return;
         }
         for t in &self.terms {
-            let w = Self::weight(t, fields);
+            let w = Self::weight(&self.weights, t, fields);
             if w == 0.0 {
                 continue;
             }
@@ -721,7 +788,7 @@ impl ViscousOperator {
     pub fn force_fields(&self, x: &[f64], fields: &[&[f64]]) -> Vec<f64> {
         let mut f = vec![0.0; self.mass_slots.len()];
         for t in &self.terms {
-            let w = Self::weight(t, fields);
+            let w = Self::weight(&self.weights, t, fields);
             let row = row_of(&self.strains, t);
             let s = row.eval(x);
             for (d, c) in row.entries() {
@@ -749,7 +816,7 @@ impl ViscousOperator {
     pub fn dissipation_by_field(&self, x: &[f64], fields: &[&[f64]]) -> Vec<f64> {
         let mut out = vec![0.0; fields.len()];
         for t in &self.terms {
-            let w = Self::weight(t, fields);
+            let w = Self::weight(&self.weights, t, fields);
             if w == 0.0 {
                 continue;
             }
@@ -767,7 +834,7 @@ impl ViscousOperator {
         let mut rows = CellRows::default();
         for t in &self.terms {
             // (a term without weight, such as the grains' outside contact, adds nothing)
-            let w = Self::weight(t, fields);
+            let w = Self::weight(&self.weights, t, fields);
             if w == 0.0 {
                 continue;
             }
@@ -1091,7 +1158,7 @@ mod tests {
         };
         set.push_stress(&g, &s, fluid, n as u32, [3, 4, 5, 8]);
         for d in 0..n {
-            set.push_pair(d, d + n, 6, d, 1.0 + d as f64);
+            set.push_pair(d, d + n, 6, 1.0 + d as f64);
         }
         let mut op = ViscousOperator::from_terms(2 * n, set, form, None);
         let changing = [true, true, true, false, false, true, true, true, false];
@@ -1175,7 +1242,7 @@ mod tests {
             set.push_stress(&g, &s, *form, (p * n) as u32, [0, 1, 2, 1]);
         }
         for d in 0..n {
-            set.push_pair(d, d + n, 3, d, 1.0);
+            set.push_pair(d, d + n, 3, 1.0);
         }
         let mut rows = CellRows::default();
         let mut cellwise = 0;

@@ -645,7 +645,7 @@ impl TwoPhaseStepper {
         );
         set.reserve(n);
         for d in 0..n {
-            set.push_pair(d, d + n, F_DRAG, d, geo.volume[d]);
+            set.push_pair(d, d + n, F_DRAG, geo.volume[d]);
         }
         let op = ViscousOperator::from_terms(
             2 * n,
