@@ -199,21 +199,7 @@ impl CsrView<'_> {
     /// triangle the operator was symmetric only to round-off, and a CG on its rows stalled at
     /// the difference, 1e-8 of the right-hand side at a viscosity contrast of 1e6.)
     fn apply_columns(&self, x: &[f64], y: &mut [f64]) {
-        y.iter_mut().for_each(|v| *v = 0.0);
-        for (c, &xc) in x.iter().enumerate() {
-            let r = self.range(c);
-            let mut s = 0.0;
-            for (&i, &a) in self.idx[r.clone()].iter().zip(&self.val[r]) {
-                let i = i as usize;
-                if i == c {
-                    s += a * xc;
-                } else {
-                    s += a * x[i];
-                    y[i] += a * xc;
-                }
-            }
-            y[c] += s;
-        }
+        crate::linsolve::upper_product(self.ptr, self.idx, self.val, x, y);
     }
 
     /// The diagonal entry of row `i` (0 if not stored): its column's last.

@@ -273,22 +273,7 @@ impl SpdMatrix {
     /// product by both triangles read).
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
         assert!(x.len() == self.n && y.len() == self.n);
-        y.fill(0.0);
-        for c in 0..self.n {
-            let range = self.col_range(c);
-            let xc = x[c];
-            let mut s = 0.0;
-            for (&r, &v) in self.row_idx[range.clone()].iter().zip(&self.values[range]) {
-                let r = r as usize;
-                if r == c {
-                    s += v * xc;
-                } else {
-                    s += v * x[r];
-                    y[r] += v * xc;
-                }
-            }
-            y[c] += s;
-        }
+        upper_product(&self.col_ptr, &self.row_idx, &self.values, x, y);
     }
     /// `s_i += sum_j |a_ij| |x_j|` (the scale of a componentwise backward error).
     fn add_abs_apply(&self, x: &[f64], s: &mut [f64]) {
@@ -315,6 +300,27 @@ impl SpdMatrix {
                 }
             })
             .collect()
+    }
+}
+
+/// `y = A x` for the symmetric `A` stored as its upper triangle in compressed columns (`ptr`,
+/// `idx`, `val`: [`SpdMatrix`]): each stored value once, for its column's dot product and, off
+/// the diagonal, its mirror's scatter.
+pub(crate) fn upper_product(ptr: &[u32], idx: &[u32], val: &[f64], x: &[f64], y: &mut [f64]) {
+    y.fill(0.0);
+    for (c, &xc) in x.iter().enumerate() {
+        let range = ptr[c] as usize..ptr[c + 1] as usize;
+        let mut s = 0.0;
+        for (&r, &v) in idx[range.clone()].iter().zip(&val[range]) {
+            let r = r as usize;
+            if r == c {
+                s += v * xc;
+            } else {
+                s += v * x[r];
+                y[r] += v * xc;
+            }
+        }
+        y[c] += s;
     }
 }
 
