@@ -1224,13 +1224,19 @@ impl TwoPhaseStepper {
         let xu_n = self.dofs.gather(g, &state.u);
         let xv_p = prev.map(|p| self.dofs.gather(g, &p.0));
         let xu_p = prev.map(|p| self.dofs.gather(g, &p.1));
-        let mut rhs_base = vec![0.0; 2 * n];
-        for d in 0..n {
-            let hs = -a1 * xv_n[d] - xv_p.as_ref().map_or(0.0, |x| a2 * x[d]);
-            let hf = -a1 * xu_n[d] - xu_p.as_ref().map_or(0.0, |x| a2 * x[d]);
-            rhs_base[d] = m_s[d] * hs / dt + m_s[d] * (self.g_dof[d][0] - adv_s[d]);
-            rhs_base[n + d] = m_f[d] * hf / dt + m_f[d] * (self.g_dof[d][1] - adv_f[d]);
-        }
+        // the pass's right-hand side before its pressures and stresses: history, gravity and
+        // advection (made again at each pass from the step's vectors, which stay for its energy
+        // budget: a kept copy was 2.9 MB of the momentum solve's peak at 89,856 cells)
+        let rhs_base = |g_dof: &[[f64; 2]]| {
+            let mut rhs = vec![0.0; 2 * n];
+            for d in 0..n {
+                let hs = -a1 * xv_n[d] - xv_p.as_ref().map_or(0.0, |x| a2 * x[d]);
+                let hf = -a1 * xu_n[d] - xu_p.as_ref().map_or(0.0, |x| a2 * x[d]);
+                rhs[d] = m_s[d] * hs / dt + m_s[d] * (g_dof[d][0] - adv_s[d]);
+                rhs[n + d] = m_f[d] * hf / dt + m_f[d] * (g_dof[d][1] - adv_f[d]);
+            }
+            rhs
+        };
         // the fluid stress coefficients (Jackson's form)
         let mut eta_fc = CellField::zeros(g);
         for k in 0..nc {
@@ -1392,7 +1398,7 @@ impl TwoPhaseStepper {
             }
             // the pore pressure of the iterate (p_f^n on the first pass): later passes converge
             // the splitting of the projection
-            let mut rhs = rhs_base.clone();
+            let mut rhs = rhs_base(&self.g_dof);
             {
                 let mut gp = vec![0.0; n];
                 self.geo.grad_p(&pf_k, &mut gp);
