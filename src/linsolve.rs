@@ -1828,9 +1828,13 @@ impl SpdSolver {
             PrecondState::Chol(f) => f.blocks.into_iter().next().map(|b| b.values),
             _ => None,
         };
+        // (storage of another length is freed before the new is allocated: see `core_factor`)
         let mut storage = |len: usize| match old.take() {
             Some(v) if v.len() == len => v,
-            _ => vec![0.0; len],
+            other => {
+                drop(other);
+                vec![0.0; len]
+            }
         };
         let coupling = split_coupling(a, split);
         // the whole operator's analysis: its cost is kept, the analysis itself only once the
@@ -2148,9 +2152,16 @@ impl SpdSolver {
             }
         }
         let len = core.symbolic.len_val();
+        // the old values of another length are freed before the new are allocated: kept to the
+        // end of the factorisation, they held two factors at once at every rebuild of a core
+        // (the peak of a long run beyond its first steps': on the Rondon loose column at 300 x 96
+        // the projection's 15 MB factor twice, 119 MB after 100 steps against 92 after 5)
         let mut values = match old {
             Some(v) if v.len() == len => v,
-            _ => vec![0.0; len],
+            other => {
+                drop(other);
+                vec![0.0; len]
+            }
         };
         llt_numeric(name, &core.symbolic, &mut values, &core.sub)?;
         let outside = (0..n)
