@@ -162,7 +162,7 @@ impl Weights {
 /// `ka <= kb`. The value `(w coef_r) coef_c` of a term is that of the entry `(r, c)` when both
 /// triangles were stored, to the bit.
 #[inline]
-fn upper_products(row: &Row) -> impl Iterator<Item = (usize, usize, f64, f64)> + '_ {
+fn upper_products(row: Row) -> impl Iterator<Item = (usize, usize, f64, f64)> {
     let len = row.len as usize;
     (0..len).flat_map(move |ka| {
         (ka..len).map(move |kb| {
@@ -497,16 +497,7 @@ impl ViscousOperator {
                 .iter()
                 .zip(&unique)
                 .filter(|(_, u)| **u)
-                .flat_map(|(t, _)| {
-                    let row = row_of(&strains, t);
-                    let len = row.len as usize;
-                    (0..len).flat_map(move |ka| {
-                        (ka..len).map(move |kb| {
-                            let (a, b) = (row.dofs[ka] as usize, row.dofs[kb] as usize);
-                            (a.min(b), a.max(b))
-                        })
-                    })
-                })
+                .flat_map(|(t, _)| upper_products(row_of(&strains, t)).map(|(a, b, _, _)| (a, b)))
         };
         // the pattern: the diagonal (mass) pairs, then the products inside the blocks
         let matrix = SpdMatrix::pattern(ndof, || {
@@ -610,7 +601,7 @@ impl ViscousOperator {
             }
             let row = row_of(&self.strains, t);
             let p0 = self.pair_start[k] as usize;
-            for (p, (_, b, _, _)) in upper_products(&row).enumerate() {
+            for (p, (_, b, _, _)) in upper_products(row).enumerate() {
                 let slot = self.slots[p0 + p];
                 if slot != CROSS {
                     written[SpdMatrix::at(col_ptr, b, slot)] = true;
@@ -688,7 +679,7 @@ impl ViscousOperator {
             }
             let row = rows.row(&self.strains, t);
             let p0 = self.pair_start[k] as usize;
-            for (p, (_, b, ca, cb)) in upper_products(&row).enumerate() {
+            for (p, (_, b, ca, cb)) in upper_products(row).enumerate() {
                 let slot = self.slots[p0 + p];
                 if slot != CROSS {
                     vals[SpdMatrix::at(col_ptr, b, slot)] += w * ca * cb;
