@@ -1829,13 +1829,15 @@ impl SpdSolver {
             _ => None,
         };
         // (storage of another length is freed before the new is allocated: see `core_factor`)
-        let mut storage = |len: usize| match old.take() {
-            Some(v) if v.len() == len => v,
-            other => {
-                drop(other);
-                vec![0.0; len]
+        fn storage(old: &mut Option<Vec<f64>>, len: usize) -> Vec<f64> {
+            match old.take() {
+                Some(v) if v.len() == len => v,
+                other => {
+                    drop(other);
+                    vec![0.0; len]
+                }
             }
-        };
+        }
         let coupling = split_coupling(a, split);
         // the whole operator's analysis: its cost is kept, the analysis itself only once the
         // whole operator is factorised (made again then: the same ordering, deterministic)
@@ -1855,7 +1857,9 @@ impl SpdSolver {
             // S in place from `a`
             let shift = schur_shift(&c, &d);
             let view = Leading::schur(a, &shift);
-            let core = self.core_of(view)?.map(|c| Arc::clone(&c.symbolic));
+            let core = self
+                .core_of(view, &mut old)?
+                .map(|c| Arc::clone(&c.symbolic));
             // S itself only where it has no core: its block, kept while it is factorised
             // (taken out of the cache while the core borrows the solver)
             let m = match core {
@@ -1931,7 +1935,7 @@ impl SpdSolver {
                 }
                 let block = match core {
                     Some(sym) => {
-                        let old = storage(sym.len_val());
+                        let old = storage(&mut old, sym.len_val());
                         self.core_factor(view, Some(old))
                             .ok()
                             .flatten()
@@ -1939,7 +1943,7 @@ impl SpdSolver {
                     }
                     None => {
                         let schur = schur.expect("made above without a core");
-                        let mut values = storage(schur.len_val());
+                        let mut values = storage(&mut old, schur.len_val());
                         let block = &m.as_ref().expect("made without a core").0;
                         llt_numeric(self.name, &schur, &mut values, block)
                             .ok()
@@ -1978,7 +1982,7 @@ impl SpdSolver {
                     None => Arc::new(self.symbolic_factor(a, None)?),
                 };
                 self.split_cache.whole = Some(Arc::clone(&whole));
-                let mut values = storage(whole.len_val());
+                let mut values = storage(&mut old, whole.len_val());
                 llt_numeric(self.name, &whole, &mut values, a)?;
                 self.factor_w = factor_work(&whole);
                 self.iter_w = iteration_work(a, whole.len_val());
@@ -2065,7 +2069,11 @@ impl SpdSolver {
     /// `m.n()` entries say), analysed again if its coupled unknowns left it or it is too large
     /// for them; `None` without a mask, with `reduce` off, or where the core would keep more
     /// than [`CORE_MAX_FRACTION`] of the unknowns.
-    fn core_of(&mut self, m: Leading) -> Result<Option<&Core>> {
+    ///
+    /// `spare`: the values of the factor being replaced, kept as storage for the next; a core
+    /// made again frees them before its analysis (held through it they were a second factor at
+    /// the peak of a long run: 48 MB of the Rondon column's projection at 600 x 192).
+    fn core_of(&mut self, m: Leading, spare: &mut Option<Vec<f64>>) -> Result<Option<&Core>> {
         let n = m.n();
         let Some(mask) = self
             .reducible
@@ -2086,6 +2094,7 @@ impl SpdSolver {
                     }
                 }
             }
+            *spare = None;
             let core = self.make_core(m, in_keep, r.uses)?;
             self.cores.retain(|c| c.in_keep.len() != n);
             self.cores.push(core);
@@ -2124,6 +2133,7 @@ impl SpdSolver {
         if wanted > limit {
             return Ok(None);
         }
+        *spare = None;
         let core = self.make_core(m, need, 0)?;
         self.stats.core_rebuilds += 1;
         self.cores.push(core);
@@ -2278,11 +2288,11 @@ impl SpdSolver {
             // (an operator not split as declared is factorised whole)
             (false, None) | (_, Some((_, None))) => None,
             (true, None) => self
-                .core_of(Leading::whole(a))?
+                .core_of(Leading::whole(a), &mut None)?
                 .map(|c| c.symbolic.len_val()),
             (true, Some((_, Some((c, d, _))))) => {
                 let shift = schur_shift(&c, &d);
-                self.core_of(Leading::schur(a, &shift))?
+                self.core_of(Leading::schur(a, &shift), &mut None)?
                     .map(|c| c.symbolic.len_val())
             }
             // (no core: the Schur complement has the first half's pattern; its analysis is
@@ -2354,14 +2364,27 @@ impl SpdSolver {
         } && !eliminated;
         if whole_factor && self.reducible.is_some() {
             // the old factor is out while its successor is made (and back for the whole
-            // operator's factorisation, which reuses its analysis)
+            // operator's factorisation, which reuses its analysis); a core's factor keeps only
+            // its values, as storage for the new ones (which a rebuilt core frees first)
             let old = std::mem::replace(&mut self.precond, PrecondState::None);
+            let (mut spare, old) = match old {
+                PrecondState::Chol(f)
+                    if f.elim.is_none() && f.blocks.len() == 1 && f.blocks[0].core.is_some() =>
+                {
+                    (f.blocks.into_iter().next().map(|b| b.values), None)
+                }
+                other => (None, Some(other)),
+            };
             let mut storage = None;
-            if self.core_of(Leading::whole(a))?.is_none() {
-                self.precond = old;
-            } else if let PrecondState::Chol(f) = old {
-                // only the values are kept, as storage for the new ones
-                storage = f.blocks.into_iter().next().map(|b| b.values);
+            if self.core_of(Leading::whole(a), &mut spare)?.is_none() {
+                if let Some(old) = old {
+                    self.precond = old;
+                }
+            } else {
+                storage = spare.or(match old {
+                    Some(PrecondState::Chol(f)) => f.blocks.into_iter().next().map(|b| b.values),
+                    _ => None,
+                });
             }
             if let Some((block, work)) = self.core_factor(Leading::whole(a), storage)? {
                 self.factor_w = work;
