@@ -54,6 +54,7 @@ pub struct Summary {
     pub wall_time_s: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub cpu_time_s: f64,
+    /// peak resident set size, MiB ([`cpu_and_rss`])
     #[serde(deserialize_with = "nan_if_null")]
     pub peak_rss_mb: f64,
     /// CPU microseconds per cell and step
@@ -297,7 +298,9 @@ const COLUMNS: &[&str] = &[
     "wall_s",
 ];
 
-/// CPU seconds (user + system) of this process so far and its peak RSS (MB), from getrusage.
+/// CPU seconds (user + system) of this process so far and its peak RSS in MiB, from getrusage
+/// (`ru_maxrss`, KiB on Linux, / 1024: the count that `/usr/bin/time`'s `%M` prints in KiB; the
+/// records in validation/ quote that count / 1000 as MB, 2.4 % above this one).
 pub fn cpu_and_rss() -> (f64, f64) {
     // SAFETY: getrusage writes into the struct we pass.
     unsafe {
