@@ -50,6 +50,9 @@ impl PressureOperator {
         let matrix = SpdMatrix::pattern(ncells, pairs);
         let slots = (0..geo.length.len())
             .map(|d| match (geo.low(d), geo.high(d)) {
+                // the periodic seam of a domain one cell wide joins a cell to itself: its
+                // gradient is zero, it adds nothing (its four entries summed to 0 in full storage)
+                (Some(l), Some(r)) if l == r => [NONE; 3],
                 // (the upper triangle: one entry off the diagonal, in column max(l, r))
                 (Some(l), Some(r)) => [
                     matrix.offset(l, l),
@@ -72,6 +75,7 @@ impl PressureOperator {
         for (d, s) in self.slots.iter().enumerate() {
             let w = a[d] * geo.length[d] * geo.length[d];
             match (geo.low(d), geo.high(d)) {
+                (Some(l), Some(r)) if l == r => {}
                 (Some(l), Some(r)) => {
                     vals[at(l, s[0])] += w;
                     vals[at(r, s[1])] += w;
@@ -110,7 +114,15 @@ mod tests {
 
     #[test]
     fn projection_leaves_a_discretely_divergence_free_field() {
-        for outlet in [false, true] {
+        // (closed and open; walls on both sides, periodic in x, and periodic one cell wide,
+        // whose seam joins each cell to itself)
+        for (outlet, nx, periodic) in [
+            (false, 12, false),
+            (true, 12, false),
+            (true, 12, true),
+            (true, 1, true),
+            (false, 1, true),
+        ] {
             let mut bc = Boundaries::closed_box();
             if outlet {
                 bc.top = Wall::Outlet {
@@ -118,7 +130,11 @@ mod tests {
                     load: None,
                 };
             }
-            let g = Grid::uniform(1.0, 0.5, 12, 7, false).unwrap();
+            if periodic {
+                bc.left = Wall::Periodic;
+                bc.right = Wall::Periodic;
+            }
+            let g = Grid::uniform(1.0, 0.5, nx, 7, periodic).unwrap();
             let dofs = FaceDofs::new(&g, &bc);
             let geo = FaceGeometry::new(&g, &bc, &dofs);
             let mut op = PressureOperator::new(&geo, g.ncells(), bc.has_outlet());
@@ -143,7 +159,26 @@ mod tests {
             let u: Vec<f64> = (0..dofs.n()).map(|d| u_star[d] - a[d] * gp[d]).collect();
             let div = geo.div(&u, g.ncells());
             let m = div.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            assert!(m < 1e-10, "outlet={outlet}: max |div| = {m}");
+            assert!(
+                m < 1e-10,
+                "outlet={outlet}, nx={nx}, periodic={periodic}: max |div| = {m}"
+            );
+            // L is G^T A G: a constant pressure has no gradient, so L 1 = 0 away from the
+            // outlet's row and the pinned cell
+            let mut l1 = vec![0.0; g.ncells()];
+            op.matrix.apply(&vec![1.0; g.ncells()], &mut l1);
+            for j in 0..g.ny() - 1 {
+                for i in 0..g.nx() {
+                    let c = g.cell(i, j);
+                    if c != 0 {
+                        assert!(
+                            l1[c].abs() < 1e-12,
+                            "outlet={outlet}, nx={nx}, periodic={periodic}: (L 1)[{c}] = {}",
+                            l1[c]
+                        );
+                    }
+                }
+            }
         }
     }
 }
