@@ -2364,8 +2364,9 @@ impl SpdSolver {
         } && !eliminated;
         if whole_factor && self.reducible.is_some() {
             // the old factor is out while its successor is made (and back for the whole
-            // operator's factorisation, which reuses its analysis); a core's factor keeps only
-            // its values, as storage for the new ones (which a rebuilt core frees first)
+            // operator's factorisation, which reuses its analysis); its values are kept apart,
+            // as storage for the new ones, which a rebuilt core frees first (a core's factor
+            // keeps only them; a whole factor its analysis too, for the whole path)
             let old = std::mem::replace(&mut self.precond, PrecondState::None);
             let (mut spare, old) = match old {
                 PrecondState::Chol(f)
@@ -2373,11 +2374,19 @@ impl SpdSolver {
                 {
                     (f.blocks.into_iter().next().map(|b| b.values), None)
                 }
+                PrecondState::Chol(mut f) if f.elim.is_none() && f.blocks.len() == 1 => {
+                    let values = std::mem::take(&mut f.blocks[0].values);
+                    (Some(values), Some(PrecondState::Chol(f)))
+                }
                 other => (None, Some(other)),
             };
             let mut storage = None;
             if self.core_of(Leading::whole(a), &mut spare)?.is_none() {
-                if let Some(old) = old {
+                if let Some(mut old) = old {
+                    // (no core made: `spare` holds the whole factor's values still)
+                    if let (PrecondState::Chol(f), Some(values)) = (&mut old, spare.take()) {
+                        f.blocks[0].values = values;
+                    }
                     self.precond = old;
                 }
             } else {
@@ -2496,8 +2505,10 @@ impl SpdSolver {
                 let m = match Amg::new(&view, &near_null, &self.params.amg) {
                     Ok(m) => m,
                     Err(_) if self.auto_choice == Some(Precond::Amg) => {
-                        // `auto`: the factor instead, from now on
+                        // `auto`: the factor instead, from now on (the multigrid's index too
+                        // goes: 4 bytes a column and 8 an entry beside the factor)
                         drop(near_null);
+                        self.upper_rows = None;
                         self.auto_choice = Some(Precond::Cholesky);
                         self.stats.precond_switches += 1;
                         return self.factorise(a);
@@ -2744,6 +2755,7 @@ impl SpdSolver {
                     self.auto_choice = Some(Precond::Cholesky);
                     self.stats.precond_switches += 1;
                     self.precond = PrecondState::None;
+                    self.upper_rows = None;
                     let tf = Instant::now();
                     self.factorise(a)?;
                     let f = tf.elapsed().as_secs_f64();
