@@ -3678,6 +3678,32 @@ mod tests {
     /// A reused factor of a very different operator is abandoned after `refactor_iters`
     /// iterations: the solve refactorises and still converges, in a few more iterations.
     #[test]
+    fn auto_switches_to_the_factor_after_a_failed_multigrid_solve() {
+        // a factor beyond `auto`'s limit takes the multigrid; one iteration allowed, its fresh
+        // solve fails at a contrast of 1e6, and the factor (exact: one iteration) takes over,
+        // without the multigrid's row index beside it
+        let a = poisson(24, 1e6);
+        let mut s = SpdSolver::new(
+            "switch",
+            SolverParams {
+                precond: Precond::Auto,
+                factor_limit_mb: 1e-9,
+                max_iters: 1,
+                rel_tol: 1e-8,
+                ..Default::default()
+            },
+        );
+        let b: Vec<f64> = (0..a.n()).map(|k| ((k * 7) % 5) as f64 - 2.0).collect();
+        let mut x = vec![0.0; a.n()];
+        let info = s.solve(&a, &b, &mut x).unwrap();
+        assert_eq!(s.auto_choice(), Some(Precond::Cholesky));
+        assert_eq!(s.stats.precond_switches, 1);
+        assert!(s.upper_rows.is_none(), "the multigrid's index kept");
+        assert!(info.rel_residual <= 1e-8, "{}", info.rel_residual);
+        assert!(SpdSolver::true_residual(&a, &b, &x) <= 1e-8);
+    }
+
+    #[test]
     fn a_stale_factor_is_cut_off_and_refreshed() {
         let a = poisson(24, 1.0);
         let a2 = poisson(24, 1e6);
