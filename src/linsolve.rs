@@ -3675,8 +3675,6 @@ mod tests {
         assert!(second.iterations < 30, "{second:?}");
     }
 
-    /// A reused factor of a very different operator is abandoned after `refactor_iters`
-    /// iterations: the solve refactorises and still converges, in a few more iterations.
     #[test]
     fn auto_switches_to_the_factor_after_a_failed_multigrid_solve() {
         // a factor beyond `auto`'s limit takes the multigrid; one iteration allowed, its fresh
@@ -3703,6 +3701,8 @@ mod tests {
         assert!(SpdSolver::true_residual(&a, &b, &x) <= 1e-8);
     }
 
+    /// A reused factor of a very different operator is abandoned after `refactor_iters`
+    /// iterations: the solve refactorises and still converges, in a few more iterations.
     #[test]
     fn a_stale_factor_is_cut_off_and_refreshed() {
         let a = poisson(24, 1.0);
