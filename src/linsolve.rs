@@ -643,6 +643,12 @@ pub struct SolverParams {
     pub reduce: bool,
     /// the factors' fill-reducing ordering ([`FillOrdering`])
     pub ordering: FillOrdering,
+    /// with a Cholesky factor (`cholesky`, `block_cholesky`, `auto` on the factor): keep it
+    /// for reuse over solves by the amortised rule (true), or make it at every solve, as
+    /// `direct` does (false: the two-phase systems' default, whose operators change at every
+    /// pass, so that a kept factor is storage held through the other system's solve; it is
+    /// lent to that system instead, [`SpdSolver::lend_storage`]). No effect on the multigrid.
+    pub reuse_factor: bool,
 }
 
 /// Whether a split operator ([`SpdSolver::set_split`]) is factorised whole or through the
@@ -724,6 +730,7 @@ impl Default for SolverParams {
             elimination: Elimination::Auto,
             reduce: true,
             ordering: FillOrdering::Auto,
+            reuse_factor: true,
         }
     }
 }
@@ -1000,8 +1007,35 @@ impl CholFactor {
                 .collect::<Vec<_>>(),
         )
     }
+    /// The stored values of the factor (from its analyses: also once its values are lent,
+    /// [`SpdSolver::lend_storage`]).
     fn nnz(&self) -> usize {
-        self.blocks.iter().map(|b| b.values.len()).sum()
+        self.blocks.iter().map(|b| b.symbolic.len_val()).sum()
+    }
+}
+
+/// Storage for a factor's `len` values: the first of `candidates` whose capacity holds them,
+/// its length set to `len` (the values are left as they are: a numeric factorisation writes
+/// every one, as it does over the old factor's), the others freed before; a new allocation if
+/// none holds them. The candidates are the solver's old factor's values and the storage another
+/// solver lent it ([`SpdSolver::lend_storage`]).
+fn factor_storage(candidates: [Option<Vec<f64>>; 2], len: usize) -> Vec<f64> {
+    let mut pick = None;
+    for v in candidates.into_iter().flatten() {
+        if pick.is_none() && v.capacity() >= len {
+            pick = Some(v);
+        }
+    }
+    match pick {
+        Some(mut v) => {
+            if v.len() >= len {
+                v.truncate(len);
+            } else {
+                v.resize(len, 0.0);
+            }
+            v
+        }
+        None => vec![0.0; len],
     }
 }
 
@@ -1599,6 +1633,9 @@ pub struct SpdSolver {
     /// symbolic analyses since the last [`Self::note_factor`], and those that took nested
     /// dissection (moved into `stats` there: an analysis is made behind `&self`)
     analysed: std::cell::Cell<(u64, u64)>,
+    /// storage for the next factorisation's values that another solver lent
+    /// ([`Self::lend_storage`])
+    lent: Option<Vec<f64>>,
     pub stats: SolverStats,
 }
 
@@ -1701,6 +1738,7 @@ impl SpdSolver {
             resumed_cores: Vec::new(),
             fresh_core: false,
             analysed: std::cell::Cell::new((0, 0)),
+            lent: None,
             stats: SolverStats::default(),
         }
     }
@@ -1828,15 +1866,14 @@ impl SpdSolver {
             PrecondState::Chol(f) => f.blocks.into_iter().next().map(|b| b.values),
             _ => None,
         };
-        // (storage of another length is freed before the new is allocated: see `core_factor`)
-        fn storage(old: &mut Option<Vec<f64>>, len: usize) -> Vec<f64> {
-            match old.take() {
-                Some(v) if v.len() == len => v,
-                other => {
-                    drop(other);
-                    vec![0.0; len]
-                }
-            }
+        // (storage that does not hold the new values is freed before they are allocated: see
+        // `core_factor`)
+        fn storage(
+            old: &mut Option<Vec<f64>>,
+            lent: &mut Option<Vec<f64>>,
+            len: usize,
+        ) -> Vec<f64> {
+            factor_storage([old.take(), lent.take()], len)
         }
         let coupling = split_coupling(a, split);
         // the whole operator's analysis: its cost is kept, the analysis itself only once the
@@ -1935,7 +1972,7 @@ impl SpdSolver {
                 }
                 let block = match core {
                     Some(sym) => {
-                        let old = storage(&mut old, sym.len_val());
+                        let old = storage(&mut old, &mut self.lent, sym.len_val());
                         self.core_factor(view, Some(old))
                             .ok()
                             .flatten()
@@ -1943,7 +1980,7 @@ impl SpdSolver {
                     }
                     None => {
                         let schur = schur.expect("made above without a core");
-                        let mut values = storage(&mut old, schur.len_val());
+                        let mut values = storage(&mut old, &mut self.lent, schur.len_val());
                         let block = &m.as_ref().expect("made without a core").0;
                         llt_numeric(self.name, &schur, &mut values, block)
                             .ok()
@@ -1982,7 +2019,7 @@ impl SpdSolver {
                     None => Arc::new(self.symbolic_factor(a, None)?),
                 };
                 self.split_cache.whole = Some(Arc::clone(&whole));
-                let mut values = storage(&mut old, whole.len_val());
+                let mut values = storage(&mut old, &mut self.lent, whole.len_val());
                 llt_numeric(self.name, &whole, &mut values, a)?;
                 self.factor_w = factor_work(&whole);
                 self.iter_w = iteration_work(a, whole.len_val());
@@ -2142,7 +2179,8 @@ impl SpdSolver {
 
     /// Factorise `m` through the core that [`Self::core_of`] made for it (called first): the
     /// block factor (unknowns `0..m.n()`) and its counted work; `None` without a core. `old`:
-    /// the values of the factor it replaces, reused as storage when they have the length.
+    /// the values of the factor it replaces, reused as storage (as is storage another solver
+    /// lent, [`Self::lend_storage`]) when they hold the new values.
     fn core_factor(
         &mut self,
         m: Leading,
@@ -2166,13 +2204,7 @@ impl SpdSolver {
         // end of the factorisation, they held two factors at once at every rebuild of a core
         // (the peak of a long run beyond its first steps': on the Rondon loose column at 300 x 96
         // the projection's 15 MB factor twice, 119 MB after 100 steps against 92 after 5)
-        let mut values = match old {
-            Some(v) if v.len() == len => v,
-            other => {
-                drop(other);
-                vec![0.0; len]
-            }
-        };
+        let mut values = factor_storage([old, self.lent.take()], len);
         llt_numeric(name, &core.symbolic, &mut values, &core.sub)?;
         let outside = (0..n)
             .filter(|&j| !core.in_keep[j])
@@ -2211,6 +2243,51 @@ impl SpdSolver {
     pub fn set_near_null(&mut self, near_null: impl Fn() -> NearNull + Send + Sync + 'static) {
         self.near_null = Some(Box::new(near_null));
         self.stale = true;
+    }
+
+    /// Whether this solver's next solve makes a new Cholesky factor before it uses one (its
+    /// factor is stale, or it factorises at every solve, or it has none yet), with a factor
+    /// (not the multigrid) as its preconditioner.
+    fn factorises_next(&self) -> bool {
+        matches!(
+            self.precond(),
+            Precond::Cholesky | Precond::Direct | Precond::BlockCholesky
+        ) && (self.stale
+            || self.precond() == Precond::Direct
+            || matches!(self.precond, PrecondState::None)
+            || self.factor_made_each_solve())
+    }
+
+    /// A reusable factor made at every solve all the same (`reuse_factor = false`).
+    fn factor_made_each_solve(&self) -> bool {
+        !self.params.reuse_factor
+            && matches!(self.precond(), Precond::Cholesky | Precond::BlockCholesky)
+    }
+
+    /// Lend the values of this solver's factor to `to` as storage for its next factorisation,
+    /// where this factor is made again before it is next used and `to` makes one at its next
+    /// solve ([`Self::factorises_next`] of both); otherwise nothing. For two systems solved in
+    /// turn, each factorised at nearly every solve (the two-phase momentum and projection), one
+    /// buffer then holds each factor in turn: the larger factor's storage instead of both
+    /// (glibc keeps freed heap blocks below its moving mmap threshold resident, so freeing a
+    /// factor after its solve did not lower the peak; a buffer passed on is not freed). The
+    /// lent values are this solver's factor's: it must not solve with them (it does not: it
+    /// factorises first).
+    pub fn lend_storage(&mut self, to: &mut SpdSolver) {
+        if !(self.factorises_next() && to.factorises_next()) {
+            return;
+        }
+        let PrecondState::Chol(f) = &mut self.precond else {
+            return;
+        };
+        let [block] = f.blocks.as_mut_slice() else {
+            return;
+        };
+        let v = std::mem::take(&mut block.values);
+        // (of two buffers the larger is kept: the other is freed now)
+        if to.lent.as_ref().is_none_or(|w| w.capacity() < v.capacity()) {
+            to.lent = Some(v);
+        }
     }
 
     /// Number of stored values of the Cholesky factor(s), or of the multigrid hierarchy (0
@@ -2440,7 +2517,11 @@ impl SpdSolver {
                     let prev = old_blocks.as_mut().and_then(|it| it.next());
                     let whole = start == 0 && end == a.n();
                     let (mut sub, symbolic, mut values) = match prev {
-                        Some(b) => (b.sub, b.symbolic, b.values),
+                        Some(b) => {
+                            let len = b.symbolic.len_val();
+                            let values = factor_storage([Some(b.values), self.lent.take()], len);
+                            (b.sub, b.symbolic, values)
+                        }
                         None => {
                             let sub = (!whole).then(|| principal_block(a, start, end));
                             let sym = match self.symbolic.take().filter(|_| whole) {
@@ -2460,7 +2541,7 @@ impl SpdSolver {
                                 }
                             };
                             let len = sym.len_val();
-                            (sub, sym, vec![0.0; len])
+                            (sub, sym, factor_storage([None, self.lent.take()], len))
                         }
                     };
                     if let Some((m, map)) = &mut sub {
@@ -2682,6 +2763,7 @@ impl SpdSolver {
         if self.stale
             || self.precond() == Precond::Direct
             || matches!(self.precond, PrecondState::None)
+            || self.factor_made_each_solve()
         {
             let t0 = Instant::now();
             self.factorise(a)?;

@@ -179,7 +179,8 @@ pub struct GrainsSpec {
     pub rheology: Option<RheologySpec>,
     #[serde(default)]
     pub regularisation: Regularisation,
-    /// how granular and fluid viscosities combine in a cell holding both: "arithmetic" or "harmonic"
+    /// how granular and fluid viscosities combine in a cell holding both: "stress" (the
+    /// default), "arithmetic" or "harmonic"
     #[serde(default)]
     pub mixing: Mixing,
 }
@@ -601,18 +602,31 @@ pub const TWO_FIELD_FACTOR_LIMIT_MB: f64 = crate::linsolve::DEFAULT_FACTOR_LIMIT
 /// (70.8 CG iterations a solve against 2.4 with its factor on the Rondon column): its `auto`
 /// keeps the factor up to the momentum's limit, 64 MB (the 003 collapse at 89,856 cells: 10.8
 /// against 20.4 CPU s for 5 steps, 332 against 295 MB; validation/benchmarks/README.md).
+///
+/// A two-phase scene's two systems make their factors at every solve (`reuse_factor = false`):
+/// their operators change at every pass, so a kept factor was refreshed at the next solve all
+/// but always (the Rondon loose column at 600 x 192 to t = 0.4 s: 1064 factorisations in 1064
+/// solves; the 003 loose column at 192 x 52, 300 steps: 1208 in 1209, the same CPU either way)
+/// and was storage held through the other system's solve; now one buffer holds each system's
+/// factor in turn ([`crate::linsolve::SpdSolver::lend_storage`]).
 fn fill_solver_defaults(doc: &mut toml::Table) {
     if doc.contains_key("two_phase") {
         let num = doc
             .entry("numerics")
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         if let toml::Value::Table(num) = num {
-            let p = num
-                .entry("pressure_solver")
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-            if let toml::Value::Table(p) = p {
-                p.entry("factor_limit_mb")
-                    .or_insert(toml::Value::Float(TWO_FIELD_FACTOR_LIMIT_MB));
+            for system in ["momentum_solver", "pressure_solver"] {
+                let t = num
+                    .entry(system)
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                if let toml::Value::Table(t) = t {
+                    if system == "pressure_solver" {
+                        t.entry("factor_limit_mb")
+                            .or_insert(toml::Value::Float(TWO_FIELD_FACTOR_LIMIT_MB));
+                    }
+                    t.entry("reuse_factor")
+                        .or_insert(toml::Value::Boolean(false));
+                }
             }
         }
     }
@@ -1852,9 +1866,16 @@ mod tests {
             assert_eq!(p.factor_limit_mb, TWO_FIELD_FACTOR_LIMIT_MB);
             assert_eq!(p.precond, defaults.pressure_solver.precond);
             assert_eq!(p.rel_tol, if set.is_empty() { 1e-10 } else { 1e-11 });
+            // (its two systems make their factors at every solve)
+            assert!(!p.reuse_factor && !s.spec.numerics.momentum_solver.reuse_factor);
         }
         let s = Scene::load(&two, &["numerics.pressure_solver.factor_limit_mb=8".into()]).unwrap();
         assert_eq!(s.spec.numerics.pressure_solver.factor_limit_mb, 8.0);
+        let s = Scene::load(&two, &["numerics.momentum_solver.reuse_factor=true".into()]).unwrap();
+        assert!(s.spec.numerics.momentum_solver.reuse_factor);
+        assert!(!s.spec.numerics.pressure_solver.reuse_factor);
+        // a dry scene keeps its factors for reuse
+        assert!(m.reuse_factor && p.reuse_factor);
     }
 
     #[test]

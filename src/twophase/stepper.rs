@@ -1439,6 +1439,8 @@ impl TwoPhaseStepper {
                 .mom_solver
                 .solve_to(&self.op.matrix, &rhs, &mut x_star, tol)
                 .map_err(Reject::Solve)?;
+            // (a factor made again at its next solve is storage for the other system's)
+            self.mom_solver.lend_storage(&mut self.p_solver);
             // the two-field projection (pore and solid pressure) with the drag eliminated per face
             let mut w_star = vec![0.0; n];
             for d in 0..n {
@@ -1465,6 +1467,7 @@ impl TwoPhaseStepper {
                 .p_solver
                 .solve(&self.press.matrix, &rhs_p, &mut z)
                 .map_err(Reject::Solve)?;
+            self.p_solver.lend_storage(&mut self.mom_solver);
             let dp: Vec<f64> = (0..nc).map(|k| z[2 * k]).collect();
             let dps: Vec<f64> = (0..nc).map(|k| z[2 * k + 1]).collect();
             self.geo.grad_increment(&dp, &mut gdp);
