@@ -2247,11 +2247,12 @@ impl SpdSolver {
 
     /// Whether this solver's next solve makes a new Cholesky factor before it uses one (its
     /// factor is stale, or it factorises at every solve, or it has none yet), with a factor
-    /// (not the multigrid) as its preconditioner.
+    /// (not the multigrid) as its preconditioner, or `auto` still to choose (storage lent to it
+    /// and not taken by its first factorisation is freed there: [`Self::factorise`]).
     fn factorises_next(&self) -> bool {
         matches!(
             self.precond(),
-            Precond::Cholesky | Precond::Direct | Precond::BlockCholesky
+            Precond::Cholesky | Precond::Direct | Precond::BlockCholesky | Precond::Auto
         ) && (self.stale
             || self.precond() == Precond::Direct
             || matches!(self.precond, PrecondState::None)
@@ -2421,6 +2422,8 @@ impl SpdSolver {
 
     fn factorise(&mut self, a: &SpdMatrix) -> Result<()> {
         let out = self.factorise_with(a);
+        // (storage lent for this factorisation and not taken, by a multigrid or a failure)
+        self.lent = None;
         // (also on a failure: the analyses it made are counted)
         self.take_analyses();
         // (a core made by `auto` serves the factorisation it was made for, and no later one)
@@ -3781,6 +3784,65 @@ mod tests {
         assert!(s.upper_rows.is_none(), "the multigrid's index kept");
         assert!(info.rel_residual <= 1e-8, "{}", info.rel_residual);
         assert!(SpdSolver::true_residual(&a, &b, &x) <= 1e-8);
+    }
+
+    /// Two solvers that make their factors at every solve (`reuse_factor = false`, the two-phase
+    /// systems) and lend each other the storage give the results of two that do not, to the
+    /// bit, and one buffer holds each factor in turn: the larger system's, allocated once. A
+    /// solver that keeps its factor for reuse lends nothing (its factor is needed).
+    #[test]
+    fn lent_storage_serves_both_systems_in_turn_and_changes_no_result() {
+        let (a, b) = (poisson(12, 1e3), poisson(9, 10.0));
+        let params = SolverParams {
+            reuse_factor: false,
+            ..Default::default()
+        };
+        let solve = |s: &mut SpdSolver, m: &SpdMatrix, k: usize| {
+            let rhs: Vec<f64> = (0..m.n()).map(|i| ((i + k) % 7) as f64 - 3.0).collect();
+            let mut x = vec![0.0; m.n()];
+            s.solve(m, &rhs, &mut x).unwrap();
+            x
+        };
+        let values_ptr = |s: &SpdSolver| match &s.precond {
+            PrecondState::Chol(f) => f.blocks[0].values.as_ptr(),
+            _ => panic!("a factor"),
+        };
+        let (mut sa, mut sb) = (SpdSolver::new("a", params), SpdSolver::new("b", params));
+        let (mut ra, mut rb) = (SpdSolver::new("a", params), SpdSolver::new("b", params));
+        let mut buffer = None;
+        for k in 0..4 {
+            if let (Some(p), true) = (buffer, k > 0) {
+                // the one buffer (made by a's first factorisation, the larger) comes back to a
+                assert_eq!(sa.lent.as_ref().map(|v| v.as_ptr()), Some(p));
+            }
+            let xa = solve(&mut sa, &a, k);
+            if let (Some(p), true) = (buffer, k > 0) {
+                assert_eq!(values_ptr(&sa), p);
+            }
+            sa.lend_storage(&mut sb);
+            assert!(sb.lent.is_some(), "a lent its factor's storage");
+            let xb = solve(&mut sb, &b, k);
+            // (b's factor is made in a's storage from the first solve on)
+            buffer.get_or_insert(values_ptr(&sb));
+            assert_eq!(values_ptr(&sb), buffer.unwrap(), "b's factor moved");
+            sb.lend_storage(&mut sa);
+            assert_eq!(xa, solve(&mut ra, &a, k));
+            assert_eq!(xb, solve(&mut rb, &b, k));
+        }
+        let len = |m: &SpdMatrix| {
+            SpdSolver::new("n", params)
+                .symbolic_factor(m, None)
+                .unwrap()
+                .len_val()
+        };
+        assert!(len(&a) > len(&b), "a's factor is the larger");
+        // a solver that keeps its factor for reuse lends nothing
+        let keep = SolverParams::default();
+        let (mut ka, mut kb) = (SpdSolver::new("a", keep), SpdSolver::new("b", params));
+        solve(&mut ka, &a, 0);
+        ka.lend_storage(&mut kb);
+        assert!(kb.lent.is_none());
+        assert!(matches!(&ka.precond, PrecondState::Chol(f) if !f.blocks[0].values.is_empty()));
     }
 
     /// A reused factor of a very different operator is abandoned after `refactor_iters`
