@@ -379,7 +379,11 @@ pub enum FluidStress {
     Jackson,
     /// 003 eq. 2.5-2.8: `tau = eta_eff(phi) (grad w + grad w^T)` on the mixture velocity
     /// `w = phi v + (1 - phi) u`, shared between the phases in proportion phi and `1 - phi`, with
-    /// `eta_eff / eta_f = 1 + 5/2 phi + 7.6 phi^2 + zeta phi^3`.
+    /// `eta_eff / eta_f = 1 + 5/2 phi + 7.6 phi^2 + zeta phi^3`. **Not implemented**: parsed, and
+    /// refused by [`FluidStress::validate`] (a stress on `w` couples each fluid unknown to the
+    /// grains' beyond the drag of its face, which the momentum's elimination of the fluid,
+    /// [`crate::linsolve::Elimination`], relies on; before 2026-12-25 the law ran as its
+    /// viscosity ratio on Jackson's stress of `u`, under this name: not 003's law).
     Mixture {
         /// third-order coefficient zeta (-), >= 0; default 0, about 16 in 003's resolved runs
         #[serde(default)]
@@ -408,11 +412,15 @@ impl FluidStress {
         }
     }
 
-    /// Check: `zeta >= 0`.
+    /// Check: the law is implemented (`jackson`).
     pub fn validate(&self) -> Result<(), String> {
         match *self {
             FluidStress::Jackson => Ok(()),
-            FluidStress::Mixture { zeta } => check_nonneg("zeta", zeta),
+            FluidStress::Mixture { .. } => Err(
+                "law = \"mixture\": the 003 stress on the mixture velocity w = phi v + (1 - phi) u \
+                 is not implemented; allowed: \"jackson\" (Jackson's stress on the fluid velocity)"
+                    .into(),
+            ),
         }
     }
 }
@@ -1581,8 +1589,10 @@ mod tests {
         assert!(rel(m.eta_eff_ratio(0.5), 6.15) < 1e-15);
         assert!(rel(FluidStress::Mixture { zeta: 0.0 }.eta_eff_ratio(0.2), 1.804) < 1e-15);
         assert_eq!(m.eta_eff_ratio(0.0), 1.0);
-        assert_err_names(FluidStress::Mixture { zeta: -1.0 }.validate(), "zeta");
-        assert!(m.validate().is_ok());
+        // (not implemented: refused, naming the law and what is allowed)
+        assert_err_names(m.validate(), "mixture");
+        assert_err_names(m.validate(), "allowed: \"jackson\"");
+        assert!(FluidStress::Jackson.validate().is_ok());
         let f: FluidStress = toml::from_str("law = \"mixture\"\nzeta = 16.0").unwrap();
         assert_eq!(f, m);
         let f: FluidStress = toml::from_str("law = \"mixture\"").unwrap();

@@ -12,7 +12,9 @@
 //! ```text
 //!   gammadot = sqrt(2 D':D'),   I = gammadot d / sqrt(p_s / rho_s),   mu = mu(I)
 //!   eta_s = reg(mu p_s, gammadot)  (>= eta_f)
-//!   arithmetic (default):  eta = c eta_s + (1 - c) eta_f
+//!   stress (default):      eta = clamp(mu p_s / sqrt(gammadot^2 + gammadot_reg^2), c eta_min, c eta_max)
+//!                                + (1 - c) eta_f
+//!   arithmetic:            eta = c eta_s + (1 - c) eta_f
 //!   harmonic:              1/eta = c/eta_s + (1 - c)/eta_f
 //! ```
 //!

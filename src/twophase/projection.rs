@@ -19,13 +19,17 @@
 //!   A_ww = (phi^2 M_f + (1 - phi)^2 M_s + b) / det,   A_wv = (phi M_f + b) / det,   A_vv = (M_f + b) / det
 //! ```
 //!
-//! The two conditions per cell `c` (area `A_c`, `lambda` the bulk viscosity of the closure):
+//! The two conditions per cell `c` (area `A_c`; `r` the closure's augmented-Lagrangian weight
+//! and `T'` its target rate, [`super::stepper`] step 3, where the predictor's
+//! `p_s* = p_s,k - r (D v* / A_c - T')`):
 //!
 //! ```text
-//!   mixture:  D w = 0                                  -> (G^T A G)_w z = G^T w*
-//!   closure:  D v + A_c (p_s - p_c) / lambda = 0       -> (G^T A G)_v z + A_c dp_s / lambda
-//!                                                          = G^T v* - A_c (p_s* - p_c) / lambda
+//!   mixture:  D w = 0                                      -> (G^T A G)_w z = G^T w*
+//!   closure:  p_s* + dp_s = p_s,k - r (D v / A_c - T')     -> (G^T A G)_v z + A_c dp_s / r = 0
 //! ```
+//!
+//! (the closure's right-hand side is zero: the predictor satisfies the same relation with `v*`;
+//! the matrix's closure weight is the caller's `A_c / r`)
 //!
 //! with `z = (dp_f, dp_s)` interleaved per cell. The matrix `G^T A G + diag(0, A_c / lambda)` is
 //! symmetric positive definite (the pore pressure pinned in one cell when no outlet fixes its

@@ -170,7 +170,9 @@
 //! the checkpoint: a restarted run re-arms it). Off by default: with unconverged passes
 //! (1e-4-1e-3) it would only shrink the step.
 //!
-//! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A`, the
+//! Energy (per unit depth): kinetic `sum m v^2/2` of both phases, potential `-sum rho g.x A` (on
+//! a grid periodic in x, the x-component's part is minus the work that component has done,
+//! `-int sum m g_x v_x dt`: `-rho g_x x` has no periodic form), the
 //! dissipation rates of the solid shear stress, the drag `b (u - v)^2` and the fluid stress, and
 //! the work of the solid pressure `-p_s div v`, split for the critical-pressure closure into the
 //! work of the critical pressure `-(P - lambda_c div v) div v` (the reversible storage of paper
@@ -374,6 +376,11 @@ pub struct EnergyAccount {
     /// transported phi, the difference measures the mismatch of momentum and transport)
     #[serde(default)]
     pub gravity_work: f64,
+    /// the part of `gravity_work` done by gravity's x-component (on the x-faces): on a grid
+    /// periodic in x it stands in the potential energy for that component, whose `-rho g_x x`
+    /// has no periodic form (a tilted layer flowing round would never lose it)
+    #[serde(default)]
+    pub gravity_work_x: f64,
     /// the power of the explicit momentum advection on the accepted velocity, `-int sum m A.x dt`
     #[serde(default)]
     pub advection_work: f64,
@@ -872,7 +879,9 @@ impl TwoPhaseStepper {
     }
 
     /// Closure coefficients of every cell for `phi`, the solid velocity `xv`, the solid pressure
-    /// `p_s` and the implicit-weight `dt_a0 = dt / a0` (0: no implicit critical-pressure part).
+    /// `p_s` and the implicit weight `dt_a0`: the length of the transport's step over which phi
+    /// moves, the step's `dt` (a forward step of the transport; 0: no implicit critical-pressure
+    /// part).
     pub fn coefficients(&mut self, phi: &CellField, xv: &[f64], p_s: &CellField, dt_a0: f64) {
         self.coefficients_excluding(phi, xv, p_s, dt_a0, &[], None);
     }
@@ -1023,8 +1032,8 @@ impl TwoPhaseStepper {
     /// grains rest on what is below; the closure cannot see it (its mean phi is that of a
     /// suspension), so without this it slides without friction. Its base carries the Coulomb
     /// friction of the grains' buoyant weight, `p_b = (rho_s - rho_f) g_n phi dy`, as a node
-    /// viscosity on the base nodes (the mean of `p_b` over the one or two layer cells above the
-    /// node):
+    /// viscosity on the base nodes (the mean of `p_b` over the node's two cells, or its one
+    /// at a wall, `p_b = 0` in a cell that is not a layer: half the layer's at its side edge):
     ///
     /// ```text
     ///   eta_b = min(mu_eq(X(gammadot_n, p_b)) p_b / sqrt(gammadot_n^2 + gammadot_reg^2), eta_max),
@@ -1139,12 +1148,17 @@ impl TwoPhaseStepper {
             e.kinetic_solid += 0.5 * ph.rho_s * phi_d[d] * vol * xv[d] * xv[d];
             e.kinetic_fluid += 0.5 * ph.rho_f * (1.0 - phi_d[d]) * vol * xu[d] * xu[d];
         }
+        // (periodic in x: the x-component's potential is minus its work, `gravity_work_x`)
+        let periodic = g.x.periodic();
+        let gx = if periodic { 0.0 } else { self.model.gravity[0] };
         for c in 0..s.phi.len() {
             let rho = ph.rho_s * s.phi[c] + ph.rho_f * (1.0 - s.phi[c]);
             let x = g.x.c(c % g.nx()) - self.pot_ref[0];
             let y = self.cell_y[c] - self.pot_ref[1];
-            e.potential -=
-                rho * (self.model.gravity[0] * x + self.model.gravity[1] * y) * self.cell_area[c];
+            e.potential -= rho * (gx * x + self.model.gravity[1] * y) * self.cell_area[c];
+        }
+        if periodic {
+            e.potential -= s.energy.gravity_work_x;
         }
         e.budget = e.kinetic_solid
             + e.kinetic_fluid
@@ -1664,14 +1678,19 @@ impl TwoPhaseStepper {
                 }
             }
             energy.outlet_work += dt * pw;
-            let mut gw = 0.0;
+            let (mut gw, mut gw_x) = (0.0, 0.0);
             for d in 0..n {
                 let [gs, gf] = self.g_dof[d];
-                gw += (gs * ph.rho_s * phi_d[d] * xv_k[d]
+                let w = (gs * ph.rho_s * phi_d[d] * xv_k[d]
                     + gf * ph.rho_f * (1.0 - phi_d[d]) * xu_k[d])
                     * self.geo.volume[d];
+                gw += w;
+                if d < self.dofs.n_x() {
+                    gw_x += w;
+                }
             }
             energy.gravity_work += dt * gw;
+            energy.gravity_work_x += dt * gw_x;
             // the discrete identity: each force's power on the accepted velocity
             let mut gpf = vec![0.0; n];
             self.geo.grad_p(&pf_k, &mut gpf);
