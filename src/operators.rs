@@ -468,15 +468,23 @@ mod tests {
 
     #[test]
     fn divergence_of_a_linear_field_is_exact_on_a_stretched_grid() {
-        let x = crate::grid::Axis::from_nodes(vec![0.0, 0.1, 0.25, 0.45, 0.7, 1.0], true).unwrap();
-        let y = crate::grid::Axis::from_nodes(vec![0.0, 0.2, 0.3, 0.5, 0.9], false).unwrap();
-        let g = Grid::new(x, y).unwrap();
+        let xn = vec![0.0, 0.1, 0.25, 0.45, 0.7, 1.0];
+        let yn = vec![0.0, 0.2, 0.3, 0.5, 0.9];
+        // both axes stretched (walls in x: a field linear in x is not periodic)
+        let g = Grid::new(
+            crate::grid::Axis::from_nodes(xn.clone(), false).unwrap(),
+            crate::grid::Axis::from_nodes(yn.clone(), false).unwrap(),
+        )
+        .unwrap();
         let u = FaceVelocity {
-            x: XFaceField::from_fn(&g, |_, y| y),
-            y: YFaceField::from_fn(&g, |_, y| 3.0 * y),
+            x: XFaceField::from_fn(&g, |x, y| 2.0 * x + y),
+            y: YFaceField::from_fn(&g, |x, y| x + 3.0 * y),
         };
         let d = div_c(&g, &u);
-        assert!(d.as_slice().iter().all(|v| (v - 3.0).abs() < 1e-13));
+        assert!(d.as_slice().iter().all(|v| (v - 5.0).abs() < 1e-13));
+        let x = crate::grid::Axis::from_nodes(xn, true).unwrap();
+        let y = crate::grid::Axis::from_nodes(yn, false).unwrap();
+        let g = Grid::new(x, y).unwrap();
         // FaceDofs: periodic x has all nx faces per row as unknowns, the walls in y none
         let bc = Boundaries {
             left: Wall::Periodic,
@@ -489,7 +497,7 @@ mod tests {
     }
 
     #[test]
-    fn masses_sum_to_the_total_mass_of_a_closed_box_rows() {
+    fn face_masses_are_the_density_times_their_volumes() {
         let g = Grid::uniform(1.0, 1.0, 4, 4, false).unwrap();
         let bc = open_top();
         let dofs = FaceDofs::new(&g, &bc);

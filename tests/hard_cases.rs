@@ -17,14 +17,17 @@
 mod common;
 
 use common::{Series, load_and_run};
+use jackson2d::scene::Scene;
 use jackson2d::simulation::Summary;
 use std::path::Path;
 use vtkio::model::{Attribute, DataSet, Vtk};
 
 /// The checks every hard case makes; `budget_tol` is the allowed rise of the budget as a fraction
 /// of gravity's work. Returns gravity's work (J/m).
-fn check(name: &str, s: &Summary, dir: &Path, phi_max: f64, budget_tol: f64) -> f64 {
+fn check(name: &str, scene: &Scene, s: &Summary, dir: &Path, phi_max: f64, budget_tol: f64) -> f64 {
     assert!(s.completed, "{name}: {}", s.stop_reason);
+    // every solve below its tolerance (these scenes push the solvers hardest)
+    common::assert_solves(scene, s);
     assert!(
         s.max_mass_error < 1e-12,
         "{name}: grain volume off by {:.2e}",
@@ -58,11 +61,8 @@ fn check(name: &str, s: &Summary, dir: &Path, phi_max: f64, budget_tol: f64) -> 
         .iter()
         .fold(0.0f64, |m, x| m.max(x.abs()));
     let e = d.col("E_budget_work");
-    // the largest rise over any stretch of the run, max over t of E(t) - min_{t' <= t} E(t')
-    let (rise, _) = e.iter().fold((0.0f64, f64::INFINITY), |(r, lo), &x| {
-        let lo = lo.min(x);
-        (r.max(x - lo), lo)
-    });
+    // the largest rise over any stretch of the run
+    let rise = common::largest_rise(&e);
     eprintln!(
         "{name}: {} steps, {:.1} s CPU, gravity's work {w_g:.4e} J/m, budget rise {rise:.3e} J/m \
          ({:.2} %), net advection {:.3e} J/m, identity residual {r_max:.2e} J/m, phi in \
@@ -135,7 +135,7 @@ const COLUMN_003_063: &str = "initial.phi=[{x=[0.0,0.064],y=[0.0,0.032],value=0.
 #[test]
 fn dense_column_at_small_stokes_number() {
     // St = 6e-3: eta_f = 1.296 Pa s, T_v = 48.7 s; the first 10 s (0.2 T_v), the sweep's time step
-    let (_scene, s, dir) = load_and_run(
+    let (scene, s, dir) = load_and_run(
         "validation/collapse003/collapse003.toml",
         vec![
             "fluid.eta=1.29592".into(),
@@ -147,7 +147,7 @@ fn dense_column_at_small_stokes_number() {
             "output.vtk=false".into(),
         ],
     );
-    let w_g = check("dense, St = 6e-3", &s, dir.path(), 0.64, 1e-2);
+    let w_g = check("dense, St = 6e-3", &scene, &s, dir.path(), 0.64, 1e-2);
     let adv = front_advance(dir.path());
     assert!(
         adv > 0.01 && w_g > 0.0,
@@ -158,7 +158,7 @@ fn dense_column_at_small_stokes_number() {
 #[test]
 fn near_jammed_packing() {
     // phi_i = 0.6392 against phi_max = 0.64 of the transport (jamming at 0.645), 003 at St = 1
-    let (_scene, s, dir) = load_and_run(
+    let (scene, s, dir) = load_and_run(
         "validation/collapse003/collapse003.toml",
         vec![
             "time.t_end=0.5".into(),
@@ -168,7 +168,14 @@ fn near_jammed_packing() {
             "output.vtk=false".into(),
         ],
     );
-    check("near-jammed, phi_i = 0.6392", &s, dir.path(), 0.64, 1e-2);
+    check(
+        "near-jammed, phi_i = 0.6392",
+        &scene,
+        &s,
+        dir.path(),
+        0.64,
+        1e-2,
+    );
     let adv = front_advance(dir.path());
     assert!(
         adv > 0.02,
@@ -179,7 +186,7 @@ fn near_jammed_packing() {
 #[test]
 fn stiff_drag_of_fine_grains_in_water() {
     // d = 50 um in water: drag relaxation time rho_s d^2 / (18 eta_f) = 0.35 ms
-    let (_scene, s, dir) = load_and_run(
+    let (scene, s, dir) = load_and_run(
         "validation/rondon/loose.toml",
         vec![
             "grains.d=5e-5".into(),
@@ -191,6 +198,7 @@ fn stiff_drag_of_fine_grains_in_water() {
     );
     check(
         "stiff drag, d = 50 um in water",
+        &scene,
         &s,
         dir.path(),
         0.625,
@@ -213,6 +221,7 @@ fn viscosity_contrast_of_eight_decades_and_more() {
     );
     check(
         "viscosity contrast, Rondon dense",
+        &scene,
         &s,
         dir.path(),
         0.625,
@@ -237,15 +246,15 @@ fn viscosity_contrast_of_eight_decades_and_more() {
 #[test]
 fn fast_dry_collapse_in_air() {
     // a = 6.26 in air, the first 0.15 s (about two fall times sqrt(H_i/g)); late in this stretch
-    // the momentum advection at the fast front supplies energy and the budget rises (finding 15
-    // of validation/twophase/README.md, open): by 2.6 % of gravity's work at these 50 x 35 cells
-    // before the resting layers (finding 14), 0.96 % with them; the bound here is 2 %, the 1 %
-    // of the other cases is met by too small a margin to hold as a test
-    let (_scene, s, dir) = load_and_run(
+    // the momentum advection at the fast front supplied energy and the budget rose (finding 15
+    // of validation/twophase/README.md): by 2.6 % of gravity's work at these 50 x 35 cells
+    // before the resting layers (finding 14), 0.96 % with them, and the bound here was 2 %;
+    // measured 2026-12-25: 0.19 %, and the bound is the other cases' 1 %
+    let (scene, s, dir) = load_and_run(
         "validation/hard_cases/dry_a626_air.toml",
         vec!["time.t_end=0.15".into(), "output.vtk=false".into()],
     );
-    check("dry a = 6.26 in air", &s, dir.path(), 0.64, 2e-2);
+    check("dry a = 6.26 in air", &scene, &s, dir.path(), 0.64, 1e-2);
     let adv = front_advance(dir.path());
     assert!(
         adv > 0.03,

@@ -352,12 +352,12 @@ fn invariants(scene_re: u32, o: &Outcome) -> Vec<String> {
 }
 
 /// Run, print the table row and check the tolerance and the invariants.
-fn check(re: u32, refine: u32, tol: f64) {
+fn check(re: u32, refine: u32, tol_u: f64, tol_v: f64) {
     let o = run_case(re, refine, &[], "scene");
     let mut bad = invariants(re, &o);
-    if !(o.du < tol && o.dv < tol) {
+    if !(o.du < tol_u && o.dv < tol_v) {
         bad.push(format!(
-            "max deviation from Ghia: |du| = {:.3e}, |dv| = {:.3e}, tolerance {tol:.1e}",
+            "max deviation from Ghia: |du| = {:.3e}, |dv| = {:.3e}, tolerances {tol_u:.1e}, {tol_v:.1e}",
             o.du, o.dv
         ));
     }
@@ -392,34 +392,36 @@ fn check(re: u32, refine: u32, tol: f64) {
     );
 }
 
-// Tolerances: the deviations measured with the scenes' numerics (bdf2, lax_wendroff; see
-// validation/cavity/README.md) with a margin of about 1.5x, rounded up.
+// Tolerances on u and v: the deviations measured with the scenes' numerics (bdf2, lax_wendroff;
+// validation/cavity/README.md) with a margin of 1.5-2.5x, so that first-order upwind advection
+// fails at Re 100 (at 32^2 it gives |du| = 2.3e-2, |dv| = 2.2e-2; at 64^2 1.1e-2 and 7.2e-3,
+// which the u bound catches) as well as at Re 1000.
 
 /// Re 100 at 32^2, about 2 s: the fast default check.
 #[test]
 fn cavity_re100_32() {
-    check(100, 1, 0.03);
+    check(100, 1, 5e-3, 1.3e-2);
 }
 
 /// Re 100 at 64^2: measured max |du| = 3.8e-3, |dv| = 8.6e-3.
 #[test]
 #[ignore = "slow: run with --ignored"]
 fn cavity_re100_64() {
-    check(100, 2, 0.015);
+    check(100, 2, 6e-3, 1.3e-2);
 }
 
 /// Re 100 at 128^2: measured 4.9e-3, 9.1e-3 (no closer to Ghia than 64^2: README.md).
 #[test]
 #[ignore = "slow: run with --ignored"]
 fn cavity_re100_128() {
-    check(100, 4, 0.015);
+    check(100, 4, 7.5e-3, 1.4e-2);
 }
 
 /// Re 1000 at 64^2: measured 1.8e-2, 2.0e-2.
 #[test]
 #[ignore = "slow: run with --ignored"]
 fn cavity_re1000_64() {
-    check(1000, 2, 0.03);
+    check(1000, 2, 0.03, 0.03);
 }
 
 /// Re 1000 at 128^2: 3.0e-3, 1.25e-2 at t = 150 (the checkpoint of a run whose steady criterion
@@ -427,7 +429,7 @@ fn cavity_re1000_64() {
 #[test]
 #[ignore = "slow (about 30 min): run with --ignored"]
 fn cavity_re1000_128() {
-    check(1000, 4, 0.02);
+    check(1000, 4, 6e-3, 0.02);
 }
 
 /// The choice of the numerics in the scene files: every limiter with BDF2 and Euler at 64^2

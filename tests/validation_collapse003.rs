@@ -15,27 +15,19 @@
 
 mod common;
 
-use common::{Series, load_and_run};
+use common::{Series, run_two_phase_scene_in};
 
 #[test]
 fn st60_collapse_keeps_its_energy_identity_and_budget() {
-    let (_scene, s, dir) = load_and_run(
+    // (the invariants: grain mass, phi bounds, solves, no NaN)
+    let (_scene, _s, dir) = run_two_phase_scene_in(
         "validation/collapse003/collapse003.toml",
-        vec![
-            "fluid.eta=1.29592e-4".into(),
-            "mesh.x.cells=48".into(),
-            "mesh.y.cells=13".into(),
-            "time.t_end=0.3".into(),
-            "output.vtk=false".into(),
+        &[
+            "fluid.eta=1.29592e-4",
+            "mesh.x.cells=48",
+            "mesh.y.cells=13",
+            "time.t_end=0.3",
         ],
-    );
-    assert!(s.completed, "{}", s.stop_reason);
-    assert!(s.max_mass_error < 1e-12, "mass {:.2e}", s.max_mass_error);
-    assert!(
-        s.phi_min >= -1e-12 && s.phi_max <= 0.64 + 1e-12,
-        "phi in [{}, {}]",
-        s.phi_min,
-        s.phi_max
     );
     let d = Series::read(&dir.path().join("diagnostics.csv"));
     let wg = d.last("W_gravity");
@@ -50,7 +42,7 @@ fn st60_collapse_keeps_its_energy_identity_and_budget() {
         "the energy identity is off by {r_max:.3e} J/m (gravity's work {wg:.3e})"
     );
     let e = d.col("E_budget_work");
-    let rise = e.iter().fold(f64::NEG_INFINITY, |m, x| m.max(x - e[0]));
+    let rise = common::largest_rise(&e);
     let adv = d.last("W_advection") + d.last("E_kin_mass");
     eprintln!(
         "003 St = 60 at 48 x 13, 0.3 s: {} steps, gravity's work {wg:.4e} J/m, budget rise \
@@ -89,9 +81,9 @@ fn the_out_of_equilibrium_law_keeps_a_dense_column_compact_while_it_creeps() {
         if oeq {
             ov.push("two_phase.rheology.out_of_equilibrium={ phi_ref = 0.63 }".into());
         }
-        let (_scene, s, dir) = load_and_run("validation/collapse003/collapse003.toml", ov);
-        assert!(s.completed, "{}", s.stop_reason);
-        assert!(s.max_mass_error < 1e-12, "mass {:.2e}", s.max_mass_error);
+        let ov: Vec<&str> = ov.iter().map(String::as_str).collect();
+        let (_scene, _s, dir) =
+            run_two_phase_scene_in("validation/collapse003/collapse003.toml", &ov);
         let p = Series::read(&dir.path().join("probes.csv"));
         // the base probe at x = L_i / 2 (0.032 m, 1.5 mm)
         p.col("phi_0").into_iter().fold(f64::INFINITY, f64::min)

@@ -27,7 +27,7 @@ fn run(scene: &str, t_end: f64) -> Outcome {
     // here 1 % of the work gravity has done
     let e = diag.col("E_budget_work");
     let wg = diag.last("W_gravity").abs().max(1e-12);
-    let rise = e.iter().fold(f64::NEG_INFINITY, |m, x| m.max(x - e[0]));
+    let rise = common::largest_rise(&e);
     assert!(
         rise <= 1e-2 * wg,
         "{scene}: the energy budget rose by {rise:.3e} J/m (gravity's work {wg:.3e})"
@@ -151,7 +151,7 @@ fn the_dilation_bound_keeps_a_jammed_start_from_self_exciting() {
     let probes = Series::read(&dir.path().join("probes.csv"));
     let v = diag.max("v_max");
     let e = diag.col("E_budget_work");
-    let rise = e.iter().fold(f64::NEG_INFINITY, |m, x| m.max(x - e[0]));
+    let rise = common::largest_rise(&e);
     let wg = diag.last("W_gravity").abs().max(1e-12);
     let p_base = probes.mean("p_f_excess_0", 0.02, 0.2);
     eprintln!(

@@ -159,7 +159,8 @@ fn a_packed_bed_under_clear_fluid_stays_at_rest() {
         let phi_d = st.face_phi(&s.phi);
         let xv = st.dofs.gather(&grid, &s.v);
         let xu = st.dofs.gather(&grid, &s.u);
-        vmax = (0..xv.len()).fold(0.0f64, |m, d| {
+        // (the largest over every step, not the last step's)
+        vmax = (0..xv.len()).fold(vmax, |m, d| {
             let vs = if phi_d[d] > 1e-3 { xv[d].abs() } else { 0.0 };
             m.max(vs).max(xu[d].abs())
         });
@@ -181,6 +182,13 @@ fn a_packed_bed_under_clear_fluid_stays_at_rest() {
     );
     assert!(vmax < 1e-6 * scale, "spurious velocity {vmax:.3e} m/s");
     assert!((ps_bottom / ps.at(0, 0) - 1.0).abs() < 0.02);
+    // p_s carries the buoyant weight of the bed above the bottom cell's centre, half a cell of
+    // the bed's ny/2 up (computed here, not by the stepper's rest state; measured 1.6 % below)
+    let litho = weight * (1.0 - 0.5 / (ny as f64 / 2.0));
+    assert!(
+        (ps_bottom / litho - 1.0).abs() < 0.02,
+        "p_s(bottom) {ps_bottom:.4} Pa against the buoyant weight above it {litho:.4} Pa"
+    );
     assert!(dev < 1e-3 * weight);
 }
 

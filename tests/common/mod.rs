@@ -61,8 +61,9 @@ pub fn run_scene(scene: &str, overrides: &[&str]) -> Run {
     r
 }
 
-/// Run a two-phase scene (no checkpoint: the invariants from its summary, which the run loop
-/// accumulates over every step).
+/// Run a two-phase scene and check its invariants: grain mass, phi bounds and solves from its
+/// summary (which the run loop accumulates over every step), no NaN in the final state (read
+/// from its checkpoint).
 pub fn run_two_phase_scene(scene: &str, overrides: &[&str]) -> Summary {
     run_two_phase_scene_in(scene, overrides).1
 }
@@ -73,6 +74,22 @@ pub fn run_two_phase_scene_in(
     scene: &str,
     overrides: &[&str],
 ) -> (Scene, Summary, tempfile::TempDir) {
+    let (scene, _, _, s, dir) = run_two_phase_state(scene, overrides);
+    (scene, s, dir)
+}
+
+/// [`run_two_phase_scene_in`] with the final state read back from the run's checkpoint: (the
+/// scene, its model, the state, the summary, the run directory).
+pub fn run_two_phase_state(
+    scene: &str,
+    overrides: &[&str],
+) -> (
+    Scene,
+    jackson2d::twophase::TwoPhaseModel,
+    jackson2d::twophase::stepper::TwoPhaseState,
+    Summary,
+    tempfile::TempDir,
+) {
     let mut ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     ov.push("output.vtk=false".into());
     let (scene, s, dir) = load_and_run(scene, ov);
@@ -90,41 +107,48 @@ pub fn run_two_phase_scene_in(
         s.phi_min,
         s.phi_max
     );
-    let tol_m = scene.spec.numerics.momentum_solver.rel_tol;
-    let tol_p = scene.spec.numerics.pressure_solver.rel_tol;
-    assert!(
-        s.max_momentum_residual <= tol_m,
-        "{name}: momentum residual {:.2e}",
-        s.max_momentum_residual
-    );
-    assert!(
-        s.max_pressure_residual <= tol_p,
-        "{name}: pressure residual {:.2e}",
-        s.max_pressure_residual
-    );
-    (scene, s, dir)
-}
-
-/// [`run_two_phase_scene_in`] with the final state read back from the run's checkpoint: (the
-/// scene, its model, the state, the summary, the run directory).
-pub fn run_two_phase_state(
-    scene: &str,
-    overrides: &[&str],
-) -> (
-    Scene,
-    jackson2d::twophase::TwoPhaseModel,
-    jackson2d::twophase::stepper::TwoPhaseState,
-    Summary,
-    tempfile::TempDir,
-) {
-    let (scene, s, dir) = run_two_phase_scene_in(scene, overrides);
+    assert_solves(&scene, &s);
+    // (the summary's extrema are folded by `f64::max`, which drops a NaN: the state is read)
     let model = scene.two_phase_model().unwrap().unwrap();
     let (state, _) = jackson2d::twophase::stepper::TwoPhaseState::read_checkpoint(
         &model.grid,
         &dir.path().join("checkpoint.bin"),
     )
     .unwrap();
+    assert!(state.all_finite(), "{name}: non-finite values");
     (scene, model, state, s, dir)
+}
+
+/// Every solve below its tolerance, or accepted at the round-off floor
+/// ([`jackson2d::linsolve::BACKWARD_ERROR_FLOOR`]) with a relative residual within a hundred
+/// times the tolerance (a floor solve's residual is reported apart: the Pailha dense layer's
+/// reach 5e-10 against 1e-10; a CG that stalls far above its tolerance is not a floor).
+pub fn assert_solves(scene: &Scene, s: &Summary) {
+    let name = scene.file.display();
+    let n = &scene.spec.numerics;
+    let (tol_m, tol_p) = (n.momentum_solver.rel_tol, n.pressure_solver.rel_tol);
+    assert!(
+        s.max_momentum_residual <= tol_m,
+        "{name}: momentum residual {:.3e}",
+        s.max_momentum_residual
+    );
+    assert!(
+        s.max_pressure_residual <= tol_p,
+        "{name}: pressure residual {:.3e}",
+        s.max_pressure_residual
+    );
+    let r = &s.roundoff;
+    assert!(
+        r.max_backward_error <= jackson2d::linsolve::BACKWARD_ERROR_FLOOR,
+        "{name}: backward error {:.3e} of a solve at the round-off floor",
+        r.max_backward_error
+    );
+    assert!(
+        r.max_residual <= 100.0 * tol_m.max(tol_p),
+        "{name}: {} solves at the round-off floor, relative residual up to {:.3e}",
+        r.solves,
+        r.max_residual
+    );
 }
 
 /// Grain mass to round-off, 0 <= phi <= phi_max, no NaN, every solve below its tolerance.
@@ -149,17 +173,19 @@ pub fn assert_invariants(r: &Run) {
         s.phi_min,
         s.phi_max
     );
-    let n = &r.scene.spec.numerics;
-    assert!(
-        s.max_momentum_residual <= n.momentum_solver.rel_tol,
-        "{name}: momentum residual {:.3e}",
-        s.max_momentum_residual
-    );
-    assert!(
-        s.max_pressure_residual <= n.pressure_solver.rel_tol,
-        "{name}: pressure residual {:.3e}",
-        s.max_pressure_residual
-    );
+    assert_solves(&r.scene, s);
+}
+
+/// The largest rise of a series over any stretch of it, `max_t (e(t) - min_{t' <= t} e(t'))`
+/// (an energy budget that may fall, by dissipation the budget does not hold, but not rise: a
+/// rise measured from the first value alone hides a later source behind an early fall).
+pub fn largest_rise(e: &[f64]) -> f64 {
+    e.iter()
+        .fold((0.0f64, f64::INFINITY), |(r, lo), &x| {
+            let lo = lo.min(x);
+            (r.max(x - lo), lo)
+        })
+        .0
 }
 
 /// Observed orders between successive errors of a refinement by 2.
