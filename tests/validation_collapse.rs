@@ -85,7 +85,7 @@ fn check(a: &str, refines: [u32; 3], extra: &[&str]) {
     let change = (rows[2].runout - rows[1].runout).abs() / rows[2].runout;
     assert!(
         change < 0.03,
-        "a = {a}: r changed by {change:.3} from 32 to 64 cells/H_i"
+        "a = {a}: r changed by {change:.3} between the two finest grids"
     );
 }
 
@@ -105,6 +105,8 @@ fn dry_collapse_a1_against_gerris() {
 #[ignore = "slow: run with --ignored"]
 fn dry_collapse_a2_against_gerris() {
     // the tall column's thin front needs 128 cells over H_i to be resolved to 3 % (r changes by
-    // 3.1 % from 32 to 64: validation/dry_collapse/README.md)
+    // 3.1 % from 32 to 64: validation/dry_collapse/README.md). This test fails: r at 128/H_i is
+    // 3.2-3.3 % above Gerris's (validation/README.md, the a = 2 row: the open item of the gap
+    // between the two codes); its 3 % tolerance stays that of the other aspect ratios
     check("2", [2, 4, 8], &[]);
 }
