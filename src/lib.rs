@@ -16,6 +16,7 @@ pub mod momentum;
 pub mod operators;
 pub mod physics;
 pub mod pressure;
+pub mod run_dir;
 pub mod scene;
 pub mod simulation;
 pub mod state;

@@ -1557,8 +1557,8 @@ impl Scene {
         phi
     }
 
-    /// The scene with its defaults filled in and the mesh inlined, as TOML.
-    pub fn resolved_toml(&self) -> String {
+    /// The scene with its defaults filled in and the mesh inlined.
+    fn resolved_spec(&self) -> SceneFile {
         let mut s = self.spec.clone();
         s.mesh = MeshRef {
             file: None,
@@ -1568,15 +1568,41 @@ impl Scene {
             refine_x: s.mesh.refine_x,
             refine_y: s.mesh.refine_y,
         };
+        s
+    }
+
+    /// The scene with its defaults filled in and the mesh inlined, as TOML.
+    pub fn resolved_toml(&self) -> String {
         let mut out = format!(
             "# resolved scene written by jackson2d {} from {}\n",
             env!("CARGO_PKG_VERSION"),
             self.file.display()
         );
         out.push_str(
-            &toml::to_string(&s).unwrap_or_else(|e| format!("# could not serialise: {e}\n")),
+            &toml::to_string(&self.resolved_spec())
+                .unwrap_or_else(|e| format!("# could not serialise: {e}\n")),
         );
         out
+    }
+
+    /// The resolved scene ([`Self::resolved_toml`]) as a TOML value: what a restart compares
+    /// with the scene its checkpoint records ([`crate::run_dir`]).
+    pub fn resolved_value(&self) -> std::result::Result<toml::Value, String> {
+        toml::Value::try_from(self.resolved_spec()).map_err(|e| e.to_string())
+    }
+
+    /// A resolved scene's text (a run's scene.resolved.toml, or the scene a checkpoint records)
+    /// read back as [`Self::resolved_value`] gives it: with this version's defaults for the keys
+    /// it does not hold, so that the scene of an older run compares with the same scene now.
+    pub fn resolved_value_of(text: &str) -> std::result::Result<toml::Value, String> {
+        let mut doc: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        migrate_nested_dissection(&mut doc)?;
+        fill_solver_defaults(&mut doc);
+        let spec = SceneFile::deserialize(toml::Value::Table(doc)).map_err(|e| {
+            let (key, msg) = toml_error_key(&e, "");
+            format!("key `{key}`: {msg}")
+        })?;
+        toml::Value::try_from(spec).map_err(|e| e.to_string())
     }
 }
 

@@ -4,7 +4,8 @@
 //! writes one diagnostics row per step, a snapshot and a checkpoint at every output time, a
 //! checkpoint every `output.checkpoint_every_s` wall seconds, and `summary.json` at the end.
 //! `restart` continues from the run directory's checkpoint, keeping the snapshots and the
-//! diagnostics rows up to the checkpoint time.
+//! diagnostics rows up to the checkpoint time; the checks of [`crate::run_dir`] come first (the
+//! scene is the checkpoint's, up to the keys a continuation may change).
 
 use crate::diagnostics::{self, ArrestTracker};
 use crate::error::{Error, Result};
@@ -446,6 +447,8 @@ struct Snapshots {
 
 struct Runner<'a> {
     scene: &'a Scene,
+    /// the resolved scene (scene.resolved.toml), recorded in every checkpoint
+    resolved: String,
     stepper: Stepper,
     out: PathBuf,
     snaps: Snapshots,
@@ -501,7 +504,7 @@ impl Runner<'_> {
 
     fn checkpoint(&self, state: &State, path: &Path) -> Result<()> {
         let carry = serde_json::to_value(self.carry()).unwrap_or(serde_json::Value::Null);
-        state.write_checkpoint_with(&self.stepper.model.grid, path, carry)
+        state.write_checkpoint_with(&self.stepper.model.grid, path, carry, Some(&self.resolved))
     }
 
     fn write_snapshot(&mut self, state: &State) -> Result<()> {
@@ -682,6 +685,9 @@ impl Runner<'_> {
 
 /// Run a scene into `opts.out_dir`.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
+    if opts.restart {
+        crate::run_dir::check_restart(scene, &opts.out_dir)?;
+    }
     if scene.spec.two_phase.is_some() {
         return crate::twophase::run::run(scene, opts);
     }
@@ -714,10 +720,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         };
         state = State::new(&grid, phi, p);
     }
-    atomic_write(
-        &out.join("scene.resolved.toml"),
-        scene.resolved_toml().as_bytes(),
-    )?;
+    let resolved = scene.resolved_toml();
+    atomic_write(&out.join("scene.resolved.toml"), resolved.as_bytes())?;
     let init_phi = scene.initial_phi(&grid);
     let rho_s = stepper.model.grains.map_or(0.0, |g| g.rho_s);
     let mass0 = diagnostics::grain_moments(
@@ -756,6 +760,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let stepper_walls_empty = stepper.walls.is_empty();
     let mut runner = Runner {
         scene,
+        resolved,
         stepper,
         out: out.clone(),
         snaps: Snapshots {

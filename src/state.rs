@@ -5,7 +5,8 @@
 //!
 //! Checkpoints ([`crate::writers::checkpoint`], magic `J2DCKPT1`): a JSON header (time, step,
 //! dt, grid shape, field lengths), then the raw f64 values of phi, u_x, u_y, the last pressure
-//! increment, p (and u_x, u_y, p one step back for BDF2), so that a restart continues bit for bit.
+//! increment, p (and u_x, u_y, p one step back for BDF2), so that a restart continues bit for bit;
+//! the header also holds the run loop's statistics and the run's resolved scene.
 
 use crate::error::Result;
 use crate::field::{CellField, FaceVelocity, XFaceField, YFaceField};
@@ -57,6 +58,9 @@ struct Header {
     /// what the run loop carries across a restart (accumulated statistics)
     #[serde(default)]
     carry: serde_json::Value,
+    /// the resolved scene of the run ([`crate::writers::checkpoint`]; absent in older ones)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    scene: Option<String>,
 }
 
 impl State {
@@ -93,15 +97,17 @@ impl State {
 
     /// Write a checkpoint atomically.
     pub fn write_checkpoint(&self, grid: &Grid, path: &Path) -> Result<()> {
-        self.write_checkpoint_with(grid, path, serde_json::Value::Null)
+        self.write_checkpoint_with(grid, path, serde_json::Value::Null, None)
     }
 
-    /// Write a checkpoint atomically, with the run loop's accumulated statistics in its header.
+    /// Write a checkpoint atomically, with the run loop's accumulated statistics and the run's
+    /// resolved scene in its header.
     pub fn write_checkpoint_with(
         &self,
         grid: &Grid,
         path: &Path,
         carry: serde_json::Value,
+        scene: Option<&str>,
     ) -> Result<()> {
         let h = Header {
             t: self.t,
@@ -115,6 +121,7 @@ impl State {
             n_p: self.p.len(),
             has_prev: self.prev.is_some(),
             carry,
+            scene: scene.map(String::from),
         };
         crate::writers::checkpoint::write(path, MAGIC, &h, &self.fields())
     }
@@ -184,9 +191,13 @@ mod tests {
         s.write_checkpoint(&g, &p).unwrap();
         let r = State::read_checkpoint(&g, &p).unwrap();
         assert_eq!(r, s);
+        // the header alone; no scene recorded here
+        let h = crate::writers::checkpoint::read_header(&p).unwrap();
+        assert_eq!((h["t"].as_f64(), h.get("scene")), (Some(1.5), None));
         let g2 = Grid::uniform(1.0, 1.0, 4, 2, false).unwrap();
         assert!(State::read_checkpoint(&g2, &p).is_err());
         std::fs::write(&p, b"garbage").unwrap();
         assert!(State::read_checkpoint(&g, &p).is_err());
+        assert!(crate::writers::checkpoint::read_header(&p).is_err());
     }
 }

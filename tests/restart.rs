@@ -455,3 +455,205 @@ fn a_restart_from_a_snapshot_checkpoint_matches_the_uninterrupted_run() {
     run_ok(&scene, &b, &[DETERMINISTIC, &["--restart"]].concat());
     compare_runs(&a, &b);
 }
+
+/// The exit status and stderr of a run.
+fn outcome(scene: &Path, out: &Path, extra: &[&str]) -> (Option<i32>, String) {
+    let o = command(scene, out, extra).output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// The names and contents of the files of a run directory and its snapshots (what a refused
+/// command must leave as it was).
+fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for d in [dir.to_path_buf(), dir.join("snapshots")] {
+        if let Ok(rd) = std::fs::read_dir(&d) {
+            for e in rd.flatten() {
+                if e.path().is_file() {
+                    let name = e.path().strip_prefix(dir).unwrap().display().to_string();
+                    v.push((name, std::fs::read(e.path()).unwrap()));
+                }
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+/// A refusal: exit status 2, `error: ` and every needle on stderr, the directory unchanged.
+#[track_caller]
+fn refused(scene: &Path, out: &Path, extra: &[&str], needles: &[&str]) -> String {
+    let before = contents(out);
+    let (code, err) = outcome(scene, out, extra);
+    assert_eq!(code, Some(2), "expected exit status 2; stderr:\n{err}");
+    assert!(err.starts_with("error: "), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr does not contain {n:?}:\n{err}");
+    }
+    assert!(
+        contents(out) == before,
+        "the refused run changed {}",
+        out.display()
+    );
+    err
+}
+
+/// A restart continues the run's own scene: one whose physics, grid or numerics differ is
+/// refused with exit status 2, a message that names the checkpoint, the first differing keys
+/// with both values and what may change, and the run directory left as it was; so is a
+/// `time.t_end` at or before the checkpoint's time. The continuation keys (`time.t_end`,
+/// `time.max_steps`, `output.*`) may change. A checkpoint of an older jackson2d records no
+/// scene: then the directory's scene.resolved.toml is the record.
+#[test]
+fn a_restart_with_another_scene_or_an_earlier_t_end_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = write_scene(tmp.path());
+    let out = tmp.path().join("run");
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2"]);
+    let ckpt = out.join("checkpoint.bin").display().to_string();
+    let may = "may change only time.t_end, time.max_steps";
+    let later = ["--set", "time.t_end=0.4", "--restart"];
+    for (set, key) in [
+        (
+            "grains.rheology.mu_s=0.4",
+            "`grains.rheology.mu_s` = 0.4, the run's 0.32",
+        ),
+        ("grains.rho_s=2.0", "`grains.rho_s` = 2.0, the run's 1.0"),
+        ("mesh.refine=2", "`mesh.refine` = 2, the run's 1"),
+        (
+            "numerics.momentum_solver.precond=\"direct\"",
+            "`numerics.momentum_solver.precond` = \"direct\", the run's \"auto\"",
+        ),
+        ("time.dt_max=0.01", "`time.dt_max` = 0.01, the run's inf"),
+    ] {
+        refused(
+            &scene,
+            &out,
+            &[&later[..], &["--set", set]].concat(),
+            &[&ckpt, "the scene is not the run's", key, may],
+        );
+    }
+    // another scene file on the same grid: a taller column
+    let other = tmp.path().join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&scene)
+            .unwrap()
+            .replace("y = [0.0, 0.5]", "y = [0.0, 0.6]")
+            .replace("h_i = 0.5", "h_i = 0.6"),
+    )
+    .unwrap();
+    refused(
+        &other,
+        &out,
+        &later,
+        &[
+            &ckpt,
+            "`collapse.h_i` = 0.6, the run's 0.5",
+            "`initial.phi[0].y[1]` = 0.6",
+        ],
+    );
+    // a t_end before the checkpoint's time, and at it
+    refused(
+        &scene,
+        &out,
+        &["--set", "time.t_end=0.1", "--restart"],
+        &[
+            &ckpt,
+            "the checkpoint is at t = 0.2",
+            "after time.t_end = 0.1 s",
+            "--set time.t_end=T",
+        ],
+    );
+    refused(
+        &scene,
+        &out,
+        &["--set", "time.t_end=0.2", "--restart"],
+        &[
+            &ckpt,
+            "reached time.t_end = 0.2 s already",
+            "nothing to continue",
+        ],
+    );
+    // a run killed after its last checkpoint, before its summary: the restart finishes it
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2", "--restart"]);
+    assert_eq!(summary(&out)["completed"], true);
+    // the continuation keys may change
+    run_ok(
+        &scene,
+        &out,
+        &[
+            "--set",
+            "time.t_end=0.3",
+            "--set",
+            "output.every=0.05",
+            "--set",
+            "output.vtk=false",
+            "--restart",
+        ],
+    );
+    assert!((summary(&out)["t_end"].as_f64().unwrap() - 0.3).abs() < 1e-12);
+
+    // a checkpoint of an older jackson2d (no scene in its header): scene.resolved.toml decides
+    let grid = jackson2d::scene::Scene::load(&scene, &[])
+        .unwrap()
+        .grid()
+        .unwrap();
+    let path = out.join("checkpoint.bin");
+    let state = jackson2d::state::State::read_checkpoint(&grid, &path).unwrap();
+    state.write_checkpoint(&grid, &path).unwrap();
+    assert!(
+        jackson2d::writers::checkpoint::read_header(&path)
+            .unwrap()
+            .get("scene")
+            .is_none()
+    );
+    refused(
+        &scene,
+        &out,
+        &[
+            "--set",
+            "time.t_end=0.4",
+            "--set",
+            "grains.rheology.mu_s=0.4",
+            "--restart",
+        ],
+        &[
+            &ckpt,
+            "`grains.rheology.mu_s` = 0.4",
+            "scene.resolved.toml is the record",
+        ],
+    );
+    std::fs::rename(
+        out.join("scene.resolved.toml"),
+        tmp.path().join("resolved.toml"),
+    )
+    .unwrap();
+    refused(
+        &scene,
+        &out,
+        &later,
+        &[&ckpt, "records no scene", "scene.resolved.toml"],
+    );
+    std::fs::rename(
+        tmp.path().join("resolved.toml"),
+        out.join("scene.resolved.toml"),
+    )
+    .unwrap();
+    run_ok(
+        &scene,
+        &out,
+        &[
+            "--set",
+            "time.t_end=0.4",
+            "--set",
+            "output.vtk=false",
+            "--restart",
+        ],
+    );
+    assert!((summary(&out)["t_end"].as_f64().unwrap() - 0.4).abs() < 1e-12);
+}

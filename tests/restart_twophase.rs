@@ -332,3 +332,70 @@ fn a_collapse_stops_after_its_rest_and_a_restart_takes_no_step() {
     assert_eq!(snapshots(&out).len(), snaps.len());
     eprintln!("at rest: t_stop {t_stop:.4} s, stopped at {t_end:.4} s after {steps} steps");
 }
+
+/// A two-phase restart of another scene is refused (exit status 2, the checkpoint and the
+/// first differing keys with both values named, nothing written): the dense Rondon column on
+/// the loose one's checkpoint (the same grid; before, it went on with the dense physics), and
+/// the loose one with another drag exponent or grain density.
+#[test]
+fn a_two_phase_restart_of_another_scene_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("loose");
+    let run = |scene: &str, extra: &[&str]| {
+        Command::new(BIN)
+            .arg("run")
+            .arg(common::repo(scene))
+            .arg("--out")
+            .arg(&out)
+            .args(["--progress", "quiet"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(
+        "validation/rondon/loose.toml",
+        &["--set", "time.max_steps=3"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let diag = std::fs::read_to_string(out.join("diagnostics.csv")).unwrap();
+    let ckpt = out.join("checkpoint.bin").display().to_string();
+    for (scene, set, key) in [
+        (
+            "validation/rondon/dense.toml",
+            "time.max_steps=6",
+            "`initial.phi[0].value` = 0.6, the run's 0.55",
+        ),
+        (
+            "validation/rondon/loose.toml",
+            "two_phase.drag.xi=2.0",
+            "`two_phase.drag.xi` = 2.0, the run's",
+        ),
+        (
+            "validation/rondon/loose.toml",
+            "grains.rho_s=2600",
+            "`grains.rho_s` = 2600.0, the run's 2500.0",
+        ),
+    ] {
+        let o = run(scene, &["--set", set, "--restart"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{scene} {set}:\n{err}");
+        for n in [
+            ckpt.as_str(),
+            "the scene is not the run's",
+            key,
+            "may change only time.t_end",
+        ] {
+            assert!(err.contains(n), "{scene} {set}: no {n:?} in\n{err}");
+        }
+        assert_eq!(
+            std::fs::read_to_string(out.join("diagnostics.csv")).unwrap(),
+            diag
+        );
+    }
+    let o = run(
+        "validation/rondon/loose.toml",
+        &["--set", "time.max_steps=5", "--restart"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(summary(&out)["steps"], 5);
+}

@@ -1,7 +1,8 @@
 //! The checkpoint of a two-phase run ([`crate::writers::checkpoint`] format, magic `J2DTPCK1`):
 //! phi, the solid and fluid velocities, the pore and solid pressures, the last pressure
 //! increment, the accumulated energy terms and, for BDF2, both velocities and the pore pressure
-//! one step back; everything the next step reads, so that a restart continues bit for bit.
+//! one step back; everything the next step reads, so that a restart continues bit for bit. The
+//! header also holds the run loop's statistics and the run's resolved scene.
 
 use super::stepper::{EnergyAccount, TwoPhaseState};
 use crate::error::Result;
@@ -27,6 +28,9 @@ struct Header {
     /// what the run loop carries across a restart (accumulated statistics)
     #[serde(default)]
     carry: serde_json::Value,
+    /// the resolved scene of the run ([`crate::writers::checkpoint`]; absent in older ones)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    scene: Option<String>,
 }
 
 fn velocity(grid: &Grid, vals: &mut checkpoint::Values, h: &Header) -> Result<FaceVelocity> {
@@ -37,12 +41,14 @@ fn velocity(grid: &Grid, vals: &mut checkpoint::Values, h: &Header) -> Result<Fa
 }
 
 impl TwoPhaseState {
-    /// Write a checkpoint atomically, with the run loop's statistics in its header.
+    /// Write a checkpoint atomically, with the run loop's statistics and the run's resolved
+    /// scene in its header.
     pub fn write_checkpoint(
         &self,
         grid: &Grid,
         path: &Path,
         carry: serde_json::Value,
+        scene: Option<&str>,
     ) -> Result<()> {
         let h = Header {
             t: self.t,
@@ -56,6 +62,7 @@ impl TwoPhaseState {
             has_prev: self.prev.is_some(),
             energy: self.energy,
             carry,
+            scene: scene.map(String::from),
         };
         let mut fields = vec![
             self.phi.as_slice(),
@@ -138,8 +145,11 @@ mod tests {
         s.prev = Some(Box::new((s.v.clone(), s.u.clone(), s.p_f.clone())));
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("c.bin");
-        s.write_checkpoint(&g, &p, serde_json::json!({ "k": 1 }))
+        s.write_checkpoint(&g, &p, serde_json::json!({ "k": 1 }), Some("[scene]"))
             .unwrap();
+        let h = crate::writers::checkpoint::read_header(&p).unwrap();
+        assert_eq!(h["scene"], "[scene]");
+        assert_eq!(h["step"], 7);
         let (r, carry) = TwoPhaseState::read_checkpoint(&g, &p).unwrap();
         assert_eq!(r, s);
         assert_eq!(carry["k"], 1);

@@ -223,10 +223,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     st.p_solver.resume_cores(before.cores[1].clone());
     st.mom_solver.resume_elim_iters(before.elim_iters);
     let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
-    atomic_write(
-        &out.join("scene.resolved.toml"),
-        scene.resolved_toml().as_bytes(),
-    )?;
+    let resolved = scene.resolved_toml();
+    atomic_write(&out.join("scene.resolved.toml"), resolved.as_bytes())?;
     let probes = scene
         .spec
         .two_phase
@@ -470,7 +468,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             elim_iters: st.mom_solver.elim_iters(),
         };
         let c = serde_json::to_value(c).unwrap_or(serde_json::Value::Null);
-        s.write_checkpoint(&grid, &ckpt_path, c)
+        s.write_checkpoint(&grid, &ckpt_path, c, Some(&resolved))
     };
     let mut last_ckpt = Instant::now();
     let stop_after_rest = scene.spec.collapse.as_ref().and_then(|c| c.stop_after_rest);

@@ -5,6 +5,11 @@
 //! statistics; floats in serde_json's round-trip precision), then the raw `f64` values of the
 //! fields one after the other, so that a restart continues bit for bit. Written to a temporary
 //! file and renamed ([`super::atomic_write`]): a kill never leaves a half-written checkpoint.
+//!
+//! The header's `scene` is the resolved scene of the run that wrote it (the text of its
+//! scene.resolved.toml), which a restart must match ([`crate::run_dir`]). A checkpoint written
+//! before it existed has none and reads as before: the restart then compares with the run
+//! directory's scene.resolved.toml.
 
 use crate::error::{Error, Result};
 use std::io::Read;
@@ -74,6 +79,28 @@ pub fn check_grid(path: &Path, (nx, ny): (usize, usize), grid: &crate::grid::Gri
         ));
     }
     Ok(())
+}
+
+/// The header of a checkpoint of either kind, as JSON (its fields are not read: `t`, `step`,
+/// `scene`, ... as the run that wrote it named them), without reading its values.
+pub fn read_header(path: &Path) -> Result<serde_json::Value> {
+    let mut f = std::fs::File::open(path)
+        .map_err(|e| bad(path, &format!("cannot open checkpoint: {e}")))?;
+    let mut head = [0u8; 16];
+    f.read_exact(&mut head)
+        .map_err(|_| bad(path, "not a jackson2d checkpoint"))?;
+    if !head.starts_with(b"J2D") {
+        return Err(bad(path, "not a jackson2d checkpoint"));
+    }
+    let hl = u64::from_le_bytes(head[8..16].try_into().unwrap());
+    let len = f.metadata().map_err(|e| bad(path, &e.to_string()))?.len();
+    if 16 + hl > len {
+        return Err(bad(path, "truncated checkpoint"));
+    }
+    let mut buf = vec![0u8; hl as usize];
+    f.read_exact(&mut buf)
+        .map_err(|_| bad(path, "truncated checkpoint"))?;
+    serde_json::from_slice(&buf).map_err(|e| bad(path, &e.to_string()))
 }
 
 /// Read a checkpoint's header and open its values; `kind` names the run that writes `magic`.
