@@ -1,5 +1,14 @@
-//! The run directory of `jackson2d run SCENE --out DIR`: the checks made before a run writes
-//! anything into it.
+//! The run directory of `jackson2d run SCENE --out DIR`: what a run writes there, and the checks
+//! made before it writes anything.
+//!
+//! A run writes [`RUN_FILES`] and `snapshots/snap_NNNNN.vtu` (and, on a restart over a CSV file
+//! of other columns, keeps that file as `NAME.N`; every file goes through a temporary
+//! `.NAME.tmpPID`, [`crate::writers::atomic_write`]). A fresh run (no `--restart`) into a
+//! directory that holds a run (any of those files or a snapshot) is refused: it would overwrite
+//! part of that run and leave the rest beside its own (snapshots past its last one, another
+//! scene's probes.csv). `--overwrite` removes exactly those files first ([`remove_run`]) and
+//! keeps everything else in the directory (the user's own files, an `analysis/` of
+//! `jackson2d analyse`, a sweep's `log.txt`).
 //!
 //! A restart (`--restart`) continues the run whose checkpoint is `DIR/checkpoint.bin`, so its
 //! scene must be that run's. The checkpoint records the run's resolved scene
@@ -18,10 +27,147 @@
 //! reached its `t_end` has nothing to continue (unless its summary.json is missing: a run killed
 //! after its last checkpoint is finished by the restart).
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::scene::Scene;
+use crate::simulation::RunOptions;
 use crate::writers::checkpoint;
 use std::path::Path;
+
+/// The files a run writes in its directory, besides its snapshots.
+pub const RUN_FILES: &[&str] = &[
+    "scene.resolved.toml",
+    "series.pvd",
+    "diagnostics.csv",
+    "rejections.csv",
+    "walls.csv",
+    "probes.csv",
+    "wellposed.csv",
+    "summary.json",
+    "checkpoint.bin",
+];
+
+/// Whether `name` is a snapshot's, `snap_NNNNN.vtu`.
+fn is_snapshot(name: &str) -> bool {
+    name.strip_prefix("snap_")
+        .and_then(|r| r.strip_suffix(".vtu"))
+        .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+}
+
+/// Whether `name` is the temporary `.NAME.tmpPID` of an atomic write of a file `NAME` that
+/// `is_ours` accepts; its PID if so.
+fn temporary_of(name: &str, is_ours: impl Fn(&str) -> bool) -> Option<i32> {
+    let (inner, pid) = name.strip_prefix('.')?.rsplit_once(".tmp")?;
+    if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) || !is_ours(inner) {
+        return None;
+    }
+    pid.parse().ok()
+}
+
+/// Whether `name` is one of [`RUN_FILES`] or a CSV file of them that a restart kept (`NAME.N`).
+fn is_run_file(name: &str) -> bool {
+    RUN_FILES.contains(&name)
+        || name.rsplit_once('.').is_some_and(|(base, n)| {
+            base.ends_with(".csv")
+                && RUN_FILES.contains(&base)
+                && !n.is_empty()
+                && n.bytes().all(|b| b.is_ascii_digit())
+        })
+}
+
+/// The names of the files of a run in `dir` and its snapshots.
+fn file_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.flatten()
+                .filter(|e| e.file_type().is_ok_and(|t| !t.is_dir()))
+                .filter_map(|e| e.file_name().into_string().ok())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+/// What of a run `out` holds: the [`RUN_FILES`] there and the number of snapshots (nothing for
+/// a directory that does not exist, or that is not one).
+fn run_contents(out: &Path) -> Vec<String> {
+    let mut found: Vec<String> = RUN_FILES
+        .iter()
+        .filter(|f| out.join(f).is_file())
+        .map(|f| f.to_string())
+        .collect();
+    let snaps = file_names(&out.join("snapshots"))
+        .iter()
+        .filter(|n| is_snapshot(n))
+        .count();
+    match snaps {
+        0 => {}
+        1 => found.push("1 snapshot".into()),
+        n => found.push(format!("{n} snapshots")),
+    }
+    found
+}
+
+/// The checks of a run in `opts.out_dir` before anything is written: a restart's
+/// ([`check_restart`]), or a fresh run's: the directory holds no run, unless `opts.overwrite`.
+pub fn check(scene: &Scene, opts: &RunOptions) -> Result<()> {
+    let out = &opts.out_dir;
+    if opts.restart && opts.overwrite {
+        return Err(Error::Input {
+            file: out.clone(),
+            message: "--restart continues the run in the directory and --overwrite replaces it: give one of them".into(),
+        });
+    }
+    if opts.restart {
+        return check_restart(scene, out);
+    }
+    let found = run_contents(out);
+    if !opts.overwrite && !found.is_empty() {
+        return Err(Error::Input {
+            file: out.clone(),
+            message: format!(
+                "the directory holds a run ({}): give --restart to continue it, --overwrite to replace it (the files a run writes are removed first, nothing else), or another --out",
+                found.join(", ")
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Prepare `opts.out_dir` for a run that passed [`check`] and whose model is built: with
+/// `opts.overwrite`, remove the run it holds ([`remove_run`]); create it and its `snapshots/`.
+pub fn open(opts: &RunOptions) -> Result<()> {
+    let out = &opts.out_dir;
+    if opts.overwrite {
+        remove_run(out)?;
+    }
+    std::fs::create_dir_all(out.join("snapshots"))
+        .map_err(|e| Error::output(out, format!("cannot create the output directory: {e}")))
+}
+
+/// Remove the files a run writes from `out` (`--overwrite`): [`RUN_FILES`], the CSV files a
+/// restart kept (`NAME.N`), the snapshots, the temporaries of atomic writes, and `snapshots/` if
+/// that leaves it empty. Nothing else in the directory is touched.
+pub fn remove_run(out: &Path) -> Result<()> {
+    let remove = |p: &Path| {
+        std::fs::remove_file(p)
+            .map_err(|e| Error::output(p, format!("cannot remove it for --overwrite: {e}")))
+    };
+    for name in file_names(out) {
+        if is_run_file(&name) || temporary_of(&name, is_run_file).is_some() {
+            remove(&out.join(name))?;
+        }
+    }
+    let snaps = out.join("snapshots");
+    for name in file_names(&snaps) {
+        if is_snapshot(&name) || temporary_of(&name, is_snapshot).is_some() {
+            remove(&snaps.join(name))?;
+        }
+    }
+    // a directory the user filled keeps its files
+    let _ = std::fs::remove_dir(&snaps);
+    Ok(())
+}
 
 /// The keys (and tables) of a scene that a restart may change: how far the run goes and what
 /// it writes. A key matches itself and every key below it (`output` is every `output.*` key).
@@ -155,7 +301,7 @@ pub fn check_restart(scene: &Scene, out: &Path) -> Result<()> {
                 return Err(checkpoint::bad(
                     &ckpt,
                     &format!(
-                        "the checkpoint, from an older jackson2d, records no scene and {} cannot be read ({e}): the run's scene is unknown and a restart cannot check that it continues it; run the scene without --restart into another --out",
+                        "the checkpoint, from an older jackson2d, records no scene and {} cannot be read ({e}): the run's scene is unknown and a restart cannot check that it continues it; run the scene without --restart (into another --out, or with --overwrite)",
                         resolved.display()
                     ),
                 ));
@@ -184,7 +330,7 @@ pub fn check_restart(scene: &Scene, out: &Path) -> Result<()> {
         return Err(checkpoint::bad(
             &ckpt,
             &format!(
-                "the scene is not the run's ({source}): {}. A restart continues the run's own scene and may change only {CONTINUATION_TEXT}; run the changed scene without --restart, into another --out and start it there",
+                "the scene is not the run's ({source}): {}. A restart continues the run's own scene and may change only {CONTINUATION_TEXT}; run the changed scene without --restart, into another --out (or with --overwrite)",
                 named.join("; ")
             ),
         ));
@@ -197,7 +343,7 @@ pub fn check_restart(scene: &Scene, out: &Path) -> Result<()> {
         return Err(checkpoint::bad(
             &ckpt,
             &format!(
-                "the checkpoint is at t = {ts} s, after time.t_end = {te} s: a restart continues a run forward, to a time.t_end after {ts} s (--set time.t_end=T); to run the scene to {te} s, run it without --restart into another --out"
+                "the checkpoint is at t = {ts} s, after time.t_end = {te} s: a restart continues a run forward, to a time.t_end after {ts} s (--set time.t_end=T); to run the scene to {te} s, run it without --restart (into another --out, or with --overwrite)"
             ),
         ));
     }
@@ -218,6 +364,23 @@ mod tests {
 
     fn value(text: &str) -> toml::Value {
         toml::Value::Table(toml::from_str(text).unwrap())
+    }
+
+    #[test]
+    fn the_names_of_a_runs_files() {
+        assert!(is_snapshot("snap_00012.vtu") && !is_snapshot("snap_.vtu"));
+        assert!(!is_snapshot("snap_0001.vtu.bak") && !is_snapshot("mine.vtu"));
+        assert!(is_run_file("probes.csv") && is_run_file("diagnostics.csv.2"));
+        assert!(!is_run_file("diagnostics.csv.x") && !is_run_file("notes.csv.1"));
+        assert!(!is_run_file("summary.json.1") && !is_run_file("log.txt"));
+        assert_eq!(
+            temporary_of(".checkpoint.bin.tmp4242", is_run_file),
+            Some(4242)
+        );
+        assert_eq!(temporary_of(".snap_00003.vtu.tmp17", is_snapshot), Some(17));
+        assert_eq!(temporary_of(".checkpoint.bin.tmp", is_run_file), None);
+        assert_eq!(temporary_of(".mine.txt.tmp12", is_run_file), None);
+        assert_eq!(temporary_of("checkpoint.bin.tmp12", is_run_file), None);
     }
 
     #[test]

@@ -4,8 +4,9 @@
 //! writes one diagnostics row per step, a snapshot and a checkpoint at every output time, a
 //! checkpoint every `output.checkpoint_every_s` wall seconds, and `summary.json` at the end.
 //! `restart` continues from the run directory's checkpoint, keeping the snapshots and the
-//! diagnostics rows up to the checkpoint time; the checks of [`crate::run_dir`] come first (the
-//! scene is the checkpoint's, up to the keys a continuation may change).
+//! diagnostics rows up to the checkpoint time. The checks of [`crate::run_dir`] come first: a
+//! restart's scene is the checkpoint's, up to the keys a continuation may change, and a fresh run
+//! does not write into a directory that holds a run unless told to replace it (`overwrite`).
 
 use crate::diagnostics::{self, ArrestTracker};
 use crate::error::{Error, Result};
@@ -34,7 +35,11 @@ pub enum Progress {
 #[derive(Clone, Debug)]
 pub struct RunOptions {
     pub out_dir: PathBuf,
+    /// continue the run in `out_dir` from its checkpoint
     pub restart: bool,
+    /// replace the run `out_dir` holds (remove the files a run writes first:
+    /// [`crate::run_dir::remove_run`]); without it a fresh run refuses a directory holding one
+    pub overwrite: bool,
     pub progress: Progress,
 }
 
@@ -685,18 +690,15 @@ impl Runner<'_> {
 
 /// Run a scene into `opts.out_dir`.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
-    if opts.restart {
-        crate::run_dir::check_restart(scene, &opts.out_dir)?;
-    }
+    crate::run_dir::check(scene, opts)?;
     if scene.spec.two_phase.is_some() {
         return crate::twophase::run::run(scene, opts);
     }
     let out = opts.out_dir.clone();
-    std::fs::create_dir_all(out.join("snapshots"))
-        .map_err(|e| Error::output(&out, format!("cannot create the output directory: {e}")))?;
     let model = scene.model()?;
     let grid = model.grid.clone();
     let mut stepper = Stepper::new(model, scene.spec.numerics);
+    crate::run_dir::open(opts)?;
     let ckpt_path = out.join("checkpoint.bin");
     let mut state;
     let restarting = opts.restart;

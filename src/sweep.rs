@@ -30,8 +30,8 @@
 //! * otherwise a directory that exists is **incomplete** (the sweep was interrupted while it
 //!   ran): with `checkpoint.bin` (every run kind, one-velocity and two-phase, writes one and can
 //!   restart from it) it is continued with `jackson2d run --restart`; else it is run again from scratch in the same
-//!   directory, everything in it but `log.txt` removed first (`run` itself overwrites a
-//!   directory without checking; stale snapshots would otherwise stay beside the new ones).
+//!   directory, everything in it but `log.txt` and `run.lock` removed first (`run` refuses a
+//!   directory that holds a run, and `run --overwrite` would keep the sweep's `exit.json`).
 //! * no directory: **pending**, run from scratch.
 //!
 //! Every start of a child appends a line `index unix_time mode pid` to `SWEEP_DIR/starts.log`

@@ -657,3 +657,120 @@ fn a_restart_with_another_scene_or_an_earlier_t_end_is_refused() {
     );
     assert!((summary(&out)["t_end"].as_f64().unwrap() - 0.4).abs() < 1e-12);
 }
+
+/// The snapshots/ file names of a run directory, sorted.
+fn snapshot_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir.join("snapshots"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// A fresh run into a directory that holds a run is refused (exit status 2, the directory
+/// named, with --restart, --overwrite and another --out as the ways on) and leaves it as it
+/// was; any one file of a run is enough. `--overwrite` removes exactly what a run writes and
+/// keeps everything else: no snapshot of the old run stays beside the new ones, no other run's
+/// probes.csv beside this one's files.
+#[test]
+fn a_fresh_run_into_a_run_directory_is_refused_and_overwrite_replaces_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = write_scene(tmp.path());
+    let out = tmp.path().join("run");
+    let five = ["--set", "time.t_end=0.2", "--set", "output.every=0.05"];
+    let three = ["--set", "time.t_end=0.2", "--set", "output.every=0.1"];
+    run_ok(&scene, &out, &five);
+    assert_eq!(read_pvd(&out).len(), 5);
+    let dir = out.display().to_string();
+    let ways = [
+        "give --restart to continue it",
+        "--overwrite to replace it",
+        "or another --out",
+    ];
+    refused(
+        &scene,
+        &out,
+        &three,
+        &[
+            &[
+                dir.as_str(),
+                "holds a run",
+                "series.pvd",
+                "checkpoint.bin",
+                "5 snapshots",
+            ],
+            &ways[..],
+        ]
+        .concat(),
+    );
+    // one file of a run is a run
+    for f in [
+        "summary.json",
+        "checkpoint.bin",
+        "probes.csv",
+        "snapshots/snap_00000.vtu",
+    ] {
+        let d = tmp.path().join(format!("one_{}", f.replace('/', "_")));
+        std::fs::create_dir_all(d.join("snapshots")).unwrap();
+        std::fs::write(d.join(f), "x").unwrap();
+        refused(
+            &scene,
+            &d,
+            &three,
+            &[&[d.to_str().unwrap(), "holds a run"], &ways[..]].concat(),
+        );
+    }
+    // an empty snapshots/ and the user's files are not
+    let d = tmp.path().join("mine");
+    std::fs::create_dir_all(d.join("snapshots")).unwrap();
+    std::fs::write(d.join("notes.txt"), "mine").unwrap();
+    run_ok(&scene, &d, &three);
+
+    // --overwrite: the user's files stay, the run's files (a two-phase run's too) go
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    std::fs::write(out.join("snapshots/mine.vtu"), "mine").unwrap();
+    std::fs::create_dir_all(out.join("analysis")).unwrap();
+    std::fs::write(out.join("analysis/report.md"), "mine").unwrap();
+    for f in [
+        "probes.csv",
+        "wellposed.csv",
+        "diagnostics.csv.1",
+        ".summary.json.tmp99",
+    ] {
+        std::fs::write(out.join(f), "another run's").unwrap();
+    }
+    run_ok(&scene, &out, &[&three[..], &["--overwrite"]].concat());
+    assert_eq!(
+        snapshot_names(&out),
+        [
+            "mine.vtu",
+            "snap_00000.vtu",
+            "snap_00001.vtu",
+            "snap_00002.vtu"
+        ]
+    );
+    assert_eq!(read_pvd(&out).len(), 3);
+    for f in ["notes.txt", "snapshots/mine.vtu", "analysis/report.md"] {
+        assert_eq!(std::fs::read_to_string(out.join(f)).unwrap(), "mine", "{f}");
+    }
+    for f in [
+        "probes.csv",
+        "wellposed.csv",
+        "diagnostics.csv.1",
+        ".summary.json.tmp99",
+    ] {
+        assert!(!out.join(f).exists(), "{f} was left");
+    }
+    let (_, rows) = read_csv(&out);
+    check_rows(&rows);
+    assert_eq!(rows.len() as u64, summary(&out)["steps"].as_u64().unwrap());
+    // --overwrite and --restart together: refused by the command line
+    let (code, err) = outcome(&scene, &out, &["--overwrite", "--restart"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--overwrite") && err.contains("--restart"),
+        "{err}"
+    );
+}

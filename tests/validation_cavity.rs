@@ -237,6 +237,7 @@ fn run_case(re: u32, refine: u32, extra: &[&str], label: &str) -> Outcome {
         &RunOptions {
             out_dir: tmp.path().to_path_buf(),
             restart: false,
+            overwrite: false,
             progress: Progress::Quiet,
         },
     )

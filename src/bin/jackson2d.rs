@@ -1,7 +1,8 @@
 //! The jackson2d command line.
 //!
 //! ```text
-//! jackson2d run SCENE.toml --out DIR [--set key=value ...] [--restart] [--threads N] [--progress auto|lines|quiet]
+//! jackson2d run SCENE.toml --out DIR [--set key=value ...] [--restart | --overwrite] [--threads N]
+//!               [--progress auto|lines|quiet]
 //! jackson2d check SCENE.toml [--set key=value ...]
 //! jackson2d sweep SWEEP.toml [--out DIR] [--jobs N] [--threads T] [--retry-failed] [--only I,J]
 //!                 [--emit slurm|parallel] [--gather-only] [--dry-run]
@@ -50,6 +51,9 @@ enum Command {
         /// continue from DIR/checkpoint.bin
         #[arg(long)]
         restart: bool,
+        /// replace the run DIR holds (the files a run writes are removed first, nothing else)
+        #[arg(long, conflicts_with = "restart")]
+        overwrite: bool,
         /// worker threads of the sparse factorisations (0: all cores); one is the fastest measured
         /// on this project's grids up to 1.2e5 cells on 2 cores (validation/benchmarks/README.md)
         #[arg(long, default_value_t = 1)]
@@ -217,6 +221,7 @@ fn main() -> ExitCode {
             out,
             set,
             restart,
+            overwrite,
             threads,
             progress,
         } => {
@@ -230,7 +235,7 @@ fn main() -> ExitCode {
                     ProgressArg::Lines => Progress::Lines,
                     ProgressArg::Quiet => Progress::Quiet,
                 };
-                let summary = run(&s, &RunOptions { out_dir: out.clone(), restart, progress })?;
+                let summary = run(&s, &RunOptions { out_dir: out.clone(), restart, overwrite, progress })?;
                 eprintln!(
                     "done: {} steps, {} cells, wall {:.1} s, cpu {:.1} s, {:.2} us/cell-step, peak RSS {:.0} MB, max mass error {:.1e}",
                     summary.steps, summary.cells, summary.wall_time_s, summary.cpu_time_s, summary.us_per_cell_step, summary.peak_rss_mb, summary.max_mass_error

@@ -167,8 +167,6 @@ struct Carry {
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let out = opts.out_dir.clone();
     let snap_dir = out.join("snapshots");
-    std::fs::create_dir_all(&snap_dir)
-        .map_err(|e| Error::output(&out, format!("cannot create the output directory: {e}")))?;
     let model = scene
         .two_phase_model()?
         .ok_or_else(|| Error::Other("the scene has no [two_phase] table".into()))?;
@@ -178,6 +176,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         _ => 0.0,
     };
     let mut st = TwoPhaseStepper::new(model, scene.spec.numerics)?;
+    crate::run_dir::open(opts)?;
     let ckpt_path = out.join("checkpoint.bin");
     let phi0 = scene.initial_phi(&grid);
     let p_hyd = st.rest_pressures(&CellField::zeros(&grid), p_top).0;

@@ -10,6 +10,9 @@
 //!   DIR/checkpoint.bin          the last checkpoint (restart with --restart)
 //! ```
 //!
+//! (and, for some scenes, walls.csv, probes.csv, wellposed.csv; the full list and the checks of
+//! a run directory: [`crate::run_dir`]).
+//!
 //! Every file is written to a temporary name and renamed ([`atomic_write`]), and the CSV grows
 //! by whole lines, so a crash or a kill leaves every finished snapshot, the collection and the
 //! diagnostics readable.

@@ -34,6 +34,7 @@ pub fn load_and_run(scene: &str, ov: Vec<String>) -> (Scene, Summary, tempfile::
         &RunOptions {
             out_dir: dir.path().to_path_buf(),
             restart: false,
+            overwrite: false,
             progress: Progress::Quiet,
         },
     )

@@ -12,7 +12,8 @@
 # ASPECTS    a = H_i/L_i (default "0.5 1 2")
 #
 # Runs are serial and single-threaded (CPU time = the cost of one core), niced; a case whose
-# summary.json exists is skipped, so an interrupted study resumes where it stopped. Then:
+# summary.json exists is skipped, so an interrupted study resumes where it stopped (an
+# interrupted case is run again from the start: --overwrite). Then:
 #   python3 validation/dry_collapse/speed_error.py OUT
 set -eu
 OUT=${1:-out/dry_collapse}
@@ -31,10 +32,10 @@ for r in $REFINES; do for a in $ASPECTS; do for c in $COUPLINGS; do
   if [ -n "$TIME" ]; then
     nice -n 2 $TIME "$dir.time" $BIN run validation/dry_collapse/collapse_a$a.toml --out "$dir" \
       --set mesh.refine=$r --set numerics.viscous_coupling=$c --set output.every=0.5 \
-      --threads 1 --progress lines > "$dir.log" 2>&1
+      --threads 1 --progress lines --overwrite > "$dir.log" 2>&1
   else
     nice -n 2 $BIN run validation/dry_collapse/collapse_a$a.toml --out "$dir" \
       --set mesh.refine=$r --set numerics.viscous_coupling=$c --set output.every=0.5 \
-      --threads 1 --progress lines > "$dir.log" 2>&1
+      --threads 1 --progress lines --overwrite > "$dir.log" 2>&1
   fi
 done; done; done
