@@ -376,22 +376,74 @@ impl OutputSpec {
     /// The first output time after `t` (strictly), for a run to `t_end`: the times are
     /// `t_k = sum_{j<k} every growth^j` (`every` defaulting to `t_end / 40`) and `t_end` itself,
     /// so that the final state is always a snapshot; a `t_k` within 1 % of its interval below
-    /// `t_end` is taken as `t_end` (no sliver of a step at the end). The sum is formed in the
-    /// same order every time, so a restart finds the same times bit for bit.
+    /// `t_end` is taken as `t_end` (no sliver of a step at the end). `t_k` is formed in closed
+    /// form from k ([`Self::output_time`]), so the cost does not grow with k (the sum walked
+    /// from t = 0 on every call hung a run at `every = 1e-300`), and a restart finds the same
+    /// times bit for bit.
     pub fn next_output_after(&self, t_end: f64, t: f64) -> f64 {
-        let mut interval = self.every.unwrap_or(t_end / 40.0);
-        let mut n = interval;
-        while n <= t {
-            interval *= self.growth;
-            n += interval;
+        let every = self.every.unwrap_or(t_end / 40.0);
+        let g = self.growth;
+        // k from the inverse of t_k, then corrected for its rounding (a step or two)
+        let guess = if t < every {
+            1.0
+        } else if g == 1.0 {
+            (t / every).floor() + 1.0
+        } else {
+            ((t * (g - 1.0) / every).ln_1p() / (g - 1.0).ln_1p()).floor() + 1.0
+        };
+        let mut k = guess.max(1.0);
+        for _ in 0..4 {
+            if k > 1.0 && self.output_time(every, k - 1.0) > t {
+                k -= 1.0;
+            }
         }
+        for _ in 0..4 {
+            if self.output_time(every, k) <= t {
+                k += 1.0;
+            }
+        }
+        // beyond 2^53 times k + 1 is k: the next float, still after t (a scene has at most
+        // MAX_OUTPUT_TIMES; this only keeps the function total)
+        let n = self.output_time(every, k).max(t.next_up());
+        let interval = every * g.powf(k - 1.0);
         if t < t_end && n > t_end - 0.01 * interval {
             t_end
         } else {
             n
         }
     }
+
+    /// The k-th output time (k >= 1) of the series `every (1 + growth + ... + growth^(k-1))`:
+    /// `k every`, or `every (growth^k - 1) / (growth - 1)` (as `expm1(k ln1p(growth - 1))`,
+    /// exact to a few ulps for a growth near 1).
+    fn output_time(&self, every: f64, k: f64) -> f64 {
+        let g = self.growth;
+        if g == 1.0 {
+            k * every
+        } else {
+            every * (k * (g - 1.0).ln_1p()).exp_m1() / (g - 1.0)
+        }
+    }
+
+    /// The number of output times of a run to `t_end` (`t_end / every` with a uniform
+    /// spacing; fewer with `growth` > 1), as a float: huge for a tiny `every`. It counts a last
+    /// time that the 1 % rule of [`Self::next_output_after`] merges with `t_end`, so it may
+    /// exceed the times a run writes by one.
+    pub fn output_count(&self, t_end: f64) -> f64 {
+        let every = self.every.unwrap_or(t_end / 40.0);
+        let g = self.growth;
+        if g == 1.0 {
+            (t_end / every).ceil()
+        } else {
+            ((t_end * (g - 1.0) / every).ln_1p() / (g - 1.0).ln_1p()).ceil()
+        }
+    }
 }
+
+/// The most output times a run may have ([`OutputSpec::output_count`]): each writes a snapshot
+/// and a checkpoint and ends a step, and `output.every = 1e-7` over 4 s (4e7 of them) had written
+/// 598 MB in its first 15 s. A scene above it is rejected at load.
+pub const MAX_OUTPUT_TIMES: f64 = 100_000.0;
 
 impl Default for OutputSpec {
     fn default() -> Self {
@@ -1032,6 +1084,29 @@ impl Scene {
                 "output.growth",
                 s.output.growth,
                 "must be in [1, 10] (the ratio of successive snapshot intervals; 1: uniform)",
+            ));
+        }
+        let outputs = s.output.output_count(s.time.t_end);
+        if outputs > MAX_OUTPUT_TIMES {
+            let growth = if s.output.growth == 1.0 {
+                "t_end / every".to_string()
+            } else {
+                format!("with output.growth = {}", s.output.growth)
+            };
+            let every = s.output.every.unwrap_or(s.time.t_end / 40.0);
+            return Err(value_err(
+                f,
+                "output.every",
+                // as written (1e-7, not 0.0000001)
+                if every < 1e-3 {
+                    format!("{every:e}")
+                } else {
+                    format!("{every}")
+                },
+                &format!(
+                    "gives {outputs:.3e} output times up to time.t_end = {} ({growth}); at most {MAX_OUTPUT_TIMES} are allowed (each writes a snapshot and a checkpoint): give a larger every",
+                    s.time.t_end
+                ),
             ));
         }
         if !(s.output.checkpoint_every_s >= 0.0) {
@@ -1881,6 +1956,58 @@ mod tests {
         }
         let s = Scene::load(&two, &["numerics.pressure_solver.factor_limit_mb=8".into()]).unwrap();
         assert_eq!(s.spec.numerics.pressure_solver.factor_limit_mb, 8.0);
+    }
+
+    /// The output times in closed form: those of the series summed step by step (to a few
+    /// ulps), the same whatever `t` a call starts from, t_end last (and a time within 1 % of its
+    /// interval below t_end taken as t_end), and no walk from t = 0: a tiny `every` answers at
+    /// once.
+    #[test]
+    fn output_times_in_closed_form() {
+        for (every, growth, t_end) in [(0.1, 1.0, 4.0), (0.01, 1.5, 0.3), (0.02, 1.15, 600.0)] {
+            let o = OutputSpec {
+                every: Some(every),
+                growth,
+                ..Default::default()
+            };
+            let (mut sum, mut interval, mut t) = (every, every, 0.0);
+            let mut n = 0;
+            while t < t_end {
+                let next = o.next_output_after(t_end, t);
+                let expect = if sum > t_end - 0.01 * interval {
+                    t_end
+                } else {
+                    sum
+                };
+                assert!(
+                    (next - expect).abs() <= 1e-14 * expect,
+                    "every {every} growth {growth}: {next} against {expect}"
+                );
+                // from just before it, and from half-way to it, the same time
+                assert_eq!(o.next_output_after(t_end, next * (1.0 - 1e-13)), next);
+                assert_eq!(o.next_output_after(t_end, 0.5 * (t + next)), next);
+                assert!(o.is_output_time(t_end, next));
+                t = next;
+                interval *= growth;
+                sum += interval;
+                n += 1;
+            }
+            // the count may hold a time that the 1 % rule merges with t_end
+            let count = o.output_count(t_end);
+            assert!(
+                count == n as f64 || count == n as f64 + 1.0,
+                "every {every} growth {growth}: {n} times, counted {count}"
+            );
+        }
+        let tiny = OutputSpec {
+            every: Some(1e-300),
+            ..Default::default()
+        };
+        assert_eq!(tiny.next_output_after(4.0, 0.0), 1e-300);
+        let t = tiny.next_output_after(4.0, 1.0);
+        assert!(t > 1.0 && t < 1.0 + 1e-15, "{t}");
+        assert!(tiny.output_count(4.0) > 1e300);
+        assert_eq!(OutputSpec::default().output_count(3.0), 40.0);
     }
 
     #[test]

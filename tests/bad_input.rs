@@ -542,6 +542,54 @@ fn other_numerics_and_times() {
     );
 }
 
+/// More output times than `MAX_OUTPUT_TIMES` (100 000): `output.every = 1e-300` hung the run
+/// (the output times were walked from t = 0 on every call), 1e-7 wrote 598 MB of snapshots in
+/// 15 s. The base scene runs to 0.02 s: 1e-7 gives 2e5 times, 2e-7 exactly 1e5 (accepted).
+#[test]
+fn too_many_output_times() {
+    for (every, count) in [("1e-300", "2.000e298"), ("1e-7", "2.000e5")] {
+        scene_case(
+            &base_scene(),
+            &[&format!("output.every={every}")],
+            &[
+                &format!("key `output.every` = {every}"),
+                &format!("gives {count} output times up to time.t_end = 0.02 (t_end / every)"),
+                "at most 100000 are allowed",
+            ],
+        );
+    }
+    // with a growth, the count of the geometric series
+    scene_case(
+        &base_scene(),
+        &["output.every=1e-12", "output.growth=1.0001"],
+        &[
+            "key `output.every` = 1e-12",
+            "with output.growth = 1.0001",
+            "at most 100000",
+        ],
+    );
+    let c = Case::new(&base_scene(), &base_mesh());
+    let o = Command::new(BIN)
+        .arg("check")
+        .arg(c.scene())
+        .args(["--set", "output.every=2e-7"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // a tiny first interval that grows fast is few times, and runs
+    let out = c.dir.path().join("growing");
+    let r = c.run_into(
+        &out,
+        &["--set", "output.every=1e-300", "--set", "output.growth=10"],
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+}
+
 // ---- mesh files ---------------------------------------------------------------------------
 
 #[test]

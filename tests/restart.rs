@@ -443,7 +443,7 @@ fn a_restart_from_a_snapshot_checkpoint_matches_the_uninterrupted_run() {
     let a = tmp.path().join("a");
     let b = tmp.path().join("b");
     run_ok(&scene, &a, DETERMINISTIC);
-    // t = 0.6 = 6 x 0.1 (accumulated as 0.1 + 0.1 + ..., i.e. 0.6000000000000001)
+    // t = 0.6 = 6 x 0.1 (in floating point 0.6000000000000001)
     let k = step_at(&a, 0.6);
     let stop = format!("time.max_steps={k}");
     run_ok(
