@@ -25,7 +25,10 @@
 //! started with, under a scene.resolved.toml that says neither. The restart's `time.t_end` must
 //! also lie after the checkpoint's time: a run cannot be continued backwards, and one that
 //! reached its `t_end` has nothing to continue (unless its summary.json is missing: a run killed
-//! after its last checkpoint is finished by the restart).
+//! after its last checkpoint is finished by the restart). A directory without a checkpoint is
+//! refused with what to do instead: one that holds no run, and one whose run was stopped before
+//! its first checkpoint, which starts again without `--restart`. Every refusal comes before
+//! anything is written or created.
 
 use crate::error::{Error, Result};
 use crate::scene::Scene;
@@ -277,13 +280,29 @@ pub fn scene_changes(run: &toml::Value, now: &toml::Value) -> Vec<Difference> {
     d
 }
 
-/// The checks of `--restart` in `out` before anything is written: the checkpoint's scene is
-/// `scene` up to [`CONTINUATION_KEYS`], and `scene`'s `time.t_end` lies after its time. A
-/// directory without a checkpoint is left to the checkpoint's reader.
+/// The checks of `--restart` in `out` before anything is written (a refused restart creates
+/// nothing, not even `out`): there is a checkpoint (else the message says whether `out` holds no
+/// run or one that stopped before its first checkpoint, which starts again without
+/// `--restart`), its scene is `scene` up to [`CONTINUATION_KEYS`], and `scene`'s `time.t_end`
+/// lies after its time.
 pub fn check_restart(scene: &Scene, out: &Path) -> Result<()> {
     let ckpt = out.join("checkpoint.bin");
     if !ckpt.is_file() {
-        return Ok(());
+        let found = run_contents(out);
+        if found.is_empty() {
+            return Err(Error::Input {
+                file: out.to_path_buf(),
+                message: "--restart: the directory holds no run to continue (no checkpoint.bin): start the run without --restart".into(),
+            });
+        }
+        return Err(checkpoint::bad(
+            &ckpt,
+            &format!(
+                "no checkpoint: the run in {} wrote none yet (it holds {}: it was stopped before its first output time and before output.checkpoint_every_s), so there is nothing to continue; start it again without --restart, with --overwrite to replace what it wrote",
+                out.display(),
+                found.join(", ")
+            ),
+        ));
     }
     let header = checkpoint::read_header(&ckpt)?;
     let resolved = out.join("scene.resolved.toml");

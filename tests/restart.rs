@@ -774,3 +774,58 @@ fn a_fresh_run_into_a_run_directory_is_refused_and_overwrite_replaces_it() {
         "{err}"
     );
 }
+
+/// `--restart` without a checkpoint: into a directory that holds no run (it is not created,
+/// and no empty snapshots/ is left in one that exists), and into a run killed before its first
+/// checkpoint (the initial snapshot and the first rows written, no checkpoint.bin): exit status 2
+/// and what to do instead, which works.
+#[test]
+fn a_restart_without_a_checkpoint_says_what_to_do() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = write_scene(tmp.path());
+    let new = tmp.path().join("new");
+    let (code, err) = outcome(&scene, &new, &["--restart"]);
+    assert_eq!(code, Some(2), "{err}");
+    for n in [
+        new.to_str().unwrap(),
+        "holds no run to continue",
+        "without --restart",
+    ] {
+        assert!(err.contains(n), "no {n:?} in\n{err}");
+    }
+    assert!(
+        !new.exists(),
+        "the refused restart created {}",
+        new.display()
+    );
+    std::fs::create_dir(&new).unwrap();
+    let (code, _) = outcome(&scene, &new, &["--restart"]);
+    assert_eq!(code, Some(2));
+    assert_eq!(
+        std::fs::read_dir(&new).unwrap().count(),
+        0,
+        "a refused restart wrote into it"
+    );
+
+    // a run killed before its first checkpoint: what it had written by then
+    let out = tmp.path().join("killed");
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2"]);
+    for f in ["checkpoint.bin", "summary.json"] {
+        std::fs::remove_file(out.join(f)).unwrap();
+    }
+    let ckpt = out.join("checkpoint.bin").display().to_string();
+    refused(
+        &scene,
+        &out,
+        &["--restart"],
+        &[
+            &ckpt,
+            "the run in",
+            "wrote none yet",
+            "start it again without --restart",
+            "--overwrite",
+        ],
+    );
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2", "--overwrite"]);
+    assert_eq!(summary(&out)["completed"], true);
+}
