@@ -8,7 +8,9 @@
 //! part of that run and leave the rest beside its own (snapshots past its last one, another
 //! scene's probes.csv). `--overwrite` removes exactly those files first ([`remove_run`]) and
 //! keeps everything else in the directory (the user's own files, an `analysis/` of
-//! `jackson2d analyse`, a sweep's `log.txt`).
+//! `jackson2d analyse`, a sweep's `log.txt`). Every run, fresh or restarted, removes the
+//! temporaries that a killed run left (`.checkpoint.bin.tmpPID` after a SIGKILL during a
+//! checkpoint's write; [`remove_stale_temporaries`]).
 //!
 //! A restart (`--restart`) continues the run whose checkpoint is `DIR/checkpoint.bin`, so its
 //! scene must be that run's. The checkpoint records the run's resolved scene
@@ -138,14 +140,57 @@ pub fn check(scene: &Scene, opts: &RunOptions) -> Result<()> {
 }
 
 /// Prepare `opts.out_dir` for a run that passed [`check`] and whose model is built: with
-/// `opts.overwrite`, remove the run it holds ([`remove_run`]); create it and its `snapshots/`.
+/// `opts.overwrite`, remove the run it holds ([`remove_run`]); create it and its `snapshots/`;
+/// remove the temporaries that killed processes left ([`remove_stale_temporaries`]).
 pub fn open(opts: &RunOptions) -> Result<()> {
     let out = &opts.out_dir;
     if opts.overwrite {
         remove_run(out)?;
     }
     std::fs::create_dir_all(out.join("snapshots"))
-        .map_err(|e| Error::output(out, format!("cannot create the output directory: {e}")))
+        .map_err(|e| Error::output(out, format!("cannot create the output directory: {e}")))?;
+    remove_stale_temporaries(out)
+}
+
+/// Whether a process `pid` exists (`kill(pid, 0)`: it does if that succeeds or is not
+/// permitted).
+fn alive(pid: i32) -> bool {
+    if pid <= 0 {
+        return false;
+    }
+    // SAFETY: signal 0 sends nothing; kill only checks that the process exists.
+    let r = unsafe { libc::kill(pid, 0) };
+    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
+/// Remove the temporaries of atomic writes (`.NAME.tmpPID` of a run's file or snapshot) whose
+/// process is gone: a run killed while it wrote a checkpoint or a snapshot leaves one (a
+/// SIGKILL runs no clean-up). A temporary of a process that is alive is left to it, and nothing
+/// but a run's temporaries is touched.
+pub fn remove_stale_temporaries(out: &Path) -> Result<()> {
+    let snaps = out.join("snapshots");
+    let dirs: [(&Path, fn(&str) -> bool); 2] = [(out, is_run_file), (&snaps, is_snapshot)];
+    for (dir, is_ours) in dirs {
+        for name in file_names(dir) {
+            let Some(pid) = temporary_of(&name, is_ours) else {
+                continue;
+            };
+            if alive(pid) {
+                continue;
+            }
+            let p = dir.join(&name);
+            match std::fs::remove_file(&p) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(Error::output(
+                        &p,
+                        format!("cannot remove this temporary of a killed run: {e}"),
+                    ));
+                }
+                _ => {}
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Remove the files a run writes from `out` (`--overwrite`): [`RUN_FILES`], the CSV files a

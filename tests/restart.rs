@@ -829,3 +829,50 @@ fn a_restart_without_a_checkpoint_says_what_to_do() {
     run_ok(&scene, &out, &["--set", "time.t_end=0.2", "--overwrite"]);
     assert_eq!(summary(&out)["completed"], true);
 }
+
+/// The pid of a process that has ended.
+fn dead_pid() -> u32 {
+    let mut c = Command::new("true").spawn().unwrap();
+    c.wait().unwrap();
+    c.id()
+}
+
+/// A SIGKILL during an atomic write leaves its temporary (`.checkpoint.bin.tmpPID`,
+/// `.snap_NNNNN.vtu.tmpPID`): a run that starts in the directory, restarted or fresh, removes
+/// those whose process is gone, and leaves a live process's and every other file.
+#[test]
+fn a_run_removes_the_temporaries_a_killed_run_left() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = write_scene(tmp.path());
+    let out = tmp.path().join("run");
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2"]);
+    let dead = dead_pid();
+    let stale = [
+        format!(".checkpoint.bin.tmp{dead}"),
+        format!(".diagnostics.csv.tmp{dead}"),
+        format!("snapshots/.snap_00003.vtu.tmp{dead}"),
+    ];
+    let kept = [
+        format!(".series.pvd.tmp{}", std::process::id()), // a live process's
+        format!(".notes.txt.tmp{dead}"),                  // not a run's file
+        format!("snapshots/.mine.vtu.tmp{dead}"),
+    ];
+    for f in stale.iter().chain(&kept) {
+        std::fs::write(out.join(f), "half-written").unwrap();
+    }
+    run_ok(&scene, &out, &["--set", "time.t_end=0.3", "--restart"]);
+    for f in &stale {
+        assert!(!out.join(f).exists(), "{f} was left");
+    }
+    for f in &kept {
+        assert!(out.join(f).exists(), "{f} was removed");
+    }
+    // a fresh run in a directory that holds only a stale temporary
+    let fresh = tmp.path().join("fresh");
+    std::fs::create_dir(&fresh).unwrap();
+    let t = fresh.join(format!(".checkpoint.bin.tmp{dead}"));
+    std::fs::write(&t, "half-written").unwrap();
+    run_ok(&scene, &fresh, &["--set", "time.t_end=0.1"]);
+    assert!(!t.exists());
+    assert!(temporaries(&fresh).is_empty(), "{:?}", temporaries(&fresh));
+}
