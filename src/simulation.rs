@@ -4,7 +4,9 @@
 //! writes one diagnostics row per step, a snapshot and a checkpoint at every output time, a
 //! checkpoint every `output.checkpoint_every_s` wall seconds, and `summary.json` at the end.
 //! `restart` continues from the run directory's checkpoint, keeping the snapshots and the
-//! diagnostics rows up to the checkpoint time.
+//! diagnostics rows up to the checkpoint time. The checks of [`crate::run_dir`] come first: a
+//! restart's scene is the checkpoint's, up to the keys a continuation may change, and a fresh run
+//! does not write into a directory that holds a run unless told to replace it (`overwrite`).
 
 use crate::diagnostics::{self, ArrestTracker};
 use crate::error::{Error, Result};
@@ -33,7 +35,11 @@ pub enum Progress {
 #[derive(Clone, Debug)]
 pub struct RunOptions {
     pub out_dir: PathBuf,
+    /// continue the run in `out_dir` from its checkpoint
     pub restart: bool,
+    /// replace the run `out_dir` holds (remove the files a run writes first:
+    /// [`crate::run_dir::remove_run`]); without it a fresh run refuses a directory holding one
+    pub overwrite: bool,
     pub progress: Progress,
 }
 
@@ -446,6 +452,8 @@ struct Snapshots {
 
 struct Runner<'a> {
     scene: &'a Scene,
+    /// the resolved scene (scene.resolved.toml), recorded in every checkpoint
+    resolved: String,
     stepper: Stepper,
     out: PathBuf,
     snaps: Snapshots,
@@ -501,7 +509,7 @@ impl Runner<'_> {
 
     fn checkpoint(&self, state: &State, path: &Path) -> Result<()> {
         let carry = serde_json::to_value(self.carry()).unwrap_or(serde_json::Value::Null);
-        state.write_checkpoint_with(&self.stepper.model.grid, path, carry)
+        state.write_checkpoint_with(&self.stepper.model.grid, path, carry, Some(&self.resolved))
     }
 
     fn write_snapshot(&mut self, state: &State) -> Result<()> {
@@ -682,15 +690,15 @@ impl Runner<'_> {
 
 /// Run a scene into `opts.out_dir`.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
+    crate::run_dir::check(scene, opts)?;
     if scene.spec.two_phase.is_some() {
         return crate::twophase::run::run(scene, opts);
     }
     let out = opts.out_dir.clone();
-    std::fs::create_dir_all(out.join("snapshots"))
-        .map_err(|e| Error::output(&out, format!("cannot create the output directory: {e}")))?;
     let model = scene.model()?;
     let grid = model.grid.clone();
     let mut stepper = Stepper::new(model, scene.spec.numerics);
+    crate::run_dir::open(opts)?;
     let ckpt_path = out.join("checkpoint.bin");
     let mut state;
     let restarting = opts.restart;
@@ -714,10 +722,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         };
         state = State::new(&grid, phi, p);
     }
-    atomic_write(
-        &out.join("scene.resolved.toml"),
-        scene.resolved_toml().as_bytes(),
-    )?;
+    let resolved = scene.resolved_toml();
+    atomic_write(&out.join("scene.resolved.toml"), resolved.as_bytes())?;
     let init_phi = scene.initial_phi(&grid);
     let rho_s = stepper.model.grains.map_or(0.0, |g| g.rho_s);
     let mass0 = diagnostics::grain_moments(
@@ -756,6 +762,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let stepper_walls_empty = stepper.walls.is_empty();
     let mut runner = Runner {
         scene,
+        resolved,
         stepper,
         out: out.clone(),
         snaps: Snapshots {

@@ -443,7 +443,7 @@ fn a_restart_from_a_snapshot_checkpoint_matches_the_uninterrupted_run() {
     let a = tmp.path().join("a");
     let b = tmp.path().join("b");
     run_ok(&scene, &a, DETERMINISTIC);
-    // t = 0.6 = 6 x 0.1 (accumulated as 0.1 + 0.1 + ..., i.e. 0.6000000000000001)
+    // t = 0.6 = 6 x 0.1 (in floating point 0.6000000000000001)
     let k = step_at(&a, 0.6);
     let stop = format!("time.max_steps={k}");
     run_ok(
@@ -454,4 +454,425 @@ fn a_restart_from_a_snapshot_checkpoint_matches_the_uninterrupted_run() {
     assert_eq!(read_pvd(&b).len(), 7, "{:?}", read_pvd(&b));
     run_ok(&scene, &b, &[DETERMINISTIC, &["--restart"]].concat());
     compare_runs(&a, &b);
+}
+
+/// The exit status and stderr of a run.
+fn outcome(scene: &Path, out: &Path, extra: &[&str]) -> (Option<i32>, String) {
+    let o = command(scene, out, extra).output().unwrap();
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// The names and contents of the files of a run directory and its snapshots (what a refused
+/// command must leave as it was).
+fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v = Vec::new();
+    for d in [dir.to_path_buf(), dir.join("snapshots")] {
+        if let Ok(rd) = std::fs::read_dir(&d) {
+            for e in rd.flatten() {
+                if e.path().is_file() {
+                    let name = e.path().strip_prefix(dir).unwrap().display().to_string();
+                    v.push((name, std::fs::read(e.path()).unwrap()));
+                }
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+/// A refusal: exit status 2, `error: ` and every needle on stderr, the directory unchanged.
+#[track_caller]
+fn refused(scene: &Path, out: &Path, extra: &[&str], needles: &[&str]) -> String {
+    let before = contents(out);
+    let (code, err) = outcome(scene, out, extra);
+    assert_eq!(code, Some(2), "expected exit status 2; stderr:\n{err}");
+    assert!(err.starts_with("error: "), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr does not contain {n:?}:\n{err}");
+    }
+    assert!(
+        contents(out) == before,
+        "the refused run changed {}",
+        out.display()
+    );
+    err
+}
+
+/// A restart continues the run's own scene: one whose physics, grid or numerics differ is
+/// refused with exit status 2, a message that names the checkpoint, the first differing keys
+/// with both values and what may change, and the run directory left as it was; so is a
+/// `time.t_end` at or before the checkpoint's time. The continuation keys (`time.t_end`,
+/// `time.max_steps`, `output.*`) may change. A checkpoint of an older jackson2d records no
+/// scene: then the directory's scene.resolved.toml is the record.
+#[test]
+fn a_restart_with_another_scene_or_an_earlier_t_end_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = write_scene(tmp.path());
+    let out = tmp.path().join("run");
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2"]);
+    let ckpt = out.join("checkpoint.bin").display().to_string();
+    let may = "may change only time.t_end, time.max_steps";
+    let later = ["--set", "time.t_end=0.4", "--restart"];
+    for (set, key) in [
+        (
+            "grains.rheology.mu_s=0.4",
+            "`grains.rheology.mu_s` = 0.4, the run's 0.32",
+        ),
+        ("grains.rho_s=2.0", "`grains.rho_s` = 2.0, the run's 1.0"),
+        ("mesh.refine=2", "`mesh.refine` = 2, the run's 1"),
+        (
+            "numerics.momentum_solver.precond=\"direct\"",
+            "`numerics.momentum_solver.precond` = \"direct\", the run's \"auto\"",
+        ),
+        ("time.dt_max=0.01", "`time.dt_max` = 0.01, the run's inf"),
+    ] {
+        refused(
+            &scene,
+            &out,
+            &[&later[..], &["--set", set]].concat(),
+            &[&ckpt, "the scene is not the run's", key, may],
+        );
+    }
+    // another scene file on the same grid: a taller column
+    let other = tmp.path().join("other.toml");
+    std::fs::write(
+        &other,
+        std::fs::read_to_string(&scene)
+            .unwrap()
+            .replace("y = [0.0, 0.5]", "y = [0.0, 0.6]")
+            .replace("h_i = 0.5", "h_i = 0.6"),
+    )
+    .unwrap();
+    refused(
+        &other,
+        &out,
+        &later,
+        &[
+            &ckpt,
+            "`collapse.h_i` = 0.6, the run's 0.5",
+            "`initial.phi[0].y[1]` = 0.6",
+        ],
+    );
+    // a t_end before the checkpoint's time, and at it
+    refused(
+        &scene,
+        &out,
+        &["--set", "time.t_end=0.1", "--restart"],
+        &[
+            &ckpt,
+            "the checkpoint is at t = 0.2",
+            "after time.t_end = 0.1 s",
+            "--set time.t_end=T",
+        ],
+    );
+    refused(
+        &scene,
+        &out,
+        &["--set", "time.t_end=0.2", "--restart"],
+        &[
+            &ckpt,
+            "reached time.t_end = 0.2 s already",
+            "nothing to continue",
+        ],
+    );
+    // a run killed after its last checkpoint, before its summary: the restart finishes it
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2", "--restart"]);
+    assert_eq!(summary(&out)["completed"], true);
+    // the continuation keys may change
+    run_ok(
+        &scene,
+        &out,
+        &[
+            "--set",
+            "time.t_end=0.3",
+            "--set",
+            "output.every=0.05",
+            "--set",
+            "output.vtk=false",
+            "--restart",
+        ],
+    );
+    assert!((summary(&out)["t_end"].as_f64().unwrap() - 0.3).abs() < 1e-12);
+
+    // a checkpoint of an older jackson2d (no scene in its header): scene.resolved.toml decides
+    let grid = jackson2d::scene::Scene::load(&scene, &[])
+        .unwrap()
+        .grid()
+        .unwrap();
+    let path = out.join("checkpoint.bin");
+    let state = jackson2d::state::State::read_checkpoint(&grid, &path).unwrap();
+    state.write_checkpoint(&grid, &path).unwrap();
+    assert!(
+        jackson2d::writers::checkpoint::read_header(&path)
+            .unwrap()
+            .get("scene")
+            .is_none()
+    );
+    refused(
+        &scene,
+        &out,
+        &[
+            "--set",
+            "time.t_end=0.4",
+            "--set",
+            "grains.rheology.mu_s=0.4",
+            "--restart",
+        ],
+        &[
+            &ckpt,
+            "`grains.rheology.mu_s` = 0.4",
+            "scene.resolved.toml is the record",
+        ],
+    );
+    std::fs::rename(
+        out.join("scene.resolved.toml"),
+        tmp.path().join("resolved.toml"),
+    )
+    .unwrap();
+    refused(
+        &scene,
+        &out,
+        &later,
+        &[&ckpt, "records no scene", "scene.resolved.toml"],
+    );
+    std::fs::rename(
+        tmp.path().join("resolved.toml"),
+        out.join("scene.resolved.toml"),
+    )
+    .unwrap();
+    run_ok(
+        &scene,
+        &out,
+        &[
+            "--set",
+            "time.t_end=0.4",
+            "--set",
+            "output.vtk=false",
+            "--restart",
+        ],
+    );
+    assert!((summary(&out)["t_end"].as_f64().unwrap() - 0.4).abs() < 1e-12);
+}
+
+/// The snapshots/ file names of a run directory, sorted.
+fn snapshot_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir.join("snapshots"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// A fresh run into a directory that holds a run is refused (exit status 2, the directory
+/// named, with --restart, --overwrite and another --out as the ways on) and leaves it as it
+/// was; any one file of a run is enough. `--overwrite` removes exactly what a run writes and
+/// keeps everything else: no snapshot of the old run stays beside the new ones, no other run's
+/// probes.csv beside this one's files.
+#[test]
+fn a_fresh_run_into_a_run_directory_is_refused_and_overwrite_replaces_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = write_scene(tmp.path());
+    let out = tmp.path().join("run");
+    let five = ["--set", "time.t_end=0.2", "--set", "output.every=0.05"];
+    let three = ["--set", "time.t_end=0.2", "--set", "output.every=0.1"];
+    run_ok(&scene, &out, &five);
+    assert_eq!(read_pvd(&out).len(), 5);
+    let dir = out.display().to_string();
+    let ways = [
+        "give --restart to continue it",
+        "--overwrite to replace it",
+        "or another --out",
+    ];
+    refused(
+        &scene,
+        &out,
+        &three,
+        &[
+            &[
+                dir.as_str(),
+                "holds a run",
+                "series.pvd",
+                "checkpoint.bin",
+                "5 snapshots",
+            ],
+            &ways[..],
+        ]
+        .concat(),
+    );
+    // one file of a run is a run
+    for f in [
+        "summary.json",
+        "checkpoint.bin",
+        "probes.csv",
+        "snapshots/snap_00000.vtu",
+    ] {
+        let d = tmp.path().join(format!("one_{}", f.replace('/', "_")));
+        std::fs::create_dir_all(d.join("snapshots")).unwrap();
+        std::fs::write(d.join(f), "x").unwrap();
+        refused(
+            &scene,
+            &d,
+            &three,
+            &[&[d.to_str().unwrap(), "holds a run"], &ways[..]].concat(),
+        );
+    }
+    // an empty snapshots/ and the user's files are not
+    let d = tmp.path().join("mine");
+    std::fs::create_dir_all(d.join("snapshots")).unwrap();
+    std::fs::write(d.join("notes.txt"), "mine").unwrap();
+    run_ok(&scene, &d, &three);
+
+    // --overwrite: the user's files stay, the run's files (a two-phase run's too) go
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    std::fs::write(out.join("snapshots/mine.vtu"), "mine").unwrap();
+    std::fs::create_dir_all(out.join("analysis")).unwrap();
+    std::fs::write(out.join("analysis/report.md"), "mine").unwrap();
+    for f in [
+        "probes.csv",
+        "wellposed.csv",
+        "diagnostics.csv.1",
+        ".summary.json.tmp99",
+    ] {
+        std::fs::write(out.join(f), "another run's").unwrap();
+    }
+    run_ok(&scene, &out, &[&three[..], &["--overwrite"]].concat());
+    assert_eq!(
+        snapshot_names(&out),
+        [
+            "mine.vtu",
+            "snap_00000.vtu",
+            "snap_00001.vtu",
+            "snap_00002.vtu"
+        ]
+    );
+    assert_eq!(read_pvd(&out).len(), 3);
+    for f in ["notes.txt", "snapshots/mine.vtu", "analysis/report.md"] {
+        assert_eq!(std::fs::read_to_string(out.join(f)).unwrap(), "mine", "{f}");
+    }
+    for f in [
+        "probes.csv",
+        "wellposed.csv",
+        "diagnostics.csv.1",
+        ".summary.json.tmp99",
+    ] {
+        assert!(!out.join(f).exists(), "{f} was left");
+    }
+    let (_, rows) = read_csv(&out);
+    check_rows(&rows);
+    assert_eq!(rows.len() as u64, summary(&out)["steps"].as_u64().unwrap());
+    // --overwrite and --restart together: refused by the command line
+    let (code, err) = outcome(&scene, &out, &["--overwrite", "--restart"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--overwrite") && err.contains("--restart"),
+        "{err}"
+    );
+}
+
+/// `--restart` without a checkpoint: into a directory that holds no run (it is not created,
+/// and no empty snapshots/ is left in one that exists), and into a run killed before its first
+/// checkpoint (the initial snapshot and the first rows written, no checkpoint.bin): exit status 2
+/// and what to do instead, which works.
+#[test]
+fn a_restart_without_a_checkpoint_says_what_to_do() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = write_scene(tmp.path());
+    let new = tmp.path().join("new");
+    let (code, err) = outcome(&scene, &new, &["--restart"]);
+    assert_eq!(code, Some(2), "{err}");
+    for n in [
+        new.to_str().unwrap(),
+        "holds no run to continue",
+        "without --restart",
+    ] {
+        assert!(err.contains(n), "no {n:?} in\n{err}");
+    }
+    assert!(
+        !new.exists(),
+        "the refused restart created {}",
+        new.display()
+    );
+    std::fs::create_dir(&new).unwrap();
+    let (code, _) = outcome(&scene, &new, &["--restart"]);
+    assert_eq!(code, Some(2));
+    assert_eq!(
+        std::fs::read_dir(&new).unwrap().count(),
+        0,
+        "a refused restart wrote into it"
+    );
+
+    // a run killed before its first checkpoint: what it had written by then
+    let out = tmp.path().join("killed");
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2"]);
+    for f in ["checkpoint.bin", "summary.json"] {
+        std::fs::remove_file(out.join(f)).unwrap();
+    }
+    let ckpt = out.join("checkpoint.bin").display().to_string();
+    refused(
+        &scene,
+        &out,
+        &["--restart"],
+        &[
+            &ckpt,
+            "the run in",
+            "wrote none yet",
+            "start it again without --restart",
+            "--overwrite",
+        ],
+    );
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2", "--overwrite"]);
+    assert_eq!(summary(&out)["completed"], true);
+}
+
+/// The pid of a process that has ended.
+fn dead_pid() -> u32 {
+    let mut c = Command::new("true").spawn().unwrap();
+    c.wait().unwrap();
+    c.id()
+}
+
+/// A SIGKILL during an atomic write leaves its temporary (`.checkpoint.bin.tmpPID`,
+/// `.snap_NNNNN.vtu.tmpPID`): a run that starts in the directory, restarted or fresh, removes
+/// those whose process is gone, and leaves a live process's and every other file.
+#[test]
+fn a_run_removes_the_temporaries_a_killed_run_left() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = write_scene(tmp.path());
+    let out = tmp.path().join("run");
+    run_ok(&scene, &out, &["--set", "time.t_end=0.2"]);
+    let dead = dead_pid();
+    let stale = [
+        format!(".checkpoint.bin.tmp{dead}"),
+        format!(".diagnostics.csv.tmp{dead}"),
+        format!("snapshots/.snap_00003.vtu.tmp{dead}"),
+    ];
+    let kept = [
+        format!(".series.pvd.tmp{}", std::process::id()), // a live process's
+        format!(".notes.txt.tmp{dead}"),                  // not a run's file
+        format!("snapshots/.mine.vtu.tmp{dead}"),
+    ];
+    for f in stale.iter().chain(&kept) {
+        std::fs::write(out.join(f), "half-written").unwrap();
+    }
+    run_ok(&scene, &out, &["--set", "time.t_end=0.3", "--restart"]);
+    for f in &stale {
+        assert!(!out.join(f).exists(), "{f} was left");
+    }
+    for f in &kept {
+        assert!(out.join(f).exists(), "{f} was removed");
+    }
+    // a fresh run in a directory that holds only a stale temporary
+    let fresh = tmp.path().join("fresh");
+    std::fs::create_dir(&fresh).unwrap();
+    let t = fresh.join(format!(".checkpoint.bin.tmp{dead}"));
+    std::fs::write(&t, "half-written").unwrap();
+    run_ok(&scene, &fresh, &["--set", "time.t_end=0.1"]);
+    assert!(!t.exists());
+    assert!(temporaries(&fresh).is_empty(), "{:?}", temporaries(&fresh));
 }

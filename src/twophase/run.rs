@@ -167,8 +167,6 @@ struct Carry {
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let out = opts.out_dir.clone();
     let snap_dir = out.join("snapshots");
-    std::fs::create_dir_all(&snap_dir)
-        .map_err(|e| Error::output(&out, format!("cannot create the output directory: {e}")))?;
     let model = scene
         .two_phase_model()?
         .ok_or_else(|| Error::Other("the scene has no [two_phase] table".into()))?;
@@ -178,6 +176,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
         _ => 0.0,
     };
     let mut st = TwoPhaseStepper::new(model, scene.spec.numerics)?;
+    crate::run_dir::open(opts)?;
     let ckpt_path = out.join("checkpoint.bin");
     let phi0 = scene.initial_phi(&grid);
     let p_hyd = st.rest_pressures(&CellField::zeros(&grid), p_top).0;
@@ -223,10 +222,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     st.p_solver.resume_cores(before.cores[1].clone());
     st.mom_solver.resume_elim_iters(before.elim_iters);
     let (mut front_t, mut front_x) = (Vec::new(), Vec::new());
-    atomic_write(
-        &out.join("scene.resolved.toml"),
-        scene.resolved_toml().as_bytes(),
-    )?;
+    let resolved = scene.resolved_toml();
+    atomic_write(&out.join("scene.resolved.toml"), resolved.as_bytes())?;
     let probes = scene
         .spec
         .two_phase
@@ -470,7 +467,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             elim_iters: st.mom_solver.elim_iters(),
         };
         let c = serde_json::to_value(c).unwrap_or(serde_json::Value::Null);
-        s.write_checkpoint(&grid, &ckpt_path, c)
+        s.write_checkpoint(&grid, &ckpt_path, c, Some(&resolved))
     };
     let mut last_ckpt = Instant::now();
     let stop_after_rest = scene.spec.collapse.as_ref().and_then(|c| c.stop_after_rest);
