@@ -641,6 +641,11 @@ fn pathdiff(target: &Path, dir: &Path) -> String {
     out.to_string_lossy().into_owned()
 }
 
+/// The largest grid a scene may have, in cells after refinement (each axis is bounded by 10^8
+/// alone): a run of 10^5 cells takes 150-340 MB (validation/README.md), so 5 10^7 cells take
+/// 75-170 GB.
+pub const MAX_CELLS: u64 = 50_000_000;
+
 /// `factor_limit_mb` of a two-phase scene's pressure system ([`fill_solver_defaults`]).
 pub const TWO_FIELD_FACTOR_LIMIT_MB: f64 = crate::linsolve::DEFAULT_FACTOR_LIMIT_MB;
 
@@ -1376,6 +1381,20 @@ impl Scene {
         let (rx, ry) = self.spec.mesh.refine_xy();
         let x = build_axis(&self.mesh.x, rx, periodic, f, "mesh.x")?;
         let y = build_axis(&self.mesh.y, ry, false, f, "mesh.y")?;
+        // (each axis is bounded, their product too: a run allocates its fields at once)
+        let cells = x.n() as u64 * y.n() as u64;
+        if cells > MAX_CELLS {
+            return Err(value_err(
+                f,
+                "mesh",
+                format!("{} x {} cells", x.n(), y.n()),
+                &format!(
+                    "{cells} cells after refinement: at most {MAX_CELLS} (a run holds about \
+                     1.5 kB a cell dry and 3 kB with a fluid: {:.0} GB)",
+                    cells as f64 * 3e3 / 1e9
+                ),
+            ));
+        }
         Grid::new(x, y).map_err(|e| value_err(f, "mesh", "(table)", &e.to_string()))
     }
 

@@ -440,6 +440,20 @@ fn picard_forcing_out_of_range() {
     }
 }
 
+/// A grid whose axes are each within their bound but whose product is not (a run would die
+/// allocating its fields, 1.4 TB here).
+#[test]
+fn too_many_cells_in_all() {
+    scene_case(
+        &base_scene(),
+        &["mesh.refine=2000"],
+        &[
+            "key `mesh` = 40000 x 12000 cells",
+            "480000000 cells after refinement: at most 50000000",
+        ],
+    );
+}
+
 #[test]
 fn zero_or_negative_resolution() {
     scene_case(
