@@ -2,10 +2,11 @@
 //!
 //! * A run stopped at t = 0.1 s and continued with `--restart` to 0.2 s ends as the
 //!   uninterrupted run to 0.2 s: the same diagnostics.csv, probes.csv and wellposed.csv to the last digit (the
-//!   wall-clock column aside), the same summary numbers and the same final fields. The solvers'
-//!   reused Cholesky factors are not checkpointed, so both runs factorise at every solve
-//!   (`precond = "direct"`); with the default reuse a restart agrees within the solvers'
-//!   tolerance (up to 1e-6 in the inexact Picard passes, `numerics.picard_forcing`).
+//!   wall-clock column aside), the same summary numbers and the same final fields, with the
+//!   scene's defaults: a two-phase scene's systems make their factors at every solve
+//!   (`reuse_factor = false`, since 2026-12-25; before, these runs set `precond = "direct"`,
+//!   since a reused factor is not checkpointed and with reuse a restart agrees only within the
+//!   solvers' tolerance).
 //! * A run killed by SIGKILL leaves a readable directory and `--restart` takes it to the end.
 
 mod common;
@@ -30,10 +31,6 @@ const BASE: &[&str] = &[
     "mesh.y.cells=13",
     "--set",
     "output.every=0.05",
-    "--set",
-    "numerics.momentum_solver.precond=\"direct\"",
-    "--set",
-    "numerics.pressure_solver.precond=\"direct\"",
 ];
 
 fn run_ok(out: &Path, extra: &[&str]) {
