@@ -1866,15 +1866,8 @@ impl SpdSolver {
             PrecondState::Chol(f) => f.blocks.into_iter().next().map(|b| b.values),
             _ => None,
         };
-        // (storage that does not hold the new values is freed before they are allocated: see
-        // `core_factor`)
-        fn storage(
-            old: &mut Option<Vec<f64>>,
-            lent: &mut Option<Vec<f64>>,
-            len: usize,
-        ) -> Vec<f64> {
-            factor_storage([old.take(), lent.take()], len)
-        }
+        // (storage that does not hold the new values is freed before they are allocated:
+        // `factor_storage`, `core_factor`)
         let coupling = split_coupling(a, split);
         // the whole operator's analysis: its cost is kept, the analysis itself only once the
         // whole operator is factorised (made again then: the same ordering, deterministic)
@@ -1972,7 +1965,7 @@ impl SpdSolver {
                 }
                 let block = match core {
                     Some(sym) => {
-                        let old = storage(&mut old, &mut self.lent, sym.len_val());
+                        let old = factor_storage([old.take(), self.lent.take()], sym.len_val());
                         self.core_factor(view, Some(old))
                             .ok()
                             .flatten()
@@ -1980,7 +1973,8 @@ impl SpdSolver {
                     }
                     None => {
                         let schur = schur.expect("made above without a core");
-                        let mut values = storage(&mut old, &mut self.lent, schur.len_val());
+                        let mut values =
+                            factor_storage([old.take(), self.lent.take()], schur.len_val());
                         let block = &m.as_ref().expect("made without a core").0;
                         llt_numeric(self.name, &schur, &mut values, block)
                             .ok()
@@ -2019,7 +2013,7 @@ impl SpdSolver {
                     None => Arc::new(self.symbolic_factor(a, None)?),
                 };
                 self.split_cache.whole = Some(Arc::clone(&whole));
-                let mut values = storage(&mut old, &mut self.lent, whole.len_val());
+                let mut values = factor_storage([old.take(), self.lent.take()], whole.len_val());
                 llt_numeric(self.name, &whole, &mut values, a)?;
                 self.factor_w = factor_work(&whole);
                 self.iter_w = iteration_work(a, whole.len_val());
