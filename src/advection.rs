@@ -887,6 +887,51 @@ mod tests {
         assert!(p > 1.7, "L1 errors {e1:.3e} {e2:.3e}, order {p:.2}");
     }
 
+    /// A smooth bump carried one full turn by the solid-body rotation (both directions, every
+    /// face orientation and sign of the velocity): bounded, conservative, and converging in L1
+    /// at close to second order on the 2-D field (the limiter clips the bump's peak). The bump
+    /// sits on a zero background: the rotation's field is not divergence free in the rows at the
+    /// walls, where its normal component is cut to zero.
+    #[test]
+    fn fct_converges_in_two_dimensions_on_a_rotating_bump() {
+        let bump = |x: f64, y: f64| {
+            0.3 * (-((x - 0.5).powi(2) + (y - 0.72).powi(2)) / (2.0 * 0.07f64.powi(2))).exp()
+        };
+        let err = |n: usize| {
+            let (g, bc) = periodic_box(n);
+            let u = rotation(&g);
+            let mut phi = CellField::from_fn(&g, bump);
+            let mass0 = phi.integral(&g);
+            // one turn (angular speed 1) in whole steps at Courant 0.4 or less
+            let turn = 2.0 * std::f64::consts::PI;
+            let steps = (turn * max_courant(&g, &u) / 0.4).ceil() as usize;
+            let dt = turn / steps as f64;
+            for _ in 0..steps {
+                phi = transport_fct(&g, &bc, &phi, &u, dt, 0.6, PhiFlux::LaxWendroff).0;
+                assert!(phi.min() >= -1e-14 && phi.max() <= 0.6 + 1e-14);
+            }
+            let mass = phi.integral(&g);
+            assert!(
+                ((mass - mass0) / mass0).abs() < 1e-13,
+                "mass {mass} vs {mass0}"
+            );
+            let exact = CellField::from_fn(&g, bump);
+            let mut e = 0.0;
+            for j in 0..g.ny() {
+                for i in 0..g.nx() {
+                    e += (phi.at(i, j) - exact.at(i, j)).abs() * g.area(i, j);
+                }
+            }
+            e
+        };
+        let e: Vec<f64> = [32, 64, 128].iter().map(|&n| err(n)).collect();
+        let p: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+        println!("L1 errors {e:?}, orders {p:.2?}");
+        // measured: L1 4.4e-3, 2.1e-3, 6.4e-4 at 32, 64, 128 cells; orders 1.09, 1.69 (the bump,
+        // sigma = 0.07, is two cells wide at 32)
+        assert!(p[1] > 1.5, "L1 errors {e:?}, orders {p:.2?}");
+    }
+
     /// Uniform translation at unit speed in periodic x on a unit n x 2 grid over the fraction
     /// `frac` of a period, at Courant 0.4, with the surface threshold `pile` and phi_max = 0.6;
     /// checks the bounds at every step and the mass at the end; returns the bottom row.
@@ -1014,6 +1059,52 @@ mod tests {
         let (e1, e2) = (err(32), err(64));
         let p = (e1 / e2).log2();
         assert!(p > 1.8, "errors {e1:.3e} {e2:.3e} order {p:.2}");
+    }
+
+    /// `(u . grad) u` of a 2-D field with both components varying in both directions, against
+    /// the exact value on every unknown (x-faces: `u u_x + v u_y`; y-faces: `u v_x + v v_y`),
+    /// periodic in x between free-slip walls (u even and v zero at them): second order.
+    #[test]
+    fn momentum_advection_converges_in_two_dimensions() {
+        use std::f64::consts::PI;
+        let (tp, p) = (2.0 * PI, PI);
+        let u = |x: f64, y: f64| 0.2 + (tp * x).sin() * (p * y).cos();
+        let v = |x: f64, y: f64| 0.3 * (tp * x).cos() * (p * y).sin();
+        let ax = |x: f64, y: f64| {
+            u(x, y) * tp * (tp * x).cos() * (p * y).cos()
+                - v(x, y) * p * (tp * x).sin() * (p * y).sin()
+        };
+        let ay = |x: f64, y: f64| {
+            -u(x, y) * 0.3 * tp * (tp * x).sin() * (p * y).sin()
+                + v(x, y) * 0.3 * p * (tp * x).cos() * (p * y).cos()
+        };
+        let err = |n: usize| {
+            let g = Grid::uniform(1.0, 1.0, n, n, true).unwrap();
+            let bc = periodic_x();
+            let dofs = FaceDofs::new(&g, &bc);
+            let vel = FaceVelocity {
+                x: XFaceField::from_fn(&g, u),
+                y: YFaceField::from_fn(&g, v),
+            };
+            let a = momentum_advection(&g, &bc, &dofs, &vel, 0.0, Limiter::LaxWendroff);
+            let (mut ex, mut ey) = (0.0f64, 0.0f64);
+            for (d, f) in dofs.faces().enumerate() {
+                match f {
+                    DofFace::X { i, j } => ex = ex.max((a[d] - ax(g.x.node(i), g.y.c(j))).abs()),
+                    DofFace::Y { i, j } => ey = ey.max((a[d] - ay(g.x.c(i), g.y.node(j))).abs()),
+                }
+            }
+            (ex, ey)
+        };
+        let e: Vec<(f64, f64)> = [16, 32, 64].iter().map(|&n| err(n)).collect();
+        let order = |a: f64, b: f64| (a / b).log2();
+        let px: Vec<f64> = e.windows(2).map(|w| order(w[0].0, w[1].0)).collect();
+        let py: Vec<f64> = e.windows(2).map(|w| order(w[0].1, w[1].1)).collect();
+        println!("max errors {e:?}, orders x {px:.2?}, y {py:.2?}");
+        assert!(
+            px[1] > 1.8 && py[1] > 1.8,
+            "errors {e:?}, orders {px:.2?} {py:.2?}"
+        );
     }
 
     /// A packing (fraction 0.6, rows 0-3) under an empty region (rows 4-7) into which the

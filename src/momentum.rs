@@ -1282,7 +1282,33 @@ mod tests {
             let xkx: f64 = x.iter().zip(&kx).map(|(a, b)| a * b).sum::<f64>()
                 - x.iter().map(|v| v * v * 1e-3).sum::<f64>();
             let diss = op.dissipation(&x, &eta_c, &eta_n, Some(&lam));
+            assert!(diss > 0.0, "dissipation {diss} of a nonzero velocity");
             assert!(((xkx - diss) / diss).abs() < 1e-10, "{xkx} vs {diss}");
+            // the stored triangle's action is the operator's: K y = m y - f(y), with the force
+            // f summed term by term (another path than the matrix's slots), on two vectors;
+            // and y^T K x = x^T K y computed that way (the operator itself is symmetric, not
+            // only its storage)
+            let y: Vec<f64> = (0..dofs.n()).map(|k| ((k * 13) % 7) as f64 - 3.0).collect();
+            let by_terms = |v: &[f64]| -> Vec<f64> {
+                let f = op.force(v, &eta_c, &eta_n, Some(&lam));
+                v.iter().zip(&f).map(|(a, fa)| 1e-3 * a - fa).collect()
+            };
+            let (kx_t, ky_t) = (by_terms(&x), by_terms(&y));
+            let mut ky = vec![0.0; dofs.n()];
+            op.matrix.apply(&y, &mut ky);
+            let scale = kx.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (a, b) in kx.iter().zip(&kx_t).chain(ky.iter().zip(&ky_t)) {
+                assert!(
+                    (a - b).abs() <= 1e-12 * scale,
+                    "matrix {a} against terms {b}"
+                );
+            }
+            let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+            let (ykx, xky) = (dot(&y, &kx_t), dot(&x, &ky_t));
+            assert!(
+                (ykx - xky).abs() <= 1e-12 * ykx.abs().max(xky.abs()),
+                "{ykx} vs {xky}"
+            );
         }
     }
 

@@ -35,7 +35,12 @@ fn check(a: &str, band: (f64, f64)) {
         c.runout_end >= c.runout - 0.02,
         "the front went back after t_stop"
     );
-    assert!(r.summary.max_ill_posed_fraction <= 1.0);
+    // the largest fraction of flowing cells where mu(I) is ill posed (Barker et al. 2015): a
+    // fraction, and not zero, since the slow flow at the edge of the static zone is at the
+    // small I where this mu(I) is ill posed
+    let ill = r.summary.max_ill_posed_fraction;
+    println!("a = {a}: largest ill-posed fraction {ill:.4}");
+    assert!(ill > 0.0 && ill <= 1.0, "a = {a}: ill-posed fraction {ill}");
 }
 
 #[test]

@@ -220,6 +220,9 @@ impl Series {
 struct Measured {
     /// largest |p' - series| at the bottom cell's centre over `t` in [0.05, 2] T_v
     base: f64,
+    /// the same over [0.5, 2] T_v, after the step load's start-up: the error that the time
+    /// step's order shows in (validation/terzaghi/README.md finding 2)
+    base_late: f64,
     /// largest |p' - series| over all cells at t = 0.1, 0.3 and 1 T_v
     profile: f64,
     /// largest |mean p' - series mean| over [0.05, 2] T_v (the degree of consolidation)
@@ -272,6 +275,7 @@ fn consolidate(case: Case, n: usize, dt_frac: f64, passes: usize) -> Measured {
     let excess = |s: &TwoPhaseState, j: usize| s.p_f.at(0, j) - pf0.at(0, j);
     let mut m = Measured {
         base: 0.0,
+        base_late: 0.0,
         profile: 0.0,
         mean: 0.0,
         total: 0.0,
@@ -290,6 +294,9 @@ fn consolidate(case: Case, n: usize, dt_frac: f64, passes: usize) -> Measured {
         if tt >= 0.05 - 1e-9 {
             let (pb, _) = series.eval(grid.y.c(0), s.t);
             m.base = m.base.max((excess(&s, 0) - pb).abs() / w0);
+            if tt >= 0.5 - 1e-9 {
+                m.base_late = m.base_late.max((excess(&s, 0) - pb).abs() / w0);
+            }
             let num_mean = (0..n).map(|j| excess(&s, j)).sum::<f64>() / n as f64;
             let (_, sm) = series.eval(0.0, s.t);
             m.mean = m.mean.max((num_mean - sm).abs() / w0);
@@ -390,26 +397,41 @@ fn terzaghi_convergence() {
             // a floor of 8e-4 W in the mean at every resolution (validation/terzaghi/README.md)
             Case::SelfWeight | Case::Released => assert!(m32.mean < 2e-3 && m32.base < 2e-3),
         }
-        println!("{case:?}, time (32 cells): dt/T_v | base | profile | mean | steps | CPU s");
+        println!(
+            "{case:?}, time (32 cells): dt/T_v | base | base after 0.5 T_v | profile | mean | steps | CPU s"
+        );
         let runs: Vec<(f64, Measured)> = [8e-3, 4e-3, 2e-3, 1e-3]
             .into_iter()
             .map(|f| (f, consolidate(case, 32, f, 4)))
             .collect();
         for (k, (f, m)) in runs.iter().enumerate() {
             let o = (k > 0).then(|| order(runs[k - 1].1.base, m.base));
+            let o_late = (k > 0).then(|| order(runs[k - 1].1.base_late, m.base_late));
             println!(
-                "  {f:.0e} | {:.2e} (order {}) | {:.2e} | {:.2e} | {} | {:.1}",
+                "  {f:.0e} | {:.2e} (order {}) | {:.2e} (order {}) | {:.2e} | {:.2e} | {} | {:.1}",
                 m.base,
                 o.map_or("-".into(), |o| format!("{o:.2}")),
+                m.base_late,
+                o_late.map_or("-".into(), |o| format!("{o:.2}")),
                 m.profile,
                 m.mean,
                 m.steps,
                 m.cpu_s
             );
         }
-        assert!(
-            runs[3].1.base < runs[0].1.base || runs[3].1.base < 2e-3,
-            "{case:?}: no convergence in time"
-        );
+        // first order in time (the closure's elastic part is backward Euler: terzaghi/README.md
+        // finding 2), seen in the bottom error after the load's start-up; the last halving
+        // reaches the space error of 32 cells in the released case (8e-4 of W). Measured
+        // (2026-12-25): loaded 0.85, 0.95, 0.94; self weight 1.07, 1.38, 1.86; released 0.91,
+        // 0.85, 0.74
+        for k in 1..3 {
+            let o = order(runs[k - 1].1.base_late, runs[k].1.base_late);
+            assert!(
+                o > 0.8,
+                "{case:?}: order {o:.2} in time from dt/T_v = {:.0e} to {:.0e}",
+                runs[k - 1].0,
+                runs[k].0
+            );
+        }
     }
 }
