@@ -124,7 +124,8 @@ pub fn run_two_phase_state(
 /// ([`jackson2d::linsolve::BACKWARD_ERROR_FLOOR`]: a componentwise backward error of at most
 /// 64 eps), whose solves are printed with their largest relative residual (reported apart from
 /// the others': the Pailha dense layer's reach 5e-10 against 1e-10, the Coulomb layer's 7e-7
-/// against 1e-9, a badly scaled system; a bound on it of 100 times the tolerance failed there).
+/// against 1e-9, a rigid plug at `eta_max = 1e9` whose `|A| |x|` is 10^10 times `|b|`
+/// (validation/wall_friction/README.md finding 5); a bound of 100 times the tolerance failed there).
 pub fn assert_solves(scene: &Scene, s: &Summary) {
     let name = scene.file.display();
     let n = &scene.spec.numerics;
