@@ -516,6 +516,14 @@ pub enum FrictionCurve {
     /// Boyer, Guazzelli & Pouliquen (2011; 002): contact plus hydrodynamic friction,
     /// `mu_1 + (mu_2 - mu_1) / (1 + j_0 / X) + X + 5/2 phi_m sqrt(X)`. It grows without bound, so
     /// it is evaluated at `min(X, X_CAP)`, X_CAP = 1e6 (its X -> inf "limit" is the value there).
+    ///
+    /// The term `X` is, for X = J, the stress `eta_f gammadot` of the suspending fluid itself
+    /// (Boyer et al. fitted the suspension's whole stress). A two-phase model that also gives the
+    /// fluid phase its own viscous stress (Jackson's `eta_f (1 - phi) 2 D'(u)`, the default
+    /// `fluid_stress`) counts that stress about twice: 1.4 % of mu at J = 0.01 with the Pailha
+    /// constants (validation/twophase/README.md finding 19). `viscous_term = false` drops it
+    /// (the `5/2 phi_m sqrt(X)` enhancement by the grains stays); the default keeps the published
+    /// form, as the calibrations that use it (the Rondon two-fluid set) were fitted with it.
     Boyer {
         /// contact friction at X -> 0 (-)
         mu_1: f64,
@@ -525,7 +533,18 @@ pub enum FrictionCurve {
         j_0: f64,
         /// maximum packing phi_m (-) of the hydrodynamic term, in (0, 1)
         phi_m: f64,
+        /// keep the term `X` (the fluid's own viscous stress over p_s); default true
+        #[serde(default = "yes", skip_serializing_if = "is_true")]
+        viscous_term: bool,
     },
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 impl FrictionCurve {
@@ -560,9 +579,11 @@ impl FrictionCurve {
                 mu_2,
                 j_0,
                 phi_m,
+                viscous_term,
             } => {
                 let x = x.min(X_CAP);
-                mu_1 + (mu_2 - mu_1) * x / (x + j_0) + x + 2.5 * phi_m * x.sqrt()
+                let viscous = if viscous_term { x } else { 0.0 };
+                mu_1 + (mu_2 - mu_1) * x / (x + j_0) + viscous + 2.5 * phi_m * x.sqrt()
             }
         }
     }
@@ -589,6 +610,7 @@ impl FrictionCurve {
                 mu_2,
                 j_0,
                 phi_m,
+                ..
             } => {
                 check_nonneg("mu_1", mu_1)?;
                 check_ordered("mu_2", mu_2, "mu_1", mu_1)?;
@@ -1648,9 +1670,31 @@ mod tests {
             mu_2: 0.7,
             j_0: 0.005,
             phi_m: 0.585,
+            viscous_term: true,
         };
         // 0.32 + 0.38 / 1.5 + 0.01 + 2.5 * 0.585 * 0.1
         assert!(rel(by.mu_eq(0.01), 0.729_583_333_333_333_4) < 1e-14);
+        // without the fluid's own term: 0.01 less
+        let contact = FrictionCurve::Boyer {
+            mu_1: 0.32,
+            mu_2: 0.7,
+            j_0: 0.005,
+            phi_m: 0.585,
+            viscous_term: false,
+        };
+        assert!(rel(contact.mu_eq(0.01), 0.719_583_333_333_333_4) < 1e-14);
+        // the key defaults to the published form and is written only when it is off (a
+        // resolved scene of before reads the same)
+        let text = "law = \"boyer\"\nmu_1 = 0.32\nmu_2 = 0.7\nj_0 = 0.005\nphi_m = 0.585";
+        assert_eq!(toml::from_str::<FrictionCurve>(text).unwrap(), by);
+        let off: FrictionCurve = toml::from_str(&format!("{text}\nviscous_term = false")).unwrap();
+        assert_eq!(off, contact);
+        assert!(!toml::to_string(&by).unwrap().contains("viscous_term"));
+        assert!(
+            toml::to_string(&off)
+                .unwrap()
+                .contains("viscous_term = false")
+        );
         assert_eq!(by.mu_eq(0.0), 0.32);
         let cap = by.mu_eq(f64::INFINITY);
         assert!(cap.is_finite() && cap == by.mu_eq(X_CAP) && cap == by.mu_eq(1e9));
@@ -1696,6 +1740,7 @@ mod tests {
                 mu_2,
                 j_0,
                 phi_m,
+                viscous_term: true,
             }
             .validate()
         };
@@ -2236,6 +2281,7 @@ mod tests {
             mu_2: 0.7,
             j_0: 0.005,
             phi_m: 0.585,
+            viscous_term: true,
         };
         let l = rb.local(0.3, 1.0, 0.0, d, rho_s, eta_f);
         assert!(l.mu_eq.is_finite() && l.mu.is_finite());
