@@ -40,6 +40,27 @@
 //! small St its run-out is the farther from converged of the two at 003's resolution
 //! (validation/rondon/README.md finding 15, with the grid study of both).
 //!
+//! ### Geometric flux
+//!
+//! [`PhiFlux::Plic`] takes the high-order flux from a piecewise-linear interface reconstruction
+//! (PLIC) of the donor cell, in the cell's unit square `(x', y') = ((x - x_w)/dx, (y - y_s)/dy)`
+//! with `c = phi / phi_max`: the material is `n . x' <= alpha`, the normal `n = -grad c` by
+//! Youngs' 1-2-1 differences of the 3 x 3 neighbourhood (beyond a wall or an outlet the nearest
+//! cell's value: no gradient across the boundary) scaled to the square (`n = (m_x dx, m_y dy)`), and
+//! `alpha` such that the area below the line is `c` (the closed forms of Scardovelli & Zaleski
+//! 2000 for the unit square). Through a face whose velocity sweeps the strip of relative width
+//! `s = |u| dt / dx_donor` next to it, the flux is
+//!
+//! ```text
+//!   F^H_f = dt U_f A_f phi_max c_strip,   c_strip = the material's fraction of that strip
+//! ```
+//!
+//! (`c_strip = c` in a full, empty or uniform neighbourhood). The faces are fluxed at once from
+//! the step's reconstruction (unsplit, without the corner transport), and FCT limits the
+//! antidiffusive part `F^H - F^L` to the local bounds as for the other fluxes, so the transport
+//! stays conservative to round-off and bounded; within the bounds a thin layer keeps the
+//! thickness its cells' fractions say instead of being squeezed into whole cells.
+//!
 //! ## Momentum
 //!
 //! `(u . grad) u` on each velocity unknown's control volume, in flux form with the divergence
@@ -95,6 +116,11 @@ pub enum PhiFlux {
     /// cells as the steps accumulate, and in the two-phase model a cell below `phi_contact`
     /// carries no stress: see the module doc, "The surface of a packing"
     Surface,
+    /// geometric (PLIC): the flux of a face is the material that a piecewise-linear interface
+    /// reconstruction of the donor cell (Youngs' normal) puts in the strip the face's velocity
+    /// sweeps over the step, limited by FCT; for a sharp marker (the dry one-velocity model), not
+    /// for a phi that varies smoothly inside a packing: see the module doc, "Geometric flux"
+    Plic,
 }
 
 /// Slope limiter of the momentum advection.
@@ -208,7 +234,8 @@ impl TFace {
     }
 }
 
-fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity, dt: f64) -> Vec<TFace> {
+/// The open faces of the transport, the x-faces first, and how many x-faces there are.
+fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity, dt: f64) -> (Vec<TFace>, usize) {
     assert!(
         grid.ncells() < PASS as usize,
         "fewer than 2^32 - 2 cells in a transport"
@@ -249,6 +276,7 @@ fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity, dt: f64) -> V
             }
         }
     }
+    let n_xfaces = faces.len();
     for j in 0..=grid.ny() {
         for i in 0..grid.nx() {
             let low = (j > 0).then(|| grid.cell(i, j - 1));
@@ -270,7 +298,7 @@ fn transport_faces(grid: &Grid, bc: &Boundaries, u: &FaceVelocity, dt: f64) -> V
             }
         }
     }
-    faces
+    (faces, n_xfaces)
 }
 
 /// The packing limiter of the donor-cell fluxes: a compressing velocity (the solid velocity of the
@@ -330,6 +358,141 @@ fn limit_packing(
     limited
 }
 
+/// Fraction of the unit square where `c1 x + c2 y <= beta`, for any signs of `c1`, `c2`
+/// (Scardovelli & Zaleski 2000: reflected to a normal in the first quadrant, normalised to
+/// `m1 + m2 = 1`).
+fn square_fraction(c1: f64, c2: f64, beta: f64) -> f64 {
+    let a = beta - c1.min(0.0) - c2.min(0.0);
+    let (m1, m2) = (c1.abs(), c2.abs());
+    let sum = m1 + m2;
+    if sum == 0.0 {
+        return if beta >= 0.0 { 1.0 } else { 0.0 };
+    }
+    let a = a / sum;
+    let (p, q) = {
+        let (x, y) = (m1 / sum, m2 / sum);
+        (x.min(y), x.max(y))
+    };
+    if a <= 0.0 {
+        0.0
+    } else if a >= 1.0 {
+        1.0
+    } else if p < 1e-12 {
+        a
+    } else if a < p {
+        a * a / (2.0 * p * q)
+    } else if a <= q {
+        (a - 0.5 * p) / q
+    } else {
+        1.0 - (1.0 - a) * (1.0 - a) / (2.0 * p * q)
+    }
+}
+
+/// The line constant `beta` of [`square_fraction`]: the line of normal `(c1, c2)` below which
+/// the unit square holds the fraction `v` in (0, 1).
+fn square_line(c1: f64, c2: f64, v: f64) -> f64 {
+    let (m1, m2) = (c1.abs(), c2.abs());
+    let sum = m1 + m2;
+    let (p, q) = {
+        let (x, y) = (m1 / sum, m2 / sum);
+        (x.min(y), x.max(y))
+    };
+    let v1 = 0.5 * p / q;
+    let a = if p < 1e-12 {
+        v
+    } else if v < v1 {
+        (2.0 * p * q * v).sqrt()
+    } else if v <= 1.0 - v1 {
+        q * v + 0.5 * p
+    } else {
+        1.0 - (2.0 * p * q * (1.0 - v)).sqrt()
+    };
+    a * sum + c1.min(0.0) + c2.min(0.0)
+}
+
+/// The PLIC reconstruction of a step (module doc, "Geometric flux"): per cell the material
+/// fraction `c = phi / phi_max` and, in an interface cell, the normal scaled to the cell's unit
+/// square and the line constant.
+struct Plic {
+    /// `(c, n1, n2, beta)`; `n1 = n2 = 0` where the strip takes the cell's mean
+    cells: Vec<[f64; 4]>,
+}
+
+/// Below this fraction a cell is empty, above one minus it full (no interface to reconstruct).
+const PLIC_EPS: f64 = 1e-10;
+
+impl Plic {
+    fn reconstruct(grid: &Grid, phi: &CellField, phi_max: f64) -> Self {
+        let (nx, ny) = (grid.nx(), grid.ny());
+        let periodic = grid.x.periodic();
+        // beyond a wall or an outlet the nearest cell's value (the mirror image: no gradient
+        // across the boundary)
+        let c = |i: isize, j: isize| -> f64 {
+            let i = if periodic {
+                i.rem_euclid(nx as isize)
+            } else {
+                i.clamp(0, nx as isize - 1)
+            };
+            let j = j.clamp(0, ny as isize - 1);
+            (phi.at(i as usize, j as usize) / phi_max).clamp(0.0, 1.0)
+        };
+        let mut cells = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let own = (phi.at(i, j) / phi_max).clamp(0.0, 1.0);
+                if own <= PLIC_EPS || own >= 1.0 - PLIC_EPS {
+                    cells.push([own, 0.0, 0.0, 0.0]);
+                    continue;
+                }
+                let (ii, jj) = (i as isize, j as isize);
+                let v = |di: isize, dj: isize| c(ii + di, jj + dj);
+                // Youngs: 1-2-1 weighted central differences over the 3 x 3 block, per unit
+                // of the cell's own width, then in its unit square (times the width)
+                let gx =
+                    (v(1, 1) + 2.0 * v(1, 0) + v(1, -1)) - (v(-1, 1) + 2.0 * v(-1, 0) + v(-1, -1));
+                let gy =
+                    (v(1, 1) + 2.0 * v(0, 1) + v(-1, 1)) - (v(1, -1) + 2.0 * v(0, -1) + v(-1, -1));
+                let (dx, dy) = (grid.x.w(i), grid.y.w(j));
+                // the distance between the neighbours' centres (at a wall or an outlet the
+                // difference is one-sided, over the centre distance that exists)
+                let span_x = if periodic {
+                    grid.x.dc(i) + grid.x.dc((i + 1) % nx)
+                } else {
+                    (if i > 0 { grid.x.dc(i) } else { 0.0 })
+                        + (if i + 1 < nx { grid.x.dc(i + 1) } else { 0.0 })
+                };
+                let span_y = (if j > 0 { grid.y.dc(j) } else { 0.0 })
+                    + (if j + 1 < ny { grid.y.dc(j + 1) } else { 0.0 });
+                let n1 = if span_x > 0.0 { -gx / span_x * dx } else { 0.0 };
+                let n2 = if span_y > 0.0 { -gy / span_y * dy } else { 0.0 };
+                if n1 == 0.0 && n2 == 0.0 {
+                    cells.push([own, 0.0, 0.0, 0.0]);
+                } else {
+                    cells.push([own, n1, n2, square_line(n1, n2, own)]);
+                }
+            }
+        }
+        Plic { cells }
+    }
+
+    /// The material's fraction of the strip of relative width `s` of cell `cell` next to its
+    /// high side (`at_high`: x' or y' in [1 - s, 1]) or its low side ([0, s]), across x
+    /// (`x_face`) or y.
+    fn strip(&self, cell: usize, x_face: bool, at_high: bool, s: f64) -> f64 {
+        let [c, n1, n2, beta] = self.cells[cell];
+        if (n1 == 0.0 && n2 == 0.0) || s <= 0.0 {
+            return c;
+        }
+        // the strip [a, a + s] along the face's normal direction, mapped to a unit square
+        let a = if at_high { 1.0 - s } else { 0.0 };
+        if x_face {
+            square_fraction(n1 * s, n2, beta - n1 * a)
+        } else {
+            square_fraction(n1, n2 * s, beta - n2 * a)
+        }
+    }
+}
+
 /// Transport `phi` over `dt` with the face velocity `u` by FCT, keeping `0 <= phi <= phi_max`.
 /// Returns the new field and the volume of grains (per unit depth) that left through outlets
 /// (negative for an inflow): the grain volume changes by nothing else.
@@ -361,7 +524,7 @@ pub fn transport_fct_counted(
     flux: PhiFlux,
     phi_pile: f64,
 ) -> (CellField, f64, usize) {
-    let faces = transport_faces(grid, bc, u, dt);
+    let (faces, n_xfaces) = transport_faces(grid, bc, u, dt);
     let n = grid.ncells();
     let vol: Vec<f64> = (0..n)
         .map(|c| grid.area(c % grid.nx(), c / grid.nx()))
@@ -380,6 +543,7 @@ pub fn transport_fct_counted(
     };
     let mut low_flux = vec![0.0; faces.len()];
     let mut anti = vec![0.0; faces.len()];
+    let plic = (flux == PhiFlux::Plic).then(|| Plic::reconstruct(grid, phi, phi_max));
     for (k, f) in faces.iter().enumerate() {
         if f.q == 0.0 {
             continue;
@@ -390,10 +554,20 @@ pub fn transport_fct_counted(
         let (up, dn) = if f.q > 0.0 { (pl, pr) } else { (pr, pl) };
         let (q, c) = (f.q, f.c);
         low_flux[k] = q * up;
-        if low.is_some() && high.is_some() {
+        if let (Some(l), Some(h)) = (low, high) {
+            if let Some(rec) = &plic {
+                // the donor's strip next to the face: at its high side (x' or y' near 1) when
+                // the flow goes from low to high
+                let (donor, at_high) = if q > 0.0 { (l, true) } else { (h, false) };
+                // relative width of the strip: |u| dt / dx_donor = |q| / V_donor
+                let s = (q.abs() / vol[donor]).min(1.0);
+                let strip = rec.strip(donor, k < n_xfaces, at_high, s);
+                anti[k] = q * (phi_max * strip - up);
+                continue;
+            }
             let lax_wendroff = match flux {
                 PhiFlux::LaxWendroff => true,
-                PhiFlux::Compressive => false,
+                PhiFlux::Compressive | PhiFlux::Plic => false,
                 PhiFlux::Surface => pl.min(pr) >= phi_pile,
             };
             let weight = if lax_wendroff { 0.5 * (1.0 - c) } else { 1.0 };
@@ -930,6 +1104,99 @@ mod tests {
         // measured: L1 4.4e-3, 2.1e-3, 6.4e-4 at 32, 64, 128 cells; orders 1.09, 1.69 (the bump,
         // sigma = 0.07, is two cells wide at 32)
         assert!(p[1] > 1.5, "L1 errors {e:?}, orders {p:.2?}");
+    }
+
+    /// The unit square's closed forms: the fraction below a line and its inverse agree, for
+    /// normals in every quadrant, on and off the axes.
+    #[test]
+    fn the_square_fraction_and_its_line_are_inverse() {
+        assert_eq!(square_fraction(1.0, 0.0, 0.25), 0.25);
+        assert_eq!(square_fraction(-1.0, 0.0, -0.75), 0.25);
+        // a diagonal: x + y <= 1 holds half, x + y <= 0.5 an eighth
+        assert!((square_fraction(1.0, 1.0, 1.0) - 0.5).abs() < 1e-15);
+        assert!((square_fraction(1.0, 1.0, 0.5) - 0.125).abs() < 1e-15);
+        for &(c1, c2) in &[
+            (0.3, 0.7),
+            (-0.3, 0.7),
+            (0.9, -0.1),
+            (-0.5, -0.5),
+            (1.0, 1e-14),
+            (2.0, -3.0),
+        ] {
+            for k in 1..20 {
+                let v = k as f64 / 20.0;
+                let b = square_line(c1, c2, v);
+                let back = square_fraction(c1, c2, b);
+                assert!((back - v).abs() < 1e-12, "({c1}, {c2}) at {v}: {back}");
+            }
+        }
+    }
+
+    /// A packed block translated over half a period by the geometric flux keeps both surfaces
+    /// within one cell each, and its grain volume; the compressive flux, the dry scenes' choice,
+    /// for comparison.
+    #[test]
+    fn the_geometric_flux_keeps_a_translated_block_sharp() {
+        let n = 100;
+        let block = |x: f64| if (0.2..0.6).contains(&x) { 0.6 } else { 0.0 };
+        let width = |p: &[f64]| p.iter().filter(|&&v| v > 1e-6 && v < 0.6 - 1e-6).count();
+        let plic = translate(n, block, PhiFlux::Plic, 0.6, 0.5);
+        let comp = translate(n, block, PhiFlux::Compressive, 0.6, 0.5);
+        println!(
+            "partial cells: plic {}, compressive {}",
+            width(&plic),
+            width(&comp)
+        );
+        assert!(width(&plic) <= 2, "{:?}", plic);
+        // the block is where it should be: [0.7, 1.1) modulo 1, 40 cells of material
+        let total: f64 = plic.iter().sum::<f64>() / 0.6;
+        assert!((total - 40.0).abs() < 1e-9, "{total}");
+    }
+
+    /// Zalesak's slotted disk turned once by the solid-body rotation: bounded and conservative
+    /// with the geometric flux, and closer to the exact (initial) shape in L1 than the
+    /// compressive and the Lax-Wendroff fluxes.
+    #[test]
+    fn the_geometric_flux_turns_a_slotted_disk_closest_to_its_shape() {
+        let n = 100;
+        let (g, bc) = periodic_box(n);
+        let u = rotation(&g);
+        let disk = |x: f64, y: f64| {
+            let inside = (x - 0.5).powi(2) + (y - 0.75).powi(2) < 0.15f64.powi(2)
+                && !((x - 0.5).abs() < 0.025 && y < 0.85);
+            if inside { 1.0 } else { 0.0 }
+        };
+        let turn = 2.0 * std::f64::consts::PI;
+        let steps = (turn * max_courant(&g, &u) / 0.4).ceil() as usize;
+        let dt = turn / steps as f64;
+        let exact = CellField::from_fn(&g, disk);
+        let mut errors = Vec::new();
+        for flux in [PhiFlux::Plic, PhiFlux::Compressive, PhiFlux::LaxWendroff] {
+            let mut phi = exact.clone();
+            let mass0 = phi.integral(&g);
+            for _ in 0..steps {
+                phi = transport_fct(&g, &bc, &phi, &u, dt, 1.0, flux).0;
+                assert!(phi.min() >= -1e-14 && phi.max() <= 1.0 + 1e-14, "{flux:?}");
+            }
+            let mass = phi.integral(&g);
+            assert!(
+                ((mass - mass0) / mass0).abs() < 1e-13,
+                "{flux:?}: {mass} vs {mass0}"
+            );
+            let mut e = 0.0;
+            for j in 0..g.ny() {
+                for i in 0..g.nx() {
+                    e += (phi.at(i, j) - exact.at(i, j)).abs() * g.area(i, j);
+                }
+            }
+            errors.push(e / mass0);
+        }
+        println!(
+            "L1 error / area, one turn at 100^2: plic {:.4}, compressive {:.4}, lax-wendroff {:.4}",
+            errors[0], errors[1], errors[2]
+        );
+        // measured (2026-12-25): 0.0665, 0.2126, 0.5492
+        assert!(errors[0] < errors[1] && errors[0] < errors[2], "{errors:?}");
     }
 
     /// Uniform translation at unit speed in periodic x on a unit n x 2 grid over the fraction

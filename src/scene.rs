@@ -1508,6 +1508,14 @@ impl Scene {
                 "must be 0 in a two-phase scene (the interstitial fluid is Newtonian)",
             ));
         }
+        if s.numerics.phi_flux == crate::advection::PhiFlux::Plic {
+            return Err(value_err(
+                f,
+                "numerics.phi_flux",
+                "\"plic\"",
+                "\"plic\" reconstructs phi as a sharp marker (0 or phi_max), which the two-phase phi is not (it varies inside a packing); allowed here: \"lax_wendroff\", \"compressive\", \"surface\"",
+            ));
+        }
         let grid = self.grid()?;
         let solid_bc = self.boundaries()?;
         let fluid_bc = match &tp.fluid_boundary {

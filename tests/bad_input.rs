@@ -874,6 +874,16 @@ fn the_two_phase_base_scene_is_valid() {
     }
 }
 
+/// The geometric flux reconstructs phi as a sharp marker, which the two-phase phi is not.
+#[test]
+fn two_phase_geometric_flux_is_refused() {
+    scene_case(
+        &two_phase_scene(),
+        &["numerics.phi_flux=\"plic\""],
+        &["numerics.phi_flux", "plic", "sharp marker", "\"surface\""],
+    );
+}
+
 #[test]
 fn two_phase_drag_exponent_outside_its_range() {
     two_phase_case(
