@@ -10,6 +10,8 @@
 # REFINES    mesh refinements (default "1 2 4"; 1, 2, 4, 8 = 16, 32, 64, 128 cells over H_i)
 # COUPLINGS  numerics.viscous_coupling values (default "coupled split")
 # ASPECTS    a = H_i/L_i (default "0.5 1 2")
+# EXTRA      (environment) more arguments of every run, e.g.
+#            EXTRA='--set numerics.phi_flux="plic"' (the geometric flux: README finding 9)
 #
 # Runs are serial and single-threaded (CPU time = the cost of one core), niced; a case whose
 # summary.json exists is skipped, so an interrupted study resumes where it stopped (an
@@ -32,10 +34,10 @@ for r in $REFINES; do for a in $ASPECTS; do for c in $COUPLINGS; do
   if [ -n "$TIME" ]; then
     nice -n 2 $TIME "$dir.time" $BIN run validation/dry_collapse/collapse_a$a.toml --out "$dir" \
       --set mesh.refine=$r --set numerics.viscous_coupling=$c --set output.every=0.5 \
-      --threads 1 --progress lines --overwrite > "$dir.log" 2>&1
+      --threads 1 --progress lines --overwrite ${EXTRA:-} > "$dir.log" 2>&1
   else
     nice -n 2 $BIN run validation/dry_collapse/collapse_a$a.toml --out "$dir" \
       --set mesh.refine=$r --set numerics.viscous_coupling=$c --set output.every=0.5 \
-      --threads 1 --progress lines --overwrite > "$dir.log" 2>&1
+      --threads 1 --progress lines --overwrite ${EXTRA:-} > "$dir.log" 2>&1
   fi
 done; done; done
