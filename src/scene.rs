@@ -557,12 +557,186 @@ fn keyed_err(file: &Path, prefix: &str, message: &str) -> Error {
     value_err(file, prefix, "(table)", message)
 }
 
+/// Where a value of a loaded scene was given: in a scene file (the scene's own, or a base it
+/// extends) or by an override `--set KEY=VALUE` (the text of the override).
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Origin {
+    File(PathBuf),
+    Set(String),
+}
+
+impl Origin {
+    fn describe(&self) -> String {
+        match self {
+            Origin::File(p) => p.display().to_string(),
+            Origin::Set(o) => format!("--set `{o}`"),
+        }
+    }
+}
+
+/// The origin of every value of a scene as it is checked (its bases merged, the overrides
+/// applied), by dotted key. A value is anything but a table; an array is one value (a base's
+/// array and an override's are replaced whole). A key that the scene leaves to its default has
+/// none. An error found in a value names the file the value was written in, or the override
+/// that gave it ([`Origins::attribute`]), not the scene file that was loaded.
+#[derive(Clone, Debug, Default)]
+struct Origins(std::collections::BTreeMap<String, Origin>);
+
+impl Origins {
+    /// Every value of `doc` (a parsed scene file) given by `origin`.
+    fn of(doc: &toml::Table, origin: &Origin) -> Self {
+        let mut keys = Vec::new();
+        leaf_keys("", doc, &mut keys);
+        Self(keys.into_iter().map(|k| (k, origin.clone())).collect())
+    }
+
+    /// The override `o` sets `key` to `value`: it replaces every value at or under `key`.
+    fn set(&mut self, key: &str, value: &toml::Value, o: &str) {
+        let under = format!("{key}.");
+        self.0.retain(|k, _| k != key && !k.starts_with(&under));
+        let mut keys = Vec::new();
+        match value {
+            toml::Value::Table(t) => leaf_keys(key, t, &mut keys),
+            _ => keys.push(key.to_string()),
+        }
+        for k in keys {
+            self.0.insert(k, Origin::Set(o.to_string()));
+        }
+    }
+
+    /// The origins of the value at `key`, a key as an error names it (`initial.phi[0].value` lies
+    /// in the array `initial.phi`): the origin of the value holding it, else (a table's key)
+    /// those of every value under it, each once, in order; none for a default.
+    fn of_key(&self, key: &str) -> Vec<&Origin> {
+        let key = key.split('[').next().unwrap_or(key);
+        let mut prefix = key;
+        loop {
+            if let Some(o) = self.0.get(prefix) {
+                return vec![o];
+            }
+            match prefix.rsplit_once('.') {
+                Some((p, _)) => prefix = p,
+                None => break,
+            }
+        }
+        let under = format!("{key}.");
+        let mut v: Vec<&Origin> = (self.0.range(under.clone()..))
+            .take_while(|(k, _)| k.starts_with(&under))
+            .map(|(_, o)| o)
+            .collect();
+        v.sort();
+        v.dedup();
+        v
+    }
+
+    /// An error of the scene file `scene` about `key` (an [`Error::Value`] names its own key;
+    /// an [`Error::Input`] is a deserialisation error "key `a.b`: ..." and `key` is given), told
+    /// where the value was given: a value from a base names the base file, one from an override
+    /// is an error of that `--set` (on the scene file), and a table whose values come from
+    /// several places names them all. An error of another file (a mesh file, a base's own
+    /// `extends`), or about a key the scene leaves to its default, is as it was.
+    fn attribute(&self, scene: &Path, key: Option<&str>, e: Error) -> Error {
+        let origins = match &e {
+            Error::Value { file, key, .. } if file == scene => self.of_key(key),
+            Error::Input { file, .. } if file == scene => key.map_or(vec![], |k| self.of_key(k)),
+            _ => return e,
+        };
+        let own = Origin::File(scene.to_path_buf());
+        let base_note = format!(
+            " (a value of this file, a base of {} through `extends`)",
+            scene.display()
+        );
+        match (origins.as_slice(), e) {
+            ([], e) => e,
+            ([o], e) if **o == own => e,
+            (
+                [Origin::File(b)],
+                Error::Value {
+                    key,
+                    value,
+                    allowed,
+                    ..
+                },
+            ) => Error::Value {
+                file: b.clone(),
+                key,
+                value,
+                allowed: format!("{allowed}{base_note}"),
+            },
+            ([Origin::File(b)], Error::Input { message, .. }) => Error::Input {
+                file: b.clone(),
+                message: format!("{message}{base_note}"),
+            },
+            (
+                [Origin::Set(o)],
+                Error::Value {
+                    file,
+                    key,
+                    value,
+                    allowed,
+                },
+            ) => Error::Input {
+                file,
+                message: format!("--set `{o}`: key `{key}` = {value}: {allowed}"),
+            },
+            ([Origin::Set(o)], Error::Input { file, message }) => Error::Input {
+                file,
+                message: format!("--set `{o}`: {message}"),
+            },
+            (many, e) => {
+                let from: Vec<String> = many.iter().map(|o| o.describe()).collect();
+                let note = |key: &str| {
+                    format!(" (the values under `{key}` come from {})", from.join(", "))
+                };
+                match e {
+                    Error::Value {
+                        file,
+                        key,
+                        value,
+                        allowed,
+                    } => Error::Value {
+                        allowed: format!("{allowed}{}", note(&key)),
+                        file,
+                        key,
+                        value,
+                    },
+                    Error::Input { file, message } => Error::Input {
+                        message: format!("{message}{}", note(key.unwrap_or(""))),
+                        file,
+                    },
+                    other => other,
+                }
+            }
+        }
+    }
+}
+
+/// The dotted keys of every value of `table` that is not a table, below `prefix`.
+fn leaf_keys(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(t) => leaf_keys(&key, t, out),
+            _ => out.push(key),
+        }
+    }
+}
+
 /// `extends = "base.toml"` (a path relative to the scene): the scene is the base with the scene's
 /// own keys merged over it, table by table (a value or an array replaces the base's). Bases may
-/// extend further bases.
-fn resolve_extends(mut doc: toml::Table, path: &Path, depth: usize) -> Result<toml::Table> {
+/// extend further bases. Returns the merged scene and the file that gave each of its values.
+fn resolve_extends(
+    mut doc: toml::Table,
+    path: &Path,
+    depth: usize,
+) -> Result<(toml::Table, Origins)> {
     let Some(ext) = doc.remove("extends") else {
-        return Ok(doc);
+        let origins = Origins::of(&doc, &Origin::File(path.to_path_buf()));
+        return Ok((doc, origins));
     };
     let toml::Value::String(rel) = ext else {
         return Err(value_err(
@@ -595,7 +769,7 @@ fn resolve_extends(mut doc: toml::Table, path: &Path, depth: usize) -> Result<to
             format!("malformed TOML: {}", e.to_string().trim()),
         )
     })?;
-    let mut base = resolve_extends(base, &base_path, depth + 1)?;
+    let (mut base, base_origins) = resolve_extends(base, &base_path, depth + 1)?;
     fn merge(into: &mut toml::Table, from: toml::Table) {
         for (k, v) in from {
             match (into.get_mut(&k), v) {
@@ -622,8 +796,21 @@ fn resolve_extends(mut doc: toml::Table, path: &Path, depth: usize) -> Result<to
             m.insert("file".into(), toml::Value::String(from_scene));
         }
     }
+    // a value of the merged scene is the scene's own where the scene has it, else the base's
+    let own = Origins::of(&doc, &Origin::File(path.to_path_buf()));
     merge(&mut base, doc);
-    Ok(base)
+    let mut keys = Vec::new();
+    leaf_keys("", &base, &mut keys);
+    let origins = keys
+        .into_iter()
+        .map(|k| {
+            let o = (own.0.get(&k).or_else(|| base_origins.0.get(&k)))
+                .cloned()
+                .unwrap_or_else(|| Origin::File(base_path.clone()));
+            (k, o)
+        })
+        .collect();
+    Ok((base, Origins(origins)))
 }
 
 /// `target` relative to `dir` when both are relative paths sharing a prefix (else `target`).
@@ -649,7 +836,6 @@ pub const MAX_CELLS: u64 = 50_000_000;
 /// `factor_limit_mb` of a two-phase scene's pressure system ([`fill_solver_defaults`]).
 pub const TWO_FIELD_FACTOR_LIMIT_MB: f64 = crate::linsolve::DEFAULT_FACTOR_LIMIT_MB;
 
-/// Apply `key=value` overrides to a parsed TOML document.
 /// The keys a scene's `[numerics.pressure_solver]` table leaves out take the pressure solver's
 /// defaults (`rel_tol` 1e-10, `factor_limit_mb` 16), not those of a solver table in general (the
 /// momentum's): serde's field defaults are the type's, so a table with `precond` alone (or a
@@ -740,7 +926,18 @@ fn migrate_nested_dissection(doc: &mut toml::Table) -> std::result::Result<(), S
     Ok(())
 }
 
+/// Apply `key=value` overrides to a parsed TOML document (of the scene file `file`).
 pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path) -> Result<()> {
+    apply_overrides_with(doc, overrides, file, &mut Origins::default())
+}
+
+/// [`apply_overrides`], recording in `origins` the values each override gives.
+fn apply_overrides_with(
+    doc: &mut toml::Table,
+    overrides: &[String],
+    file: &Path,
+    origins: &mut Origins,
+) -> Result<()> {
     for o in overrides {
         let Some((key, raw)) = o.split_once('=') else {
             return Err(input_err(file, format!("--set `{o}`: expected key=value")));
@@ -770,6 +967,7 @@ pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path)
                 }
             };
         }
+        origins.set(key, &value, o);
         table.insert(parts[parts.len() - 1].to_string(), value);
     }
     Ok(())
@@ -780,13 +978,28 @@ impl Scene {
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| input_err(path, format!("cannot read scene: {e}")))?;
-        let mut doc: toml::Table = toml::from_str(&text)
+        let doc: toml::Table = toml::from_str(&text)
             .map_err(|e| input_err(path, format!("malformed TOML: {}", e.to_string().trim())))?;
-        doc = resolve_extends(doc, path, 0)?;
+        let (mut doc, mut origins) = resolve_extends(doc, path, 0)?;
+        apply_overrides_with(&mut doc, overrides, path, &mut origins).map_err(|e| match e {
+            Error::Input { file, message } => Error::Input {
+                file,
+                message: format!(
+                    "{message}; allowed: --set KEY=VALUE, KEY a dotted path of scene keys (e.g. numerics.cfl=0.4, grains.regularisation.eta_max=100), VALUE a TOML value (a bare word is read as a string)"
+                ),
+            },
+            other => other,
+        })?;
+        Self::from_doc(path, doc, &origins).map_err(|e| origins.attribute(path, None, e))
+    }
+
+    /// The scene of the resolved document `doc` of the scene file `path` (its bases merged, the
+    /// overrides applied), checked; a deserialisation error names where its value was given.
+    fn from_doc(path: &Path, mut doc: toml::Table, origins: &Origins) -> Result<Self> {
         /// A serde error as "key `a.b.c`: message": the full path of the key (serde names an
         /// unknown or missing field apart from the table holding it) and, for a type error, what
-        /// the Rust type name means.
-        fn serde_err(file: &Path, e: &toml::de::Error) -> Error {
+        /// the Rust type name means; named where its value was given ([`Origins::attribute`]).
+        fn serde_err(file: &Path, e: &toml::de::Error, origins: &Origins) -> Error {
             let text = e.to_string();
             if text.contains("TOML parse error") {
                 return input_err(file, format!("malformed TOML: {}", text.trim()));
@@ -808,21 +1021,14 @@ impl Scene {
             } else if msg.ends_with("expected a sequence") {
                 msg.push_str(" (an array)");
             }
-            keyed_serde_error(file, &key, msg)
+            origins.attribute(file, Some(&key), keyed_serde_error(file, &key, msg))
         }
-        apply_overrides(&mut doc, overrides, path).map_err(|e| match e {
-            Error::Input { file, message } => Error::Input {
-                file,
-                message: format!(
-                    "{message}; allowed: --set KEY=VALUE, KEY a dotted path of scene keys (e.g. numerics.cfl=0.4, grains.regularisation.eta_max=100), VALUE a TOML value (a bare word is read as a string)"
-                ),
-            },
-            other => other,
+        migrate_nested_dissection(&mut doc).map_err(|m| {
+            origins.attribute(path, Some("numerics.nested_dissection"), input_err(path, m))
         })?;
-        migrate_nested_dissection(&mut doc).map_err(|m| input_err(path, m))?;
         fill_solver_defaults(&mut doc);
-        let spec: SceneFile =
-            SceneFile::deserialize(toml::Value::Table(doc)).map_err(|e| serde_err(path, &e))?;
+        let spec: SceneFile = SceneFile::deserialize(toml::Value::Table(doc))
+            .map_err(|e| serde_err(path, &e, origins))?;
         let mesh = match (&spec.mesh.file, &spec.mesh.x, &spec.mesh.y) {
             (Some(f), None, None) => {
                 let mp = path.parent().unwrap_or_else(|| Path::new(".")).join(f);
@@ -842,7 +1048,7 @@ impl Scene {
                     )
                 })?;
                 let m = MeshFile::deserialize(toml::Value::Table(mdoc)).map_err(
-                    |e| match serde_err(&mp, &e) {
+                    |e| match serde_err(&mp, &e, &Origins::default()) {
                         Error::Input { file, message } => Error::Input {
                             file,
                             message: format!("malformed mesh file: {message}"),
@@ -916,7 +1122,7 @@ impl Scene {
             s.fluid
                 .regularisation
                 .validate()
-                .map_err(|m| value_err(f, "fluid.regularisation", "(table)", &m))?;
+                .map_err(|m| keyed_err(f, "fluid.regularisation", &m))?;
         }
         if !(s.gravity.g >= 0.0) || !s.gravity.g.is_finite() {
             return Err(value_err(
@@ -952,7 +1158,7 @@ impl Scene {
                     i_0: *i_0,
                 }
                 .validate()
-                .map_err(|m| value_err(f, "grains.rheology", "mu_i", &m))?,
+                .map_err(|m| keyed_err(f, "grains.rheology", &m))?,
                 None if s.two_phase.is_none() => {
                     return Err(value_err(
                         f,
@@ -965,7 +1171,7 @@ impl Scene {
             }
             g.regularisation
                 .validate()
-                .map_err(|m| value_err(f, "grains.regularisation", "(table)", &m))?;
+                .map_err(|m| keyed_err(f, "grains.regularisation", &m))?;
         }
         let phi_max = s.grains.as_ref().map_or(0.0, |g| g.phi_max);
         for (k, r) in s.initial.phi.iter().enumerate() {
@@ -1909,6 +2115,32 @@ mod tests {
         assert_eq!(doc["c"]["d"].as_str(), Some("x"));
         assert_eq!(doc["e"].as_str(), Some("word"));
         assert!(apply_overrides(&mut doc, &["a.b.c=1".into()], Path::new("s.toml")).is_err());
+    }
+
+    /// The origin of a value: the scene's own over its base's, an override over both, an array
+    /// as one value, a table's key with every origin under it, a default with none.
+    #[test]
+    fn origins_of_merged_and_overridden_values() {
+        let (scene, base) = (Path::new("s.toml"), Path::new("b.toml"));
+        let doc: toml::Table = toml::from_str("[a]\nx = 1\ny = [1, 2]\n[b]\nz = 1\n").unwrap();
+        let mut o = Origins::of(&doc, &Origin::File(base.into()));
+        let own: toml::Table = toml::from_str("[a]\nx = 2\n").unwrap();
+        for (k, v) in Origins::of(&own, &Origin::File(scene.into())).0 {
+            o.0.insert(k, v);
+        }
+        let file = |p: &Path| Origin::File(p.into());
+        assert_eq!(o.of_key("a.x"), [&file(scene)]);
+        assert_eq!(o.of_key("a.y[1]"), [&file(base)]);
+        assert_eq!(o.of_key("a"), [&file(base), &file(scene)]);
+        assert!(o.of_key("c.w").is_empty());
+        o.set(
+            "a",
+            &toml::Value::Table(toml::from_str("w = 3").unwrap()),
+            "a={w=3}",
+        );
+        assert_eq!(o.of_key("a"), [&Origin::Set("a={w=3}".into())]);
+        assert!(!o.0.contains_key("a.x"));
+        assert_eq!(o.of_key("b.z"), [&file(base)]);
     }
 
     /// The replaced `numerics.nested_dissection` of an older resolved scene is read as both

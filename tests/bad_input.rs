@@ -811,6 +811,116 @@ fn set_with_a_malformed_key() {
     );
 }
 
+// ---- where a value came from: a base scene, an override ------------------------------------
+
+/// A scene `extends = "base.toml"` over the base scene with `base_extra` appended, and `child`
+/// after the `extends` line: the case's directory holds scene.toml (the child), base.toml and
+/// mesh.toml.
+fn extends_case(base_extra: &str, child: &str) -> (Case, PathBuf) {
+    let c = Case::new(&format!("extends = \"base.toml\"\n{child}"), &base_mesh());
+    let base = c.dir.path().join("base.toml");
+    std::fs::write(&base, format!("{}{base_extra}", base_scene())).unwrap();
+    (c, base)
+}
+
+/// A bad value that a base scene gives is an error of the base file (not of the scene that
+/// extends it, which does not hold the value), saying that it is a base of the scene; one that
+/// the scene gives over a good base value is the scene's.
+#[test]
+fn a_bad_value_from_a_base_names_the_base() {
+    let (c, base) = extends_case("\n[numerics]\ncfl = 2.0\n", "[scene]\nname = \"child\"\n");
+    let r = c.run(&[]);
+    let scene = c.scene().display().to_string();
+    expect(
+        &r,
+        &base,
+        &[
+            "key `numerics.cfl` = 2: must be in (0, 1]",
+            &format!("a base of {scene} through `extends`"),
+        ],
+    );
+    assert!(
+        r.stderr
+            .starts_with(&format!("error: {}: ", base.display())),
+        "{}",
+        r.stderr
+    );
+    // a type error in the base, through the deserialisation
+    let (c, base) = extends_case("", "");
+    std::fs::write(&base, base_scene().replace("rho = 1e-3", "rho = \"heavy\"")).unwrap();
+    let r = c.run(&[]);
+    expect(
+        &r,
+        &base,
+        &[
+            "key `fluid.rho`",
+            "invalid type: string \"heavy\"",
+            "a base of",
+        ],
+    );
+    // the scene's own value over the base's
+    let (c, _) = extends_case("", "[numerics]\ncfl = 3.0\n");
+    let r = c.run(&[]);
+    expect(
+        &r,
+        &c.scene(),
+        &["key `numerics.cfl` = 3: must be in (0, 1]"],
+    );
+    assert!(!r.stderr.contains("base.toml"), "{}", r.stderr);
+    // a table whose values come from both files names both
+    let (c, base) = extends_case("", "[mesh]\nx = { range = [0.0, 2.5], cells = 20 }\n");
+    let r = c.run(&[]);
+    expect(
+        &r,
+        &c.scene(),
+        &[
+            "key `mesh` = (table): either `file` (a mesh file) or both `x` and `y`",
+            &format!(
+                "the values under `mesh` come from {}, {}",
+                base.display(),
+                c.scene().display()
+            ),
+        ],
+    );
+}
+
+/// A bad value that an override gives is an error of that `--set` (over a base's value too),
+/// the deserialisation's errors as the checks'.
+#[test]
+fn a_bad_value_from_an_override_names_the_override() {
+    scene_case(
+        &base_scene(),
+        &["numerics.cfl=3"],
+        &["--set `numerics.cfl=3`: key `numerics.cfl` = 3: must be in (0, 1]"],
+    );
+    scene_case(
+        &base_scene(),
+        &["fluid.rho=heavy"],
+        &["--set `fluid.rho=heavy`: key `fluid.rho`: invalid type: string \"heavy\""],
+    );
+    // the last override of a key is the one named, and the base's value it replaces is not
+    let (c, base) = extends_case("\n[numerics]\ncfl = 2.0\n", "");
+    let r = c.run(&["--set", "numerics.cfl=0.5", "--set", "numerics.cfl=-1"]);
+    expect(
+        &r,
+        &c.scene(),
+        &["--set `numerics.cfl=-1`: key `numerics.cfl` = -1: must be in (0, 1]"],
+    );
+    assert!(
+        !r.stderr.contains(&base.display().to_string()),
+        "{}",
+        r.stderr
+    );
+    // an override of a whole table: its values are the override's
+    scene_case(
+        &base_scene(),
+        &["grains.regularisation={ eta_max = -1.0 }"],
+        &[
+            "--set `grains.regularisation={ eta_max = -1.0 }`: key `grains.regularisation.eta_max` = -1",
+        ],
+    );
+}
+
 // ---- output -------------------------------------------------------------------------------
 
 #[test]
