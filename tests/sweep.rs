@@ -246,7 +246,7 @@ fn bad_sweep_files_exit_2_and_name_the_file_the_axis_and_the_key() {
                 "2 of 4 runs rejected",
                 "run_0001",
                 "axis[1] `fluid.eta` = -3.5",
-                "poiseuille.toml: key `fluid.eta` = -3.5: must be a finite number > 0",
+                "poiseuille.toml: --set `fluid.eta=-3.5`: key `fluid.eta` = -3.5: must be a finite number > 0",
             ],
         ),
         (
