@@ -446,6 +446,22 @@ impl OutputSpec {
 /// 598 MB in its first 15 s. A scene above it is rejected at load.
 pub const MAX_OUTPUT_TIMES: f64 = 100_000.0;
 
+/// The smallest `numerics.cfl`: a step then moves the flow by a millionth of a cell, and a
+/// cell's crossing takes 10^6 steps ([`MAX_STEPS`] of them cross 1000 cells). The
+/// time error is below the spatial one long before that (the shipped scenes take 0.2-0.5, and
+/// the transport is bounded up to 1): a smaller value is a slip, and `1e-300` was a run that
+/// never ended.
+pub const MIN_CFL: f64 = 1e-6;
+
+/// The most steps a scene may need to reach `time.t_end` at its largest step, `t_end / dt_max`
+/// (with `numerics.dt_growth = 1` the step never grows past `dt_init`: `t_end / dt_init` if that
+/// is smaller), unless `time.max_steps` (at most this) stops it sooner. A step of the 20 x 6
+/// collapse of tests/bad_input.rs takes 0.34 ms (19 steps in 6.4 ms of CPU), so 10^9 steps take
+/// 4 days; a grid of 10^4 cells at about 3 us a cell and step, a year: a scene that needs more
+/// is a slip (`dt_max = 1e-300` was accepted, and its `t + dt` stops moving once t passes
+/// 1e-284). A scene above it is rejected at load.
+pub const MAX_STEPS: f64 = 1e9;
+
 impl Default for OutputSpec {
     fn default() -> Self {
         Self {
@@ -535,14 +551,51 @@ fn input_err(file: &Path, message: impl Into<String>) -> Error {
     }
 }
 
-fn value_err(file: &Path, key: &str, value: impl std::fmt::Display, allowed: &str) -> Error {
+fn value_err(file: &Path, key: &str, value: impl Shown, allowed: &str) -> Error {
     Error::Value {
         file: file.to_path_buf(),
         key: key.to_string(),
-        value: value.to_string(),
+        value: value.shown(),
         allowed: allowed.to_string(),
     }
 }
+
+/// A value as an error shows it: a float as a scene would write it (`1e-300`, not 300 zeros
+/// after the point: with an exponent below 1e-3 and from 1e6 on), anything else as it prints.
+trait Shown {
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        let a = self.abs();
+        if a != 0.0 && a.is_finite() && !(1e-3..1e6).contains(&a) {
+            format!("{self:e}")
+        } else {
+            format!("{self}")
+        }
+    }
+}
+
+macro_rules! shown_as_printed {
+    ($($t:ty),*) => {
+        $(impl Shown for $t {
+            fn shown(&self) -> String {
+                self.to_string()
+            }
+        })*
+    };
+}
+shown_as_printed!(
+    u32,
+    u64,
+    usize,
+    i32,
+    &str,
+    String,
+    toml::Value,
+    &toml::Value
+);
 
 /// A validation message `"part: key = value: allowed"` as an error naming `prefix.part.key`.
 fn keyed_err(file: &Path, prefix: &str, message: &str) -> Error {
@@ -1211,16 +1264,51 @@ impl Scene {
         if let Some(d) = t.dt_init {
             pos("time.dt_init", d, "s")?;
         }
+        let n = &s.numerics;
+        pos("numerics.dt_min", n.dt_min, "s")?;
+        if t.dt_max < n.dt_min {
+            return Err(value_err(
+                f,
+                "time.dt_max",
+                t.dt_max,
+                &format!(
+                    "must be >= numerics.dt_min = {} (s; every step would be below the step at which a failing step stops the run)",
+                    n.dt_min.shown()
+                ),
+            ));
+        }
+        // the steps to t_end at the largest step (with dt_growth = 1 the step never grows past
+        // dt_init), unless max_steps stops the run before
+        let (cap_key, dt_cap) = match t.dt_init {
+            Some(d) if n.dt_growth == 1.0 && d < t.dt_max => ("time.dt_init", d),
+            _ => ("time.dt_max", t.dt_max),
+        };
+        let steps = t.t_end / dt_cap;
+        if steps > MAX_STEPS && t.max_steps.is_none_or(|m| m as f64 > MAX_STEPS) {
+            let why = if cap_key == "time.dt_init" {
+                "t_end / dt_init: with numerics.dt_growth = 1 the step does not grow"
+            } else {
+                "t_end / dt_max"
+            };
+            return Err(value_err(
+                f,
+                cap_key,
+                dt_cap,
+                &format!(
+                    "gives at least {steps:.3e} steps up to time.t_end = {} ({why}); at most {MAX_STEPS:e} are allowed (10^9 steps of the smallest grid take days, of a grid of 10^4 cells a year): give a larger value, or time.max_steps <= {MAX_STEPS:e} to stop the run sooner",
+                    t.t_end.shown()
+                ),
+            ));
+        }
         if let Some(tol) = t.steady_tol {
             pos("time.steady_tol", tol, "1/s")?;
         }
-        let n = &s.numerics;
-        if !(n.cfl > 0.0 && n.cfl <= 1.0) {
+        if !(n.cfl >= MIN_CFL && n.cfl <= 1.0) {
             return Err(value_err(
                 f,
                 "numerics.cfl",
                 n.cfl,
-                "must be in (0, 1] (the FCT transport is bounded for a sum of outgoing Courant numbers <= 1)",
+                "must be in [1e-6, 1] (the FCT transport is bounded for a sum of outgoing Courant numbers <= 1; below 1e-6 a step moves the flow by less than a millionth of a cell)",
             ));
         }
         if !(n.cfl_reject >= n.cfl && n.cfl_reject <= 2.0) {
@@ -1293,7 +1381,6 @@ impl Scene {
                 "must be in [0, 0.1] (0: every pass solves the momentum to its rel_tol)",
             ));
         }
-        pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),
             ("numerics.pressure_solver", &n.pressure_solver),

@@ -381,7 +381,74 @@ fn impossible_cfl() {
         scene_case(
             &base_scene(),
             &[&set],
-            &[&format!("key `numerics.cfl` = {v}"), "must be in (0, 1]"],
+            &[&format!("key `numerics.cfl` = {v}"), "must be in [1e-6, 1]"],
+        );
+    }
+}
+
+/// A step count no run reaches: a Courant number below 1e-6, a `dt_max` (or, with
+/// `dt_growth = 1`, a `dt_init`) that needs more than 10^9 steps to t_end (0.02 s here), a
+/// `dt_max` below `dt_min`. Each of these was accepted, and the run never ended.
+#[test]
+fn steps_too_small_to_end() {
+    scene_case(
+        &base_scene(),
+        &["numerics.cfl=1e-300"],
+        &[
+            "key `numerics.cfl` = 1e-300",
+            "must be in [1e-6, 1]",
+            "less than a millionth of a cell",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["time.dt_max=1e-300"],
+        &[
+            "key `time.dt_max` = 1e-300",
+            "must be >= numerics.dt_min = 1e-12 (s",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["time.dt_max=1e-300", "numerics.dt_min=1e-310"],
+        &[
+            "key `time.dt_max` = 1e-300",
+            "gives at least 2.000e298 steps up to time.t_end = 0.02 (t_end / dt_max)",
+            "at most 1e9 are allowed",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["time.dt_max=1e-12"],
+        &["key `time.dt_max` = 1e-12", "gives at least 2.000e10 steps"],
+    );
+    scene_case(
+        &base_scene(),
+        &["time.dt_init=1e-12", "numerics.dt_growth=1"],
+        &[
+            "key `time.dt_init` = 1e-12",
+            "(t_end / dt_init: with numerics.dt_growth = 1 the step does not grow)",
+        ],
+    );
+    // at the bounds, with max_steps to stop sooner, and a small first step that grows: accepted
+    let c = Case::new(&base_scene(), &base_mesh());
+    for set in [
+        &["numerics.cfl=1e-6"][..],
+        &["time.dt_max=2.5e-11"],
+        &["time.dt_max=1e-12", "time.max_steps=1000"],
+        &["time.dt_init=1e-12"],
+    ] {
+        let mut cmd = Command::new(BIN);
+        cmd.arg("check").arg(c.scene());
+        for s in set {
+            cmd.args(["--set", s]);
+        }
+        let o = cmd.output().unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{set:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
         );
     }
 }
@@ -835,7 +902,7 @@ fn a_bad_value_from_a_base_names_the_base() {
         &r,
         &base,
         &[
-            "key `numerics.cfl` = 2: must be in (0, 1]",
+            "key `numerics.cfl` = 2: must be in [1e-6, 1]",
             &format!("a base of {scene} through `extends`"),
         ],
     );
@@ -864,7 +931,7 @@ fn a_bad_value_from_a_base_names_the_base() {
     expect(
         &r,
         &c.scene(),
-        &["key `numerics.cfl` = 3: must be in (0, 1]"],
+        &["key `numerics.cfl` = 3: must be in [1e-6, 1]"],
     );
     assert!(!r.stderr.contains("base.toml"), "{}", r.stderr);
     // a table whose values come from both files names both
@@ -891,7 +958,7 @@ fn a_bad_value_from_an_override_names_the_override() {
     scene_case(
         &base_scene(),
         &["numerics.cfl=3"],
-        &["--set `numerics.cfl=3`: key `numerics.cfl` = 3: must be in (0, 1]"],
+        &["--set `numerics.cfl=3`: key `numerics.cfl` = 3: must be in [1e-6, 1]"],
     );
     scene_case(
         &base_scene(),
@@ -904,7 +971,7 @@ fn a_bad_value_from_an_override_names_the_override() {
     expect(
         &r,
         &c.scene(),
-        &["--set `numerics.cfl=-1`: key `numerics.cfl` = -1: must be in (0, 1]"],
+        &["--set `numerics.cfl=-1`: key `numerics.cfl` = -1: must be in [1e-6, 1]"],
     );
     assert!(
         !r.stderr.contains(&base.display().to_string()),
