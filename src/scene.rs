@@ -544,6 +544,93 @@ pub(crate) fn toml_error_key(e: &toml::de::Error, prefix: &str) -> (String, Stri
     (key, msg.to_string())
 }
 
+/// The key `key` of the deserialisation error `e` of `doc` (as a `T`) with the indices of the
+/// arrays on its way: `initial.phi[1].x[0]` for `initial.phi.x`, `two_phase.probes[0][1]` for
+/// `two_phase.probes`. A value deserialised from a TOML value loses them; the text of `doc`,
+/// read as a `T`, gives the same error with the span of the offending value, and the deepest
+/// value of the parsed text whose span holds it is the one. `key` stands where that does not
+/// give the same error or lies off `key`'s path.
+fn indexed_key<T: serde::de::DeserializeOwned>(
+    doc: &toml::Table,
+    e: &toml::de::Error,
+    key: &str,
+) -> String {
+    use toml::de::{DeTable, DeValue};
+    type Node<'a> = toml::Spanned<DeValue<'a>>;
+    type Best = Option<(usize, String)>;
+    /// `path`, `depth` keys and indices deep, as the deepest yet if its span `s` holds `span`.
+    fn hit(
+        s: std::ops::Range<usize>,
+        span: &std::ops::Range<usize>,
+        path: &str,
+        d: usize,
+        best: &mut Best,
+    ) {
+        if s.start <= span.start && span.end <= s.end && best.as_ref().is_none_or(|b| d > b.0) {
+            *best = Some((d, path.to_string()));
+        }
+    }
+    /// The deepest node at or below `v` (at `path`, `depth` deep) whose span, or whose key's (an
+    /// unknown field's error is at the key), holds `span`.
+    fn deepest(
+        path: String,
+        depth: usize,
+        v: &Node,
+        span: &std::ops::Range<usize>,
+        best: &mut Best,
+    ) {
+        hit(v.span(), span, &path, depth, best);
+        match v.get_ref() {
+            DeValue::Table(t) => {
+                for (k, x) in t.iter() {
+                    let p = format!("{path}.{}", k.get_ref());
+                    hit(k.span(), span, &p, depth + 1, best);
+                    deepest(p, depth + 1, x, span, best);
+                }
+            }
+            DeValue::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    deepest(format!("{path}[{i}]"), depth + 1, x, span, best);
+                }
+            }
+            _ => {}
+        }
+    }
+    let found = (|| {
+        let text = toml::to_string(doc).ok()?;
+        let again = toml::from_str::<T>(&text).err()?;
+        let span = again.span().filter(|_| again.message() == e.message())?;
+        let tree = DeTable::parse(&text).ok()?;
+        let mut best = None;
+        for (k, x) in tree.get_ref().iter() {
+            hit(k.span(), &span, k.get_ref(), 1, &mut best);
+            deepest(k.get_ref().to_string(), 1, x, &span, &mut best);
+        }
+        best.map(|(_, p)| p)
+    })();
+    let Some(found) = found else {
+        return key.to_string();
+    };
+    // the found path without its indices, to lie on `key`'s
+    let mut bare = String::new();
+    let mut depth = 0;
+    for c in found.chars() {
+        match c {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            c if depth == 0 => bare.push(c),
+            _ => {}
+        }
+    }
+    if key == bare {
+        found
+    } else if let Some(rest) = key.strip_prefix(&bare).filter(|r| r.starts_with('.')) {
+        format!("{found}{rest}")
+    } else {
+        key.to_string()
+    }
+}
+
 fn input_err(file: &Path, message: impl Into<String>) -> Error {
     Error::Input {
         file: file.to_path_buf(),
@@ -1052,12 +1139,18 @@ impl Scene {
         /// A serde error as "key `a.b.c`: message": the full path of the key (serde names an
         /// unknown or missing field apart from the table holding it) and, for a type error, what
         /// the Rust type name means; named where its value was given ([`Origins::attribute`]).
-        fn serde_err(file: &Path, e: &toml::de::Error, origins: &Origins) -> Error {
+        fn serde_err<T: serde::de::DeserializeOwned>(
+            file: &Path,
+            doc: &toml::Table,
+            e: &toml::de::Error,
+            origins: &Origins,
+        ) -> Error {
             let text = e.to_string();
             if text.contains("TOML parse error") {
                 return input_err(file, format!("malformed TOML: {}", text.trim()));
             }
             let (key, msg) = toml_error_key(e, "");
+            let key = indexed_key::<T>(doc, e, &key);
             let mut msg = msg;
             for (t, meaning) in [
                 ("expected u64", "an integer >= 0"),
@@ -1080,8 +1173,8 @@ impl Scene {
             origins.attribute(path, Some("numerics.nested_dissection"), input_err(path, m))
         })?;
         fill_solver_defaults(&mut doc);
-        let spec: SceneFile = SceneFile::deserialize(toml::Value::Table(doc))
-            .map_err(|e| serde_err(path, &e, origins))?;
+        let spec: SceneFile = SceneFile::deserialize(toml::Value::Table(doc.clone()))
+            .map_err(|e| serde_err::<SceneFile>(path, &doc, &e, origins))?;
         let mesh = match (&spec.mesh.file, &spec.mesh.x, &spec.mesh.y) {
             (Some(f), None, None) => {
                 let mp = path.parent().unwrap_or_else(|| Path::new(".")).join(f);
@@ -1100,15 +1193,15 @@ impl Scene {
                         format!("malformed mesh file: {}", e.to_string().trim()),
                     )
                 })?;
-                let m = MeshFile::deserialize(toml::Value::Table(mdoc)).map_err(
-                    |e| match serde_err(&mp, &e, &Origins::default()) {
+                let m = MeshFile::deserialize(toml::Value::Table(mdoc.clone())).map_err(|e| {
+                    match serde_err::<MeshFile>(&mp, &mdoc, &e, &Origins::default()) {
                         Error::Input { file, message } => Error::Input {
                             file,
                             message: format!("malformed mesh file: {message}"),
                         },
                         other => other,
-                    },
-                )?;
+                    }
+                })?;
                 // check the mesh in its own file's name
                 build_axis(&m.x, 1, false, &mp, "x")?;
                 build_axis(&m.y, 1, false, &mp, "y")?;

@@ -272,6 +272,45 @@ fn wrong_type() {
     );
 }
 
+/// An error inside an array names the element (`initial.phi[1].value`): the key without its
+/// indices (`initial.phi.value`) named none.
+#[test]
+fn wrong_type_inside_an_array_names_the_element() {
+    scene_case(
+        &scene_with(
+            "value = 1.0\n",
+            "value = 1.0\n\n[[initial.phi]]\nvalue = \"x\"\n",
+        ),
+        &[],
+        &[
+            "key `initial.phi[1].value`",
+            "invalid type: string \"x\", expected f64 (a number)",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["initial.phi=[{value=1.0},{x=[0.0,\"a\"],value=0.5}]"],
+        &["key `initial.phi[1].x[1]`", "invalid type: string \"a\""],
+    );
+    scene_case(
+        &base_scene(),
+        &["initial.phi=[{value=1.0},{value=0.5,colour=1}]"],
+        &["key `initial.phi[1].colour`", "unknown field `colour`"],
+    );
+    scene_case(
+        &base_scene(),
+        &["initial.phi=[{value=1.0},{x=[0.0,1.0]}]"],
+        &[
+            "key `initial.phi[1].value`",
+            "missing field `value` (required)",
+        ],
+    );
+    mesh_case(
+        "[x]\nstart = 0.0\nsegments = [{ length = 1.0, cells = 4 }, { length = 1.5, cells = \"6\" }]\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &["key `x.segments[1].cells`", "invalid type: string \"6\""],
+    );
+}
+
 #[test]
 fn malformed_scene_toml() {
     scene_case(
