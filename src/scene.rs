@@ -631,6 +631,44 @@ fn indexed_key<T: serde::de::DeserializeOwned>(
     }
 }
 
+/// The values an unsigned integer key of a scene or mesh file allows (`key` as an error names
+/// it, indices and all): what a type error of the key says it expects, and what the checks
+/// ([`Scene::check`], [`check_solver`], [`build_axis`]) refuse outside. A key of none of these
+/// is any integer its type holds.
+fn integer_range(key: &str) -> Option<&'static str> {
+    let bare: String = key
+        .split('.')
+        .map(|p| p.split('[').next().unwrap_or(p))
+        .collect::<Vec<_>>()
+        .join(".");
+    let solver = |k: &str| {
+        ["numerics.momentum_solver.", "numerics.pressure_solver."]
+            .iter()
+            .any(|s| bare.strip_prefix(s) == Some(k))
+    };
+    let axis = ["x.", "y.", "mesh.x.", "mesh.y."].iter().any(|a| {
+        bare.strip_prefix(a)
+            .is_some_and(|r| r == "cells" || r == "segments.cells")
+    });
+    Some(match bare.as_str() {
+        "mesh.refine" | "mesh.refine_x" | "mesh.refine_y" | "numerics.picard_max_iters" => {
+            "an integer >= 1"
+        }
+        "numerics.tension_passes" => "an integer in [0, 16]",
+        "numerics.picard_anderson" => "an integer in [0, 8]",
+        "numerics.rate_passes" => "0 or an integer in [2, 64]",
+        _ if axis || solver("max_iters") => "an integer >= 1",
+        _ if solver("amg.sweeps") => "an integer in [1, 16]",
+        _ if solver("amg.max_coarse") => "an integer in [1, 5000]",
+        _ => return None,
+    })
+}
+
+/// [`integer_range`] of a key that has one.
+fn int_allowed(key: &str) -> &'static str {
+    integer_range(key).unwrap_or("an integer >= 0")
+}
+
 fn input_err(file: &Path, message: impl Into<String>) -> Error {
     Error::Input {
         file: file.to_path_buf(),
@@ -1066,6 +1104,17 @@ fn migrate_nested_dissection(doc: &mut toml::Table) -> std::result::Result<(), S
     Ok(())
 }
 
+/// Whether `raw` is a decimal integer as TOML writes one (a sign, digits and `_`, no leading
+/// zero) that is beyond its 64 bits.
+fn is_integer_beyond_toml(raw: &str) -> bool {
+    let t = raw.replace('_', "");
+    let digits = t.strip_prefix(['+', '-']).unwrap_or(&t);
+    !digits.is_empty()
+        && !digits.starts_with('0')
+        && digits.bytes().all(|b| b.is_ascii_digit())
+        && t.parse::<i64>().is_err()
+}
+
 /// Apply `key=value` overrides to a parsed TOML document (of the scene file `file`).
 pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path) -> Result<()> {
     apply_overrides_with(doc, overrides, file, &mut Origins::default())
@@ -1086,6 +1135,15 @@ fn apply_overrides_with(
         let raw = raw.trim();
         let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
             Ok(t) => t["v"].clone(),
+            // (an integer beyond 64 bits is no TOML value: not to be read as a string)
+            Err(_) if is_integer_beyond_toml(raw) => {
+                return Err(input_err(
+                    file,
+                    format!(
+                        "--set `{o}`: {raw} is beyond TOML's integers, [-9223372036854775808, 9223372036854775807]"
+                    ),
+                ));
+            }
             Err(_) => toml::Value::String(raw.to_string()),
         };
         let parts: Vec<&str> = key.split('.').collect();
@@ -1152,13 +1210,22 @@ impl Scene {
             let (key, msg) = toml_error_key(e, "");
             let key = indexed_key::<T>(doc, e, &key);
             let mut msg = msg;
+            // (a TOML integer is an i64: every one >= 0 fits a u64 or a usize)
             for (t, meaning) in [
                 ("expected u64", "an integer >= 0"),
-                ("expected u32", "an integer >= 0"),
+                ("expected u32", "an integer in [0, 4294967295]"),
                 ("expected usize", "an integer >= 0"),
                 ("expected f64", "a number"),
             ] {
                 if msg.ends_with(t) {
+                    let meaning = match integer_range(&key).filter(|_| t != "expected f64") {
+                        // (a u32 key's range stops where its type does)
+                        Some(r) if t == "expected u32" && !r.contains('[') => {
+                            format!("{r}, at most 4294967295")
+                        }
+                        Some(r) => r.to_string(),
+                        None => meaning.to_string(),
+                    };
                     msg.push_str(&format!(" ({meaning})"));
                 }
             }
@@ -1251,7 +1318,12 @@ impl Scene {
             ("mesh.refine_y", s.mesh.refine_y),
         ] {
             if r == Some(0) {
-                return Err(value_err(f, key, 0, "must be an integer >= 1"));
+                return Err(value_err(
+                    f,
+                    key,
+                    0,
+                    &format!("must be {}", int_allowed(key)),
+                ));
             }
         }
         pos("fluid.rho", s.fluid.rho, "kg/m3")?;
@@ -1429,7 +1501,13 @@ impl Scene {
             ));
         }
         if n.picard_max_iters == 0 {
-            return Err(value_err(f, "numerics.picard_max_iters", 0, "must be >= 1"));
+            let key = "numerics.picard_max_iters";
+            return Err(value_err(
+                f,
+                key,
+                0,
+                &format!("must be {}", int_allowed(key)),
+            ));
         }
         pos("numerics.picard_tol", n.picard_tol, "-")?;
         if n.tension_passes > 16 {
@@ -1437,7 +1515,7 @@ impl Scene {
                 f,
                 "numerics.tension_passes",
                 n.tension_passes,
-                "must be an integer in [0, 16]",
+                &format!("must be {}", int_allowed("numerics.tension_passes")),
             ));
         }
         if n.picard_anderson > 8 {
@@ -1445,7 +1523,10 @@ impl Scene {
                 f,
                 "numerics.picard_anderson",
                 n.picard_anderson,
-                "must be an integer in [0, 8] (0: plain Picard passes)",
+                &format!(
+                    "must be {} (0: plain Picard passes)",
+                    int_allowed("numerics.picard_anderson")
+                ),
             ));
         }
         if n.rate_passes == 1 || n.rate_passes > 64 {
@@ -2110,7 +2191,13 @@ fn check_solver(f: &Path, key: &str, p: &SolverParams) -> Result<()> {
         ));
     }
     if p.max_iters == 0 {
-        return Err(value_err(f, &format!("{key}.max_iters"), 0, "must be >= 1"));
+        let key = format!("{key}.max_iters");
+        return Err(value_err(
+            f,
+            &key,
+            0,
+            &format!("must be {}", int_allowed(&key)),
+        ));
     }
     if !(p.factor_limit_mb >= 0.0 && p.factor_limit_mb.is_finite()) {
         return Err(value_err(

@@ -262,7 +262,7 @@ fn wrong_type() {
         &["mesh.refine=1.5"],
         &[
             "key `mesh.refine`",
-            "invalid type: floating point `1.5`, expected u32 (an integer >= 0)",
+            "invalid type: floating point `1.5`, expected u32 (an integer >= 1, at most 4294967295)",
         ],
     );
     scene_case(
@@ -308,6 +308,71 @@ fn wrong_type_inside_an_array_names_the_element() {
     mesh_case(
         "[x]\nstart = 0.0\nsegments = [{ length = 1.0, cells = 4 }, { length = 1.5, cells = \"6\" }]\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
         &["key `x.segments[1].cells`", "invalid type: string \"6\""],
+    );
+}
+
+/// A type error of an unsigned integer key says the key's own range (not `>= 0` for a key that
+/// must be >= 1, nor a u32's `>= 0` for a value above its 32 bits), as its range check does.
+#[test]
+fn wrong_type_of_an_integer_key_says_its_range() {
+    for (set, key, range) in [
+        (
+            "mesh.refine=5000000000",
+            "mesh.refine",
+            "expected u32 (an integer >= 1, at most 4294967295)",
+        ),
+        (
+            "numerics.picard_max_iters=1.5",
+            "numerics.picard_max_iters",
+            "expected usize (an integer >= 1)",
+        ),
+        (
+            "numerics.tension_passes=-1",
+            "numerics.tension_passes",
+            "expected usize (an integer in [0, 16])",
+        ),
+        (
+            "numerics.rate_passes=-1",
+            "numerics.rate_passes",
+            "expected usize (0 or an integer in [2, 64])",
+        ),
+        (
+            "numerics.momentum_solver.max_iters=-3",
+            "numerics.momentum_solver.max_iters",
+            "expected usize (an integer >= 1)",
+        ),
+        (
+            "numerics.pressure_solver.amg.max_coarse=-1",
+            "numerics.pressure_solver.amg.max_coarse",
+            "expected usize (an integer in [1, 5000])",
+        ),
+        (
+            "time.max_steps=-1",
+            "time.max_steps",
+            "expected u64 (an integer >= 0)",
+        ),
+    ] {
+        scene_case(&base_scene(), &[set], &[&format!("key `{key}`"), range]);
+    }
+    // the range check says the same
+    scene_case(
+        &base_scene(),
+        &["numerics.picard_max_iters=0"],
+        &["key `numerics.picard_max_iters` = 0: must be an integer >= 1"],
+    );
+    scene_case(
+        &base_scene(),
+        &["numerics.momentum_solver.max_iters=0"],
+        &["key `numerics.momentum_solver.max_iters` = 0: must be an integer >= 1"],
+    );
+    // an integer beyond TOML's 64 bits is not read as a string
+    scene_case(
+        &base_scene(),
+        &["numerics.picard_max_iters=99999999999999999999"],
+        &[
+            "--set `numerics.picard_max_iters=99999999999999999999`",
+            "beyond TOML's integers, [-9223372036854775808, 9223372036854775807]",
+        ],
     );
 }
 
@@ -575,7 +640,7 @@ fn zero_or_negative_resolution() {
         &["mesh.refine=-2"],
         &[
             "key `mesh.refine`",
-            "invalid value: integer `-2`, expected u32 (an integer >= 0)",
+            "invalid value: integer `-2`, expected u32 (an integer >= 1, at most 4294967295)",
         ],
     );
     // axes inline in the scene: the key is under `mesh`
@@ -767,7 +832,7 @@ fn mesh_with_no_or_negative_cells() {
         "[x]\nrange = [0.0, 2.5]\ncells = -4\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
         &[
             "key `x.cells`",
-            "invalid value: integer `-4`, expected u64 (an integer >= 0)",
+            "invalid value: integer `-4`, expected u64 (an integer >= 1)",
         ],
     );
     mesh_case(
