@@ -1115,7 +1115,8 @@ fn is_integer_beyond_toml(raw: &str) -> bool {
         && t.parse::<i64>().is_err()
 }
 
-/// Apply `key=value` overrides to a parsed TOML document (of the scene file `file`).
+/// Apply `key=value` overrides to a parsed TOML document (of the scene file `file`). `extends`
+/// is refused: it belongs in the file (the bases are merged before the overrides).
 pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path) -> Result<()> {
     apply_overrides_with(doc, overrides, file, &mut Origins::default())
 }
@@ -1149,6 +1150,14 @@ fn apply_overrides_with(
         let parts: Vec<&str> = key.split('.').collect();
         if parts.iter().any(|p| p.is_empty()) {
             return Err(input_err(file, format!("--set `{o}`: malformed key")));
+        }
+        if parts[0] == "extends" {
+            return Err(input_err(
+                file,
+                format!(
+                    "--set `{o}`: `extends` is a key of the scene file, not an override: the bases are merged before the overrides, which edit the merged scene; give `extends` in the file, or --set the keys of the base themselves"
+                ),
+            ));
         }
         let mut table = &mut *doc;
         for p in &parts[..parts.len() - 1] {

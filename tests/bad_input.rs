@@ -1092,6 +1092,23 @@ fn a_bad_value_from_an_override_names_the_override() {
     );
 }
 
+/// `extends` belongs in the scene file: an override of it (which was an unknown field) is
+/// refused, saying why and what to do instead.
+#[test]
+fn set_of_extends_is_refused() {
+    for set in ["extends=base.toml", "extends.x=1"] {
+        scene_case(
+            &base_scene(),
+            &[set],
+            &[
+                &format!("--set `{set}`"),
+                "`extends` is a key of the scene file, not an override",
+                "give `extends` in the file",
+            ],
+        );
+    }
+}
+
 // ---- output -------------------------------------------------------------------------------
 
 #[test]
