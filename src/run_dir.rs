@@ -20,10 +20,11 @@
 //! the same scene given through another file, a base or overrides is the same. They may differ
 //! only in [`CONTINUATION_KEYS`], the keys that say how far a run goes and what it writes, not
 //! what it computes: `time.t_end`, `time.max_steps`, the two stopping rules `time.steady_tol`
-//! and `collapse.stop_after_rest`, and every `output.*` key. (`--threads` and `--progress` are
-//! options of the command, not keys of the scene, and may change too.) Anything else (a
-//! friction coefficient, a drag exponent, a density, the grid, the initial state, the numerics
-//! and solvers, the scene's name) is refused: the run would go on with other physics than it
+//! and `collapse.stop_after_rest`, every `output.*` key, and the labels `scene.name` and
+//! `scene.description` (the restart's summary.json and scene.resolved.toml carry the new ones).
+//! (`--threads` and `--progress` are options of the command, not keys of the scene, and may
+//! change too.) Anything else (a friction coefficient, a drag exponent, a density, the grid, the
+//! initial state, the numerics and solvers) is refused: the run would go on with other physics than it
 //! started with, under a scene.resolved.toml that says neither. The restart's `time.t_end` must
 //! also lie after the checkpoint's time: a run cannot be continued backwards, and one that
 //! reached its `t_end` has nothing to continue (unless its summary.json is missing: a run killed
@@ -218,18 +219,22 @@ pub fn remove_run(out: &Path) -> Result<()> {
 }
 
 /// The keys (and tables) of a scene that a restart may change: how far the run goes and what
-/// it writes. A key matches itself and every key below it (`output` is every `output.*` key).
+/// it writes, and the labels of `[scene]`, which name the run and compute nothing. A key
+/// matches itself and every key below it (`output` is every `output.*` key).
 pub const CONTINUATION_KEYS: &[&str] = &[
     "time.t_end",
     "time.max_steps",
     "time.steady_tol",
     "collapse.stop_after_rest",
     "output",
+    "scene.name",
+    "scene.description",
 ];
 
 /// The keys allowed to change, as a restart's message lists them.
 const CONTINUATION_TEXT: &str = "time.t_end, time.max_steps, time.steady_tol, \
-collapse.stop_after_rest and the output.* keys (and the options --threads and --progress)";
+collapse.stop_after_rest, the output.* keys and the labels scene.name and scene.description (and \
+the options --threads and --progress)";
 
 /// At most this many differing keys are named in a restart's message.
 const KEYS_NAMED: usize = 3;
@@ -453,6 +458,8 @@ mod tests {
         assert!(may_change("output.vtk_encoding.compress"));
         assert!(!may_change("time.t_end_x") && !may_change("time.dt_max"));
         assert!(!may_change("outputs") && !may_change("collapse.l_i"));
+        assert!(may_change("scene.name") && may_change("scene.description"));
+        assert!(!may_change("scene") && !may_change("scene.names"));
         let run = value(
             "[time]\nt_end = 1.0\n[output]\nevery = 0.1\n[grains]\nrho_s = 2500.0\n[[initial.phi]]\nvalue = 0.55\n",
         );

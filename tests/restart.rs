@@ -505,8 +505,9 @@ fn refused(scene: &Path, out: &Path, extra: &[&str], needles: &[&str]) -> String
 /// refused with exit status 2, a message that names the checkpoint, the first differing keys
 /// with both values and what may change, and the run directory left as it was; so is a
 /// `time.t_end` at or before the checkpoint's time. The continuation keys (`time.t_end`,
-/// `time.max_steps`, `output.*`) may change. A checkpoint of an older jackson2d records no
-/// scene: then the directory's scene.resolved.toml is the record.
+/// `time.max_steps`, `output.*`) and the labels (`scene.name`, `scene.description`) may
+/// change. A checkpoint of an older jackson2d records no scene: then the directory's
+/// scene.resolved.toml is the record.
 #[test]
 fn a_restart_with_another_scene_or_an_earlier_t_end_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
@@ -582,7 +583,7 @@ fn a_restart_with_another_scene_or_an_earlier_t_end_is_refused() {
     std::fs::remove_file(out.join("summary.json")).unwrap();
     run_ok(&scene, &out, &["--set", "time.t_end=0.2", "--restart"]);
     assert_eq!(summary(&out)["completed"], true);
-    // the continuation keys may change
+    // the continuation keys may change, and so may the labels of [scene] (not physics)
     run_ok(
         &scene,
         &out,
@@ -593,10 +594,17 @@ fn a_restart_with_another_scene_or_an_earlier_t_end_is_refused() {
             "output.every=0.05",
             "--set",
             "output.vtk=false",
+            "--set",
+            "scene.name=\"renamed\"",
+            "--set",
+            "scene.description=\"the same run, another label\"",
             "--restart",
         ],
     );
     assert!((summary(&out)["t_end"].as_f64().unwrap() - 0.3).abs() < 1e-12);
+    assert_eq!(summary(&out)["name"], "renamed");
+    let resolved = std::fs::read_to_string(out.join("scene.resolved.toml")).unwrap();
+    assert!(resolved.contains("another label"), "{resolved}");
 
     // a checkpoint of an older jackson2d (no scene in its header): scene.resolved.toml decides
     let grid = jackson2d::scene::Scene::load(&scene, &[])
