@@ -446,6 +446,22 @@ impl OutputSpec {
 /// 598 MB in its first 15 s. A scene above it is rejected at load.
 pub const MAX_OUTPUT_TIMES: f64 = 100_000.0;
 
+/// The smallest `numerics.cfl`: a step then moves the flow by a millionth of a cell, and a
+/// cell's crossing takes 10^6 steps ([`MAX_STEPS`] of them cross 1000 cells). The
+/// time error is below the spatial one long before that (the shipped scenes take 0.2-0.5, and
+/// the transport is bounded up to 1): a smaller value is a slip, and `1e-300` was a run that
+/// never ended.
+pub const MIN_CFL: f64 = 1e-6;
+
+/// The most steps a scene may need to reach `time.t_end` at its largest step, `t_end / dt_max`
+/// (with `numerics.dt_growth = 1` the step never grows past `dt_init`: `t_end / dt_init` if that
+/// is smaller), unless `time.max_steps` (at most this) stops it sooner. A step of the 20 x 6
+/// collapse of tests/bad_input.rs takes 0.34 ms (19 steps in 6.4 ms of CPU), so 10^9 steps take
+/// 4 days; a grid of 10^4 cells at about 3 us a cell and step, a year: a scene that needs more
+/// is a slip (`dt_max = 1e-300` was accepted, and its `t + dt` stops moving once t passes
+/// 1e-284). A scene above it is rejected at load.
+pub const MAX_STEPS: f64 = 1e9;
+
 impl Default for OutputSpec {
     fn default() -> Self {
         Self {
@@ -528,6 +544,131 @@ pub(crate) fn toml_error_key(e: &toml::de::Error, prefix: &str) -> (String, Stri
     (key, msg.to_string())
 }
 
+/// The key `key` of the deserialisation error `e` of `doc` (as a `T`) with the indices of the
+/// arrays on its way: `initial.phi[1].x[0]` for `initial.phi.x`, `two_phase.probes[0][1]` for
+/// `two_phase.probes`. A value deserialised from a TOML value loses them; the text of `doc`,
+/// read as a `T`, gives the same error with the span of the offending value, and the deepest
+/// value of the parsed text whose span holds it is the one. `key` stands where that does not
+/// give the same error or lies off `key`'s path.
+fn indexed_key<T: serde::de::DeserializeOwned>(
+    doc: &toml::Table,
+    e: &toml::de::Error,
+    key: &str,
+) -> String {
+    use toml::de::{DeTable, DeValue};
+    type Node<'a> = toml::Spanned<DeValue<'a>>;
+    type Best = Option<(usize, String)>;
+    /// `path`, `depth` keys and indices deep, as the deepest yet if its span `s` holds `span`.
+    fn hit(
+        s: std::ops::Range<usize>,
+        span: &std::ops::Range<usize>,
+        path: &str,
+        d: usize,
+        best: &mut Best,
+    ) {
+        if s.start <= span.start && span.end <= s.end && best.as_ref().is_none_or(|b| d > b.0) {
+            *best = Some((d, path.to_string()));
+        }
+    }
+    /// The deepest node at or below `v` (at `path`, `depth` deep) whose span, or whose key's (an
+    /// unknown field's error is at the key), holds `span`.
+    fn deepest(
+        path: String,
+        depth: usize,
+        v: &Node,
+        span: &std::ops::Range<usize>,
+        best: &mut Best,
+    ) {
+        hit(v.span(), span, &path, depth, best);
+        match v.get_ref() {
+            DeValue::Table(t) => {
+                for (k, x) in t.iter() {
+                    let p = format!("{path}.{}", k.get_ref());
+                    hit(k.span(), span, &p, depth + 1, best);
+                    deepest(p, depth + 1, x, span, best);
+                }
+            }
+            DeValue::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    deepest(format!("{path}[{i}]"), depth + 1, x, span, best);
+                }
+            }
+            _ => {}
+        }
+    }
+    let found = (|| {
+        let text = toml::to_string(doc).ok()?;
+        let again = toml::from_str::<T>(&text).err()?;
+        let span = again.span().filter(|_| again.message() == e.message())?;
+        let tree = DeTable::parse(&text).ok()?;
+        let mut best = None;
+        for (k, x) in tree.get_ref().iter() {
+            hit(k.span(), &span, k.get_ref(), 1, &mut best);
+            deepest(k.get_ref().to_string(), 1, x, &span, &mut best);
+        }
+        best.map(|(_, p)| p)
+    })();
+    let Some(found) = found else {
+        return key.to_string();
+    };
+    // the found path without its indices, to lie on `key`'s
+    let mut bare = String::new();
+    let mut depth = 0;
+    for c in found.chars() {
+        match c {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            c if depth == 0 => bare.push(c),
+            _ => {}
+        }
+    }
+    if key == bare {
+        found
+    } else if let Some(rest) = key.strip_prefix(&bare).filter(|r| r.starts_with('.')) {
+        format!("{found}{rest}")
+    } else {
+        key.to_string()
+    }
+}
+
+/// The values an unsigned integer key of a scene or mesh file allows (`key` as an error names
+/// it, indices and all): what a type error of the key says it expects, and what the checks
+/// ([`Scene::check`], [`check_solver`], [`build_axis`]) refuse outside. A key of none of these
+/// is any integer its type holds.
+fn integer_range(key: &str) -> Option<&'static str> {
+    let bare: String = key
+        .split('.')
+        .map(|p| p.split('[').next().unwrap_or(p))
+        .collect::<Vec<_>>()
+        .join(".");
+    let solver = |k: &str| {
+        ["numerics.momentum_solver.", "numerics.pressure_solver."]
+            .iter()
+            .any(|s| bare.strip_prefix(s) == Some(k))
+    };
+    let axis = ["x.", "y.", "mesh.x.", "mesh.y."].iter().any(|a| {
+        bare.strip_prefix(a)
+            .is_some_and(|r| r == "cells" || r == "segments.cells")
+    });
+    Some(match bare.as_str() {
+        "mesh.refine" | "mesh.refine_x" | "mesh.refine_y" | "numerics.picard_max_iters" => {
+            "an integer >= 1"
+        }
+        "numerics.tension_passes" => "an integer in [0, 16]",
+        "numerics.picard_anderson" => "an integer in [0, 8]",
+        "numerics.rate_passes" => "0 or an integer in [2, 64]",
+        _ if axis || solver("max_iters") => "an integer >= 1",
+        _ if solver("amg.sweeps") => "an integer in [1, 16]",
+        _ if solver("amg.max_coarse") => "an integer in [1, 5000]",
+        _ => return None,
+    })
+}
+
+/// [`integer_range`] of a key that has one.
+fn int_allowed(key: &str) -> &'static str {
+    integer_range(key).unwrap_or("an integer >= 0")
+}
+
 fn input_err(file: &Path, message: impl Into<String>) -> Error {
     Error::Input {
         file: file.to_path_buf(),
@@ -535,14 +676,51 @@ fn input_err(file: &Path, message: impl Into<String>) -> Error {
     }
 }
 
-fn value_err(file: &Path, key: &str, value: impl std::fmt::Display, allowed: &str) -> Error {
+fn value_err(file: &Path, key: &str, value: impl Shown, allowed: &str) -> Error {
     Error::Value {
         file: file.to_path_buf(),
         key: key.to_string(),
-        value: value.to_string(),
+        value: value.shown(),
         allowed: allowed.to_string(),
     }
 }
+
+/// A value as an error shows it: a float as a scene would write it (`1e-300`, not 300 zeros
+/// after the point: with an exponent below 1e-3 and from 1e6 on), anything else as it prints.
+trait Shown {
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        let a = self.abs();
+        if a != 0.0 && a.is_finite() && !(1e-3..1e6).contains(&a) {
+            format!("{self:e}")
+        } else {
+            format!("{self}")
+        }
+    }
+}
+
+macro_rules! shown_as_printed {
+    ($($t:ty),*) => {
+        $(impl Shown for $t {
+            fn shown(&self) -> String {
+                self.to_string()
+            }
+        })*
+    };
+}
+shown_as_printed!(
+    u32,
+    u64,
+    usize,
+    i32,
+    &str,
+    String,
+    toml::Value,
+    &toml::Value
+);
 
 /// A validation message `"part: key = value: allowed"` as an error naming `prefix.part.key`.
 fn keyed_err(file: &Path, prefix: &str, message: &str) -> Error {
@@ -557,12 +735,186 @@ fn keyed_err(file: &Path, prefix: &str, message: &str) -> Error {
     value_err(file, prefix, "(table)", message)
 }
 
+/// Where a value of a loaded scene was given: in a scene file (the scene's own, or a base it
+/// extends) or by an override `--set KEY=VALUE` (the text of the override).
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Origin {
+    File(PathBuf),
+    Set(String),
+}
+
+impl Origin {
+    fn describe(&self) -> String {
+        match self {
+            Origin::File(p) => p.display().to_string(),
+            Origin::Set(o) => format!("--set `{o}`"),
+        }
+    }
+}
+
+/// The origin of every value of a scene as it is checked (its bases merged, the overrides
+/// applied), by dotted key. A value is anything but a table; an array is one value (a base's
+/// array and an override's are replaced whole). A key that the scene leaves to its default has
+/// none. An error found in a value names the file the value was written in, or the override
+/// that gave it ([`Origins::attribute`]), not the scene file that was loaded.
+#[derive(Clone, Debug, Default)]
+struct Origins(std::collections::BTreeMap<String, Origin>);
+
+impl Origins {
+    /// Every value of `doc` (a parsed scene file) given by `origin`.
+    fn of(doc: &toml::Table, origin: &Origin) -> Self {
+        let mut keys = Vec::new();
+        leaf_keys("", doc, &mut keys);
+        Self(keys.into_iter().map(|k| (k, origin.clone())).collect())
+    }
+
+    /// The override `o` sets `key` to `value`: it replaces every value at or under `key`.
+    fn set(&mut self, key: &str, value: &toml::Value, o: &str) {
+        let under = format!("{key}.");
+        self.0.retain(|k, _| k != key && !k.starts_with(&under));
+        let mut keys = Vec::new();
+        match value {
+            toml::Value::Table(t) => leaf_keys(key, t, &mut keys),
+            _ => keys.push(key.to_string()),
+        }
+        for k in keys {
+            self.0.insert(k, Origin::Set(o.to_string()));
+        }
+    }
+
+    /// The origins of the value at `key`, a key as an error names it (`initial.phi[0].value` lies
+    /// in the array `initial.phi`): the origin of the value holding it, else (a table's key)
+    /// those of every value under it, each once, in order; none for a default.
+    fn of_key(&self, key: &str) -> Vec<&Origin> {
+        let key = key.split('[').next().unwrap_or(key);
+        let mut prefix = key;
+        loop {
+            if let Some(o) = self.0.get(prefix) {
+                return vec![o];
+            }
+            match prefix.rsplit_once('.') {
+                Some((p, _)) => prefix = p,
+                None => break,
+            }
+        }
+        let under = format!("{key}.");
+        let mut v: Vec<&Origin> = (self.0.range(under.clone()..))
+            .take_while(|(k, _)| k.starts_with(&under))
+            .map(|(_, o)| o)
+            .collect();
+        v.sort();
+        v.dedup();
+        v
+    }
+
+    /// An error of the scene file `scene` about `key` (an [`Error::Value`] names its own key;
+    /// an [`Error::Input`] is a deserialisation error "key `a.b`: ..." and `key` is given), told
+    /// where the value was given: a value from a base names the base file, one from an override
+    /// is an error of that `--set` (on the scene file), and a table whose values come from
+    /// several places names them all. An error of another file (a mesh file, a base's own
+    /// `extends`), or about a key the scene leaves to its default, is as it was.
+    fn attribute(&self, scene: &Path, key: Option<&str>, e: Error) -> Error {
+        let origins = match &e {
+            Error::Value { file, key, .. } if file == scene => self.of_key(key),
+            Error::Input { file, .. } if file == scene => key.map_or(vec![], |k| self.of_key(k)),
+            _ => return e,
+        };
+        let own = Origin::File(scene.to_path_buf());
+        let base_note = format!(
+            " (a value of this file, a base of {} through `extends`)",
+            scene.display()
+        );
+        match (origins.as_slice(), e) {
+            ([], e) => e,
+            ([o], e) if **o == own => e,
+            (
+                [Origin::File(b)],
+                Error::Value {
+                    key,
+                    value,
+                    allowed,
+                    ..
+                },
+            ) => Error::Value {
+                file: b.clone(),
+                key,
+                value,
+                allowed: format!("{allowed}{base_note}"),
+            },
+            ([Origin::File(b)], Error::Input { message, .. }) => Error::Input {
+                file: b.clone(),
+                message: format!("{message}{base_note}"),
+            },
+            (
+                [Origin::Set(o)],
+                Error::Value {
+                    file,
+                    key,
+                    value,
+                    allowed,
+                },
+            ) => Error::Input {
+                file,
+                message: format!("--set `{o}`: key `{key}` = {value}: {allowed}"),
+            },
+            ([Origin::Set(o)], Error::Input { file, message }) => Error::Input {
+                file,
+                message: format!("--set `{o}`: {message}"),
+            },
+            (many, e) => {
+                let from: Vec<String> = many.iter().map(|o| o.describe()).collect();
+                let note = |key: &str| {
+                    format!(" (the values under `{key}` come from {})", from.join(", "))
+                };
+                match e {
+                    Error::Value {
+                        file,
+                        key,
+                        value,
+                        allowed,
+                    } => Error::Value {
+                        allowed: format!("{allowed}{}", note(&key)),
+                        file,
+                        key,
+                        value,
+                    },
+                    Error::Input { file, message } => Error::Input {
+                        message: format!("{message}{}", note(key.unwrap_or(""))),
+                        file,
+                    },
+                    other => other,
+                }
+            }
+        }
+    }
+}
+
+/// The dotted keys of every value of `table` that is not a table, below `prefix`.
+fn leaf_keys(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(t) => leaf_keys(&key, t, out),
+            _ => out.push(key),
+        }
+    }
+}
+
 /// `extends = "base.toml"` (a path relative to the scene): the scene is the base with the scene's
 /// own keys merged over it, table by table (a value or an array replaces the base's). Bases may
-/// extend further bases.
-fn resolve_extends(mut doc: toml::Table, path: &Path, depth: usize) -> Result<toml::Table> {
+/// extend further bases. Returns the merged scene and the file that gave each of its values.
+fn resolve_extends(
+    mut doc: toml::Table,
+    path: &Path,
+    depth: usize,
+) -> Result<(toml::Table, Origins)> {
     let Some(ext) = doc.remove("extends") else {
-        return Ok(doc);
+        let origins = Origins::of(&doc, &Origin::File(path.to_path_buf()));
+        return Ok((doc, origins));
     };
     let toml::Value::String(rel) = ext else {
         return Err(value_err(
@@ -595,7 +947,7 @@ fn resolve_extends(mut doc: toml::Table, path: &Path, depth: usize) -> Result<to
             format!("malformed TOML: {}", e.to_string().trim()),
         )
     })?;
-    let mut base = resolve_extends(base, &base_path, depth + 1)?;
+    let (mut base, base_origins) = resolve_extends(base, &base_path, depth + 1)?;
     fn merge(into: &mut toml::Table, from: toml::Table) {
         for (k, v) in from {
             match (into.get_mut(&k), v) {
@@ -622,8 +974,21 @@ fn resolve_extends(mut doc: toml::Table, path: &Path, depth: usize) -> Result<to
             m.insert("file".into(), toml::Value::String(from_scene));
         }
     }
+    // a value of the merged scene is the scene's own where the scene has it, else the base's
+    let own = Origins::of(&doc, &Origin::File(path.to_path_buf()));
     merge(&mut base, doc);
-    Ok(base)
+    let mut keys = Vec::new();
+    leaf_keys("", &base, &mut keys);
+    let origins = keys
+        .into_iter()
+        .map(|k| {
+            let o = (own.0.get(&k).or_else(|| base_origins.0.get(&k)))
+                .cloned()
+                .unwrap_or_else(|| Origin::File(base_path.clone()));
+            (k, o)
+        })
+        .collect();
+    Ok((base, Origins(origins)))
 }
 
 /// `target` relative to `dir` when both are relative paths sharing a prefix (else `target`).
@@ -649,7 +1014,6 @@ pub const MAX_CELLS: u64 = 50_000_000;
 /// `factor_limit_mb` of a two-phase scene's pressure system ([`fill_solver_defaults`]).
 pub const TWO_FIELD_FACTOR_LIMIT_MB: f64 = crate::linsolve::DEFAULT_FACTOR_LIMIT_MB;
 
-/// Apply `key=value` overrides to a parsed TOML document.
 /// The keys a scene's `[numerics.pressure_solver]` table leaves out take the pressure solver's
 /// defaults (`rel_tol` 1e-10, `factor_limit_mb` 16), not those of a solver table in general (the
 /// momentum's): serde's field defaults are the type's, so a table with `precond` alone (or a
@@ -740,7 +1104,30 @@ fn migrate_nested_dissection(doc: &mut toml::Table) -> std::result::Result<(), S
     Ok(())
 }
 
+/// Whether `raw` is a decimal integer as TOML writes one (a sign, digits and `_`, no leading
+/// zero) that is beyond its 64 bits.
+fn is_integer_beyond_toml(raw: &str) -> bool {
+    let t = raw.replace('_', "");
+    let digits = t.strip_prefix(['+', '-']).unwrap_or(&t);
+    !digits.is_empty()
+        && !digits.starts_with('0')
+        && digits.bytes().all(|b| b.is_ascii_digit())
+        && t.parse::<i64>().is_err()
+}
+
+/// Apply `key=value` overrides to a parsed TOML document (of the scene file `file`). `extends`
+/// is refused: it belongs in the file (the bases are merged before the overrides).
 pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path) -> Result<()> {
+    apply_overrides_with(doc, overrides, file, &mut Origins::default())
+}
+
+/// [`apply_overrides`], recording in `origins` the values each override gives.
+fn apply_overrides_with(
+    doc: &mut toml::Table,
+    overrides: &[String],
+    file: &Path,
+    origins: &mut Origins,
+) -> Result<()> {
     for o in overrides {
         let Some((key, raw)) = o.split_once('=') else {
             return Err(input_err(file, format!("--set `{o}`: expected key=value")));
@@ -749,11 +1136,28 @@ pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path)
         let raw = raw.trim();
         let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
             Ok(t) => t["v"].clone(),
+            // (an integer beyond 64 bits is no TOML value: not to be read as a string)
+            Err(_) if is_integer_beyond_toml(raw) => {
+                return Err(input_err(
+                    file,
+                    format!(
+                        "--set `{o}`: {raw} is beyond TOML's integers, [-9223372036854775808, 9223372036854775807]"
+                    ),
+                ));
+            }
             Err(_) => toml::Value::String(raw.to_string()),
         };
         let parts: Vec<&str> = key.split('.').collect();
         if parts.iter().any(|p| p.is_empty()) {
             return Err(input_err(file, format!("--set `{o}`: malformed key")));
+        }
+        if parts[0] == "extends" {
+            return Err(input_err(
+                file,
+                format!(
+                    "--set `{o}`: `extends` is a key of the scene file, not an override: the bases are merged before the overrides, which edit the merged scene; give `extends` in the file, or --set the keys of the base themselves"
+                ),
+            ));
         }
         let mut table = &mut *doc;
         for p in &parts[..parts.len() - 1] {
@@ -770,6 +1174,7 @@ pub fn apply_overrides(doc: &mut toml::Table, overrides: &[String], file: &Path)
                 }
             };
         }
+        origins.set(key, &value, o);
         table.insert(parts[parts.len() - 1].to_string(), value);
     }
     Ok(())
@@ -780,37 +1185,10 @@ impl Scene {
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| input_err(path, format!("cannot read scene: {e}")))?;
-        let mut doc: toml::Table = toml::from_str(&text)
+        let doc: toml::Table = toml::from_str(&text)
             .map_err(|e| input_err(path, format!("malformed TOML: {}", e.to_string().trim())))?;
-        doc = resolve_extends(doc, path, 0)?;
-        /// A serde error as "key `a.b.c`: message": the full path of the key (serde names an
-        /// unknown or missing field apart from the table holding it) and, for a type error, what
-        /// the Rust type name means.
-        fn serde_err(file: &Path, e: &toml::de::Error) -> Error {
-            let text = e.to_string();
-            if text.contains("TOML parse error") {
-                return input_err(file, format!("malformed TOML: {}", text.trim()));
-            }
-            let (key, msg) = toml_error_key(e, "");
-            let mut msg = msg;
-            for (t, meaning) in [
-                ("expected u64", "an integer >= 0"),
-                ("expected u32", "an integer >= 0"),
-                ("expected usize", "an integer >= 0"),
-                ("expected f64", "a number"),
-            ] {
-                if msg.ends_with(t) {
-                    msg.push_str(&format!(" ({meaning})"));
-                }
-            }
-            if msg.contains("expected struct ") {
-                msg.push_str(" (a table)");
-            } else if msg.ends_with("expected a sequence") {
-                msg.push_str(" (an array)");
-            }
-            keyed_serde_error(file, &key, msg)
-        }
-        apply_overrides(&mut doc, overrides, path).map_err(|e| match e {
+        let (mut doc, mut origins) = resolve_extends(doc, path, 0)?;
+        apply_overrides_with(&mut doc, overrides, path, &mut origins).map_err(|e| match e {
             Error::Input { file, message } => Error::Input {
                 file,
                 message: format!(
@@ -819,10 +1197,60 @@ impl Scene {
             },
             other => other,
         })?;
-        migrate_nested_dissection(&mut doc).map_err(|m| input_err(path, m))?;
+        Self::from_doc(path, doc, &origins).map_err(|e| origins.attribute(path, None, e))
+    }
+
+    /// The scene of the resolved document `doc` of the scene file `path` (its bases merged, the
+    /// overrides applied), checked; a deserialisation error names where its value was given.
+    fn from_doc(path: &Path, mut doc: toml::Table, origins: &Origins) -> Result<Self> {
+        /// A serde error as "key `a.b.c`: message": the full path of the key (serde names an
+        /// unknown or missing field apart from the table holding it) and, for a type error, what
+        /// the Rust type name means; named where its value was given ([`Origins::attribute`]).
+        fn serde_err<T: serde::de::DeserializeOwned>(
+            file: &Path,
+            doc: &toml::Table,
+            e: &toml::de::Error,
+            origins: &Origins,
+        ) -> Error {
+            let text = e.to_string();
+            if text.contains("TOML parse error") {
+                return input_err(file, format!("malformed TOML: {}", text.trim()));
+            }
+            let (key, msg) = toml_error_key(e, "");
+            let key = indexed_key::<T>(doc, e, &key);
+            let mut msg = msg;
+            // (a TOML integer is an i64: every one >= 0 fits a u64 or a usize)
+            for (t, meaning) in [
+                ("expected u64", "an integer >= 0"),
+                ("expected u32", "an integer in [0, 4294967295]"),
+                ("expected usize", "an integer >= 0"),
+                ("expected f64", "a number"),
+            ] {
+                if msg.ends_with(t) {
+                    let meaning = match integer_range(&key).filter(|_| t != "expected f64") {
+                        // (a u32 key's range stops where its type does)
+                        Some(r) if t == "expected u32" && !r.contains('[') => {
+                            format!("{r}, at most 4294967295")
+                        }
+                        Some(r) => r.to_string(),
+                        None => meaning.to_string(),
+                    };
+                    msg.push_str(&format!(" ({meaning})"));
+                }
+            }
+            if msg.contains("expected struct ") {
+                msg.push_str(" (a table)");
+            } else if msg.ends_with("expected a sequence") {
+                msg.push_str(" (an array)");
+            }
+            origins.attribute(file, Some(&key), keyed_serde_error(file, &key, msg))
+        }
+        migrate_nested_dissection(&mut doc).map_err(|m| {
+            origins.attribute(path, Some("numerics.nested_dissection"), input_err(path, m))
+        })?;
         fill_solver_defaults(&mut doc);
-        let spec: SceneFile =
-            SceneFile::deserialize(toml::Value::Table(doc)).map_err(|e| serde_err(path, &e))?;
+        let spec: SceneFile = SceneFile::deserialize(toml::Value::Table(doc.clone()))
+            .map_err(|e| serde_err::<SceneFile>(path, &doc, &e, origins))?;
         let mesh = match (&spec.mesh.file, &spec.mesh.x, &spec.mesh.y) {
             (Some(f), None, None) => {
                 let mp = path.parent().unwrap_or_else(|| Path::new(".")).join(f);
@@ -841,15 +1269,15 @@ impl Scene {
                         format!("malformed mesh file: {}", e.to_string().trim()),
                     )
                 })?;
-                let m = MeshFile::deserialize(toml::Value::Table(mdoc)).map_err(
-                    |e| match serde_err(&mp, &e) {
+                let m = MeshFile::deserialize(toml::Value::Table(mdoc.clone())).map_err(|e| {
+                    match serde_err::<MeshFile>(&mp, &mdoc, &e, &Origins::default()) {
                         Error::Input { file, message } => Error::Input {
                             file,
                             message: format!("malformed mesh file: {message}"),
                         },
                         other => other,
-                    },
-                )?;
+                    }
+                })?;
                 // check the mesh in its own file's name
                 build_axis(&m.x, 1, false, &mp, "x")?;
                 build_axis(&m.y, 1, false, &mp, "y")?;
@@ -899,7 +1327,12 @@ impl Scene {
             ("mesh.refine_y", s.mesh.refine_y),
         ] {
             if r == Some(0) {
-                return Err(value_err(f, key, 0, "must be an integer >= 1"));
+                return Err(value_err(
+                    f,
+                    key,
+                    0,
+                    &format!("must be {}", int_allowed(key)),
+                ));
             }
         }
         pos("fluid.rho", s.fluid.rho, "kg/m3")?;
@@ -916,7 +1349,7 @@ impl Scene {
             s.fluid
                 .regularisation
                 .validate()
-                .map_err(|m| value_err(f, "fluid.regularisation", "(table)", &m))?;
+                .map_err(|m| keyed_err(f, "fluid.regularisation", &m))?;
         }
         if !(s.gravity.g >= 0.0) || !s.gravity.g.is_finite() {
             return Err(value_err(
@@ -952,7 +1385,7 @@ impl Scene {
                     i_0: *i_0,
                 }
                 .validate()
-                .map_err(|m| value_err(f, "grains.rheology", "mu_i", &m))?,
+                .map_err(|m| keyed_err(f, "grains.rheology", &m))?,
                 None if s.two_phase.is_none() => {
                     return Err(value_err(
                         f,
@@ -965,7 +1398,7 @@ impl Scene {
             }
             g.regularisation
                 .validate()
-                .map_err(|m| value_err(f, "grains.regularisation", "(table)", &m))?;
+                .map_err(|m| keyed_err(f, "grains.regularisation", &m))?;
         }
         let phi_max = s.grains.as_ref().map_or(0.0, |g| g.phi_max);
         for (k, r) in s.initial.phi.iter().enumerate() {
@@ -1005,16 +1438,51 @@ impl Scene {
         if let Some(d) = t.dt_init {
             pos("time.dt_init", d, "s")?;
         }
+        let n = &s.numerics;
+        pos("numerics.dt_min", n.dt_min, "s")?;
+        if t.dt_max < n.dt_min {
+            return Err(value_err(
+                f,
+                "time.dt_max",
+                t.dt_max,
+                &format!(
+                    "must be >= numerics.dt_min = {} (s; every step would be below the step at which a failing step stops the run)",
+                    n.dt_min.shown()
+                ),
+            ));
+        }
+        // the steps to t_end at the largest step (with dt_growth = 1 the step never grows past
+        // dt_init), unless max_steps stops the run before
+        let (cap_key, dt_cap) = match t.dt_init {
+            Some(d) if n.dt_growth == 1.0 && d < t.dt_max => ("time.dt_init", d),
+            _ => ("time.dt_max", t.dt_max),
+        };
+        let steps = t.t_end / dt_cap;
+        if steps > MAX_STEPS && t.max_steps.is_none_or(|m| m as f64 > MAX_STEPS) {
+            let why = if cap_key == "time.dt_init" {
+                "t_end / dt_init: with numerics.dt_growth = 1 the step does not grow"
+            } else {
+                "t_end / dt_max"
+            };
+            return Err(value_err(
+                f,
+                cap_key,
+                dt_cap,
+                &format!(
+                    "gives at least {steps:.3e} steps up to time.t_end = {} ({why}); at most {MAX_STEPS:e} are allowed (10^9 steps of the smallest grid take days, of a grid of 10^4 cells a year): give a larger value, or time.max_steps <= {MAX_STEPS:e} to stop the run sooner",
+                    t.t_end.shown()
+                ),
+            ));
+        }
         if let Some(tol) = t.steady_tol {
             pos("time.steady_tol", tol, "1/s")?;
         }
-        let n = &s.numerics;
-        if !(n.cfl > 0.0 && n.cfl <= 1.0) {
+        if !(n.cfl >= MIN_CFL && n.cfl <= 1.0) {
             return Err(value_err(
                 f,
                 "numerics.cfl",
                 n.cfl,
-                "must be in (0, 1] (the FCT transport is bounded for a sum of outgoing Courant numbers <= 1)",
+                "must be in [1e-6, 1] (the FCT transport is bounded for a sum of outgoing Courant numbers <= 1; below 1e-6 a step moves the flow by less than a millionth of a cell)",
             ));
         }
         if !(n.cfl_reject >= n.cfl && n.cfl_reject <= 2.0) {
@@ -1042,7 +1510,13 @@ impl Scene {
             ));
         }
         if n.picard_max_iters == 0 {
-            return Err(value_err(f, "numerics.picard_max_iters", 0, "must be >= 1"));
+            let key = "numerics.picard_max_iters";
+            return Err(value_err(
+                f,
+                key,
+                0,
+                &format!("must be {}", int_allowed(key)),
+            ));
         }
         pos("numerics.picard_tol", n.picard_tol, "-")?;
         if n.tension_passes > 16 {
@@ -1050,7 +1524,7 @@ impl Scene {
                 f,
                 "numerics.tension_passes",
                 n.tension_passes,
-                "must be an integer in [0, 16]",
+                &format!("must be {}", int_allowed("numerics.tension_passes")),
             ));
         }
         if n.picard_anderson > 8 {
@@ -1058,7 +1532,10 @@ impl Scene {
                 f,
                 "numerics.picard_anderson",
                 n.picard_anderson,
-                "must be an integer in [0, 8] (0: plain Picard passes)",
+                &format!(
+                    "must be {} (0: plain Picard passes)",
+                    int_allowed("numerics.picard_anderson")
+                ),
             ));
         }
         if n.rate_passes == 1 || n.rate_passes > 64 {
@@ -1087,7 +1564,6 @@ impl Scene {
                 "must be in [0, 0.1] (0: every pass solves the momentum to its rel_tol)",
             ));
         }
-        pos("numerics.dt_min", n.dt_min, "s")?;
         for (key, p) in [
             ("numerics.momentum_solver", &n.momentum_solver),
             ("numerics.pressure_solver", &n.pressure_solver),
@@ -1732,7 +2208,13 @@ fn check_solver(f: &Path, key: &str, p: &SolverParams) -> Result<()> {
         ));
     }
     if p.max_iters == 0 {
-        return Err(value_err(f, &format!("{key}.max_iters"), 0, "must be >= 1"));
+        let key = format!("{key}.max_iters");
+        return Err(value_err(
+            f,
+            &key,
+            0,
+            &format!("must be {}", int_allowed(&key)),
+        ));
     }
     if !(p.factor_limit_mb >= 0.0 && p.factor_limit_mb.is_finite()) {
         return Err(value_err(
@@ -1917,6 +2399,32 @@ mod tests {
         assert_eq!(doc["c"]["d"].as_str(), Some("x"));
         assert_eq!(doc["e"].as_str(), Some("word"));
         assert!(apply_overrides(&mut doc, &["a.b.c=1".into()], Path::new("s.toml")).is_err());
+    }
+
+    /// The origin of a value: the scene's own over its base's, an override over both, an array
+    /// as one value, a table's key with every origin under it, a default with none.
+    #[test]
+    fn origins_of_merged_and_overridden_values() {
+        let (scene, base) = (Path::new("s.toml"), Path::new("b.toml"));
+        let doc: toml::Table = toml::from_str("[a]\nx = 1\ny = [1, 2]\n[b]\nz = 1\n").unwrap();
+        let mut o = Origins::of(&doc, &Origin::File(base.into()));
+        let own: toml::Table = toml::from_str("[a]\nx = 2\n").unwrap();
+        for (k, v) in Origins::of(&own, &Origin::File(scene.into())).0 {
+            o.0.insert(k, v);
+        }
+        let file = |p: &Path| Origin::File(p.into());
+        assert_eq!(o.of_key("a.x"), [&file(scene)]);
+        assert_eq!(o.of_key("a.y[1]"), [&file(base)]);
+        assert_eq!(o.of_key("a"), [&file(base), &file(scene)]);
+        assert!(o.of_key("c.w").is_empty());
+        o.set(
+            "a",
+            &toml::Value::Table(toml::from_str("w = 3").unwrap()),
+            "a={w=3}",
+        );
+        assert_eq!(o.of_key("a"), [&Origin::Set("a={w=3}".into())]);
+        assert!(!o.0.contains_key("a.x"));
+        assert_eq!(o.of_key("b.z"), [&file(base)]);
     }
 
     /// The replaced `numerics.nested_dissection` of an older resolved scene is read as both

@@ -262,13 +262,117 @@ fn wrong_type() {
         &["mesh.refine=1.5"],
         &[
             "key `mesh.refine`",
-            "invalid type: floating point `1.5`, expected u32 (an integer >= 0)",
+            "invalid type: floating point `1.5`, expected u32 (an integer >= 1, at most 4294967295)",
         ],
     );
     scene_case(
         &base_scene(),
         &["boundary=3"],
         &["key `boundary`", "expected struct BoundarySpec (a table)"],
+    );
+}
+
+/// An error inside an array names the element (`initial.phi[1].value`): the key without its
+/// indices (`initial.phi.value`) named none.
+#[test]
+fn wrong_type_inside_an_array_names_the_element() {
+    scene_case(
+        &scene_with(
+            "value = 1.0\n",
+            "value = 1.0\n\n[[initial.phi]]\nvalue = \"x\"\n",
+        ),
+        &[],
+        &[
+            "key `initial.phi[1].value`",
+            "invalid type: string \"x\", expected f64 (a number)",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["initial.phi=[{value=1.0},{x=[0.0,\"a\"],value=0.5}]"],
+        &["key `initial.phi[1].x[1]`", "invalid type: string \"a\""],
+    );
+    scene_case(
+        &base_scene(),
+        &["initial.phi=[{value=1.0},{value=0.5,colour=1}]"],
+        &["key `initial.phi[1].colour`", "unknown field `colour`"],
+    );
+    scene_case(
+        &base_scene(),
+        &["initial.phi=[{value=1.0},{x=[0.0,1.0]}]"],
+        &[
+            "key `initial.phi[1].value`",
+            "missing field `value` (required)",
+        ],
+    );
+    mesh_case(
+        "[x]\nstart = 0.0\nsegments = [{ length = 1.0, cells = 4 }, { length = 1.5, cells = \"6\" }]\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
+        &["key `x.segments[1].cells`", "invalid type: string \"6\""],
+    );
+}
+
+/// A type error of an unsigned integer key says the key's own range (not `>= 0` for a key that
+/// must be >= 1, nor a u32's `>= 0` for a value above its 32 bits), as its range check does.
+#[test]
+fn wrong_type_of_an_integer_key_says_its_range() {
+    for (set, key, range) in [
+        (
+            "mesh.refine=5000000000",
+            "mesh.refine",
+            "expected u32 (an integer >= 1, at most 4294967295)",
+        ),
+        (
+            "numerics.picard_max_iters=1.5",
+            "numerics.picard_max_iters",
+            "expected usize (an integer >= 1)",
+        ),
+        (
+            "numerics.tension_passes=-1",
+            "numerics.tension_passes",
+            "expected usize (an integer in [0, 16])",
+        ),
+        (
+            "numerics.rate_passes=-1",
+            "numerics.rate_passes",
+            "expected usize (0 or an integer in [2, 64])",
+        ),
+        (
+            "numerics.momentum_solver.max_iters=-3",
+            "numerics.momentum_solver.max_iters",
+            "expected usize (an integer >= 1)",
+        ),
+        (
+            "numerics.pressure_solver.amg.max_coarse=-1",
+            "numerics.pressure_solver.amg.max_coarse",
+            "expected usize (an integer in [1, 5000])",
+        ),
+        (
+            "time.max_steps=-1",
+            "time.max_steps",
+            "expected u64 (an integer >= 0)",
+        ),
+    ] {
+        scene_case(&base_scene(), &[set], &[&format!("key `{key}`"), range]);
+    }
+    // the range check says the same
+    scene_case(
+        &base_scene(),
+        &["numerics.picard_max_iters=0"],
+        &["key `numerics.picard_max_iters` = 0: must be an integer >= 1"],
+    );
+    scene_case(
+        &base_scene(),
+        &["numerics.momentum_solver.max_iters=0"],
+        &["key `numerics.momentum_solver.max_iters` = 0: must be an integer >= 1"],
+    );
+    // an integer beyond TOML's 64 bits is not read as a string
+    scene_case(
+        &base_scene(),
+        &["numerics.picard_max_iters=99999999999999999999"],
+        &[
+            "--set `numerics.picard_max_iters=99999999999999999999`",
+            "beyond TOML's integers, [-9223372036854775808, 9223372036854775807]",
+        ],
     );
 }
 
@@ -381,7 +485,74 @@ fn impossible_cfl() {
         scene_case(
             &base_scene(),
             &[&set],
-            &[&format!("key `numerics.cfl` = {v}"), "must be in (0, 1]"],
+            &[&format!("key `numerics.cfl` = {v}"), "must be in [1e-6, 1]"],
+        );
+    }
+}
+
+/// A step count no run reaches: a Courant number below 1e-6, a `dt_max` (or, with
+/// `dt_growth = 1`, a `dt_init`) that needs more than 10^9 steps to t_end (0.02 s here), a
+/// `dt_max` below `dt_min`. Each of these was accepted, and the run never ended.
+#[test]
+fn steps_too_small_to_end() {
+    scene_case(
+        &base_scene(),
+        &["numerics.cfl=1e-300"],
+        &[
+            "key `numerics.cfl` = 1e-300",
+            "must be in [1e-6, 1]",
+            "less than a millionth of a cell",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["time.dt_max=1e-300"],
+        &[
+            "key `time.dt_max` = 1e-300",
+            "must be >= numerics.dt_min = 1e-12 (s",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["time.dt_max=1e-300", "numerics.dt_min=1e-310"],
+        &[
+            "key `time.dt_max` = 1e-300",
+            "gives at least 2.000e298 steps up to time.t_end = 0.02 (t_end / dt_max)",
+            "at most 1e9 are allowed",
+        ],
+    );
+    scene_case(
+        &base_scene(),
+        &["time.dt_max=1e-12"],
+        &["key `time.dt_max` = 1e-12", "gives at least 2.000e10 steps"],
+    );
+    scene_case(
+        &base_scene(),
+        &["time.dt_init=1e-12", "numerics.dt_growth=1"],
+        &[
+            "key `time.dt_init` = 1e-12",
+            "(t_end / dt_init: with numerics.dt_growth = 1 the step does not grow)",
+        ],
+    );
+    // at the bounds, with max_steps to stop sooner, and a small first step that grows: accepted
+    let c = Case::new(&base_scene(), &base_mesh());
+    for set in [
+        &["numerics.cfl=1e-6"][..],
+        &["time.dt_max=2.5e-11"],
+        &["time.dt_max=1e-12", "time.max_steps=1000"],
+        &["time.dt_init=1e-12"],
+    ] {
+        let mut cmd = Command::new(BIN);
+        cmd.arg("check").arg(c.scene());
+        for s in set {
+            cmd.args(["--set", s]);
+        }
+        let o = cmd.output().unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{set:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
         );
     }
 }
@@ -469,7 +640,7 @@ fn zero_or_negative_resolution() {
         &["mesh.refine=-2"],
         &[
             "key `mesh.refine`",
-            "invalid value: integer `-2`, expected u32 (an integer >= 0)",
+            "invalid value: integer `-2`, expected u32 (an integer >= 1, at most 4294967295)",
         ],
     );
     // axes inline in the scene: the key is under `mesh`
@@ -661,7 +832,7 @@ fn mesh_with_no_or_negative_cells() {
         "[x]\nrange = [0.0, 2.5]\ncells = -4\n[y]\nrange = [0.0, 0.75]\ncells = 6\n",
         &[
             "key `x.cells`",
-            "invalid value: integer `-4`, expected u64 (an integer >= 0)",
+            "invalid value: integer `-4`, expected u64 (an integer >= 1)",
         ],
     );
     mesh_case(
@@ -809,6 +980,133 @@ fn set_with_a_malformed_key() {
         &["fluid.rho.value=1"],
         &["--set `fluid.rho.value=1`", "`rho` is not a table", allowed],
     );
+}
+
+// ---- where a value came from: a base scene, an override ------------------------------------
+
+/// A scene `extends = "base.toml"` over the base scene with `base_extra` appended, and `child`
+/// after the `extends` line: the case's directory holds scene.toml (the child), base.toml and
+/// mesh.toml.
+fn extends_case(base_extra: &str, child: &str) -> (Case, PathBuf) {
+    let c = Case::new(&format!("extends = \"base.toml\"\n{child}"), &base_mesh());
+    let base = c.dir.path().join("base.toml");
+    std::fs::write(&base, format!("{}{base_extra}", base_scene())).unwrap();
+    (c, base)
+}
+
+/// A bad value that a base scene gives is an error of the base file (not of the scene that
+/// extends it, which does not hold the value), saying that it is a base of the scene; one that
+/// the scene gives over a good base value is the scene's.
+#[test]
+fn a_bad_value_from_a_base_names_the_base() {
+    let (c, base) = extends_case("\n[numerics]\ncfl = 2.0\n", "[scene]\nname = \"child\"\n");
+    let r = c.run(&[]);
+    let scene = c.scene().display().to_string();
+    expect(
+        &r,
+        &base,
+        &[
+            "key `numerics.cfl` = 2: must be in [1e-6, 1]",
+            &format!("a base of {scene} through `extends`"),
+        ],
+    );
+    assert!(
+        r.stderr
+            .starts_with(&format!("error: {}: ", base.display())),
+        "{}",
+        r.stderr
+    );
+    // a type error in the base, through the deserialisation
+    let (c, base) = extends_case("", "");
+    std::fs::write(&base, base_scene().replace("rho = 1e-3", "rho = \"heavy\"")).unwrap();
+    let r = c.run(&[]);
+    expect(
+        &r,
+        &base,
+        &[
+            "key `fluid.rho`",
+            "invalid type: string \"heavy\"",
+            "a base of",
+        ],
+    );
+    // the scene's own value over the base's
+    let (c, _) = extends_case("", "[numerics]\ncfl = 3.0\n");
+    let r = c.run(&[]);
+    expect(
+        &r,
+        &c.scene(),
+        &["key `numerics.cfl` = 3: must be in [1e-6, 1]"],
+    );
+    assert!(!r.stderr.contains("base.toml"), "{}", r.stderr);
+    // a table whose values come from both files names both
+    let (c, base) = extends_case("", "[mesh]\nx = { range = [0.0, 2.5], cells = 20 }\n");
+    let r = c.run(&[]);
+    expect(
+        &r,
+        &c.scene(),
+        &[
+            "key `mesh` = (table): either `file` (a mesh file) or both `x` and `y`",
+            &format!(
+                "the values under `mesh` come from {}, {}",
+                base.display(),
+                c.scene().display()
+            ),
+        ],
+    );
+}
+
+/// A bad value that an override gives is an error of that `--set` (over a base's value too),
+/// the deserialisation's errors as the checks'.
+#[test]
+fn a_bad_value_from_an_override_names_the_override() {
+    scene_case(
+        &base_scene(),
+        &["numerics.cfl=3"],
+        &["--set `numerics.cfl=3`: key `numerics.cfl` = 3: must be in [1e-6, 1]"],
+    );
+    scene_case(
+        &base_scene(),
+        &["fluid.rho=heavy"],
+        &["--set `fluid.rho=heavy`: key `fluid.rho`: invalid type: string \"heavy\""],
+    );
+    // the last override of a key is the one named, and the base's value it replaces is not
+    let (c, base) = extends_case("\n[numerics]\ncfl = 2.0\n", "");
+    let r = c.run(&["--set", "numerics.cfl=0.5", "--set", "numerics.cfl=-1"]);
+    expect(
+        &r,
+        &c.scene(),
+        &["--set `numerics.cfl=-1`: key `numerics.cfl` = -1: must be in [1e-6, 1]"],
+    );
+    assert!(
+        !r.stderr.contains(&base.display().to_string()),
+        "{}",
+        r.stderr
+    );
+    // an override of a whole table: its values are the override's
+    scene_case(
+        &base_scene(),
+        &["grains.regularisation={ eta_max = -1.0 }"],
+        &[
+            "--set `grains.regularisation={ eta_max = -1.0 }`: key `grains.regularisation.eta_max` = -1",
+        ],
+    );
+}
+
+/// `extends` belongs in the scene file: an override of it (which was an unknown field) is
+/// refused, saying why and what to do instead.
+#[test]
+fn set_of_extends_is_refused() {
+    for set in ["extends=base.toml", "extends.x=1"] {
+        scene_case(
+            &base_scene(),
+            &[set],
+            &[
+                &format!("--set `{set}`"),
+                "`extends` is a key of the scene file, not an override",
+                "give `extends` in the file",
+            ],
+        );
+    }
 }
 
 // ---- output -------------------------------------------------------------------------------
