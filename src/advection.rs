@@ -58,8 +58,9 @@
 //! (`c_strip = c` in a full, empty or uniform neighbourhood). The faces are fluxed at once from
 //! the step's reconstruction (unsplit, without the corner transport), and FCT limits the
 //! antidiffusive part `F^H - F^L` to the local bounds as for the other fluxes, so the transport
-//! stays conservative to round-off and bounded; within the bounds a thin layer keeps the
-//! thickness its cells' fractions say instead of being squeezed into whole cells.
+//! stays conservative to round-off and bounded; the surface is carried at its sub-cell position
+//! (Zalesak's slotted disk turned once at 100^2: an L1 error a third of the compressive flux's;
+//! validation/dry_collapse/README.md finding 9 for the collapses).
 //!
 //! ## Momentum
 //!
