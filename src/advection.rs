@@ -363,17 +363,11 @@ fn limit_packing(
 /// (Scardovelli & Zaleski 2000: reflected to a normal in the first quadrant, normalised to
 /// `m1 + m2 = 1`).
 fn square_fraction(c1: f64, c2: f64, beta: f64) -> f64 {
-    let a = beta - c1.min(0.0) - c2.min(0.0);
-    let (m1, m2) = (c1.abs(), c2.abs());
-    let sum = m1 + m2;
+    let (sum, p, q) = square_normal(c1, c2);
     if sum == 0.0 {
         return if beta >= 0.0 { 1.0 } else { 0.0 };
     }
-    let a = a / sum;
-    let (p, q) = {
-        let (x, y) = (m1 / sum, m2 / sum);
-        (x.min(y), x.max(y))
-    };
+    let a = (beta - c1.min(0.0) - c2.min(0.0)) / sum;
     if a <= 0.0 {
         0.0
     } else if a >= 1.0 {
@@ -389,15 +383,21 @@ fn square_fraction(c1: f64, c2: f64, beta: f64) -> f64 {
     }
 }
 
+/// The normal `(c1, c2)` reflected into the first quadrant and normalised: `|c1| + |c2|` and
+/// the smaller and larger of `|c1|`, `|c2|` over it (`p + q = 1`; both 0 for a zero normal).
+fn square_normal(c1: f64, c2: f64) -> (f64, f64, f64) {
+    let (m1, m2) = (c1.abs(), c2.abs());
+    let sum = m1 + m2;
+    if sum == 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    (sum, m1.min(m2) / sum, m1.max(m2) / sum)
+}
+
 /// The line constant `beta` of [`square_fraction`]: the line of normal `(c1, c2)` below which
 /// the unit square holds the fraction `v` in (0, 1).
 fn square_line(c1: f64, c2: f64, v: f64) -> f64 {
-    let (m1, m2) = (c1.abs(), c2.abs());
-    let sum = m1 + m2;
-    let (p, q) = {
-        let (x, y) = (m1 / sum, m2 / sum);
-        (x.min(y), x.max(y))
-    };
+    let (sum, p, q) = square_normal(c1, c2);
     let v1 = 0.5 * p / q;
     let a = if p < 1e-12 {
         v
