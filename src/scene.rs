@@ -462,6 +462,45 @@ pub const MIN_CFL: f64 = 1e-6;
 /// 1e-284). A scene above it is rejected at load.
 pub const MAX_STEPS: f64 = 1e9;
 
+/// The run's first step where the scene gives no `time.dt_init`, dry: a twentieth of the Courant
+/// step of the smallest cell at the model's velocity scale (the fastest wall or `sqrt(g L)`),
+/// `0.05 cfl h_min / U`.
+pub fn dry_default_dt_init(cfl: f64, model: &Model) -> f64 {
+    0.05 * cfl * model.grid.min_spacing() / model.velocity_scale()
+}
+
+/// The run's first step where the scene gives no `time.dt_init`, two-phase: a thousandth of the
+/// grains' relaxation time `rho_s d^2 / (18 eta_f)` (at least 1e-9 s).
+pub fn two_phase_default_dt_init(phys: &crate::twophase::TwoPhase) -> f64 {
+    1e-3 * phys.relaxation_time().max(1e-6)
+}
+
+/// The error of a step `dt` that needs more than [`MAX_STEPS`] steps to `time.t_end`, unless
+/// `time.max_steps` stops the run sooner: named by `key` (its `value`); `why` says how the count
+/// is made, `remedy` what to give instead.
+fn steps_to_end(
+    file: &Path,
+    t: &TimeSpec,
+    (key, value): (&str, f64),
+    dt: f64,
+    why: &str,
+    remedy: &str,
+) -> Result<()> {
+    let steps = t.t_end / dt;
+    if steps > MAX_STEPS && t.max_steps.is_none_or(|m| m as f64 > MAX_STEPS) {
+        return Err(value_err(
+            file,
+            key,
+            value,
+            &format!(
+                "gives at least {steps:.3e} steps up to time.t_end = {} ({why}); at most {MAX_STEPS:e} are allowed (10^9 steps of the smallest grid take days, of a grid of 10^4 cells a year): {remedy}, or time.max_steps <= {MAX_STEPS:e} to stop the run sooner",
+                t.t_end.shown()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 impl Default for OutputSpec {
     fn default() -> Self {
         Self {
@@ -1453,26 +1492,23 @@ impl Scene {
         }
         // the steps to t_end at the largest step (with dt_growth = 1 the step never grows past
         // dt_init), unless max_steps stops the run before
-        let (cap_key, dt_cap) = match t.dt_init {
-            Some(d) if n.dt_growth == 1.0 && d < t.dt_max => ("time.dt_init", d),
-            _ => ("time.dt_max", t.dt_max),
-        };
-        let steps = t.t_end / dt_cap;
-        if steps > MAX_STEPS && t.max_steps.is_none_or(|m| m as f64 > MAX_STEPS) {
-            let why = if cap_key == "time.dt_init" {
-                "t_end / dt_init: with numerics.dt_growth = 1 the step does not grow"
-            } else {
-                "t_end / dt_max"
-            };
-            return Err(value_err(
+        match t.dt_init {
+            Some(d) if n.dt_growth == 1.0 && d < t.dt_max => steps_to_end(
                 f,
-                cap_key,
-                dt_cap,
-                &format!(
-                    "gives at least {steps:.3e} steps up to time.t_end = {} ({why}); at most {MAX_STEPS:e} are allowed (10^9 steps of the smallest grid take days, of a grid of 10^4 cells a year): give a larger value, or time.max_steps <= {MAX_STEPS:e} to stop the run sooner",
-                    t.t_end.shown()
-                ),
-            ));
+                t,
+                ("time.dt_init", d),
+                d,
+                "t_end / dt_init: with numerics.dt_growth = 1 the step does not grow",
+                "give a larger value",
+            )?,
+            _ => steps_to_end(
+                f,
+                t,
+                ("time.dt_max", t.dt_max),
+                t.dt_max,
+                "t_end / dt_max",
+                "give a larger value",
+            )?,
         }
         if let Some(tol) = t.steady_tol {
             pos("time.steady_tol", tol, "1/s")?;
@@ -1640,14 +1676,40 @@ impl Scene {
                 ));
             }
         }
-        if s.two_phase.is_none() {
+        let dry = if s.two_phase.is_none() {
             // the dry model's own checks (a load on the grains' walls)
-            self.model()?;
-        }
+            Some(self.model()?)
+        } else {
+            None
+        };
         let grid = self.grid()?;
         let _ = grid;
         // the two-phase constants, walls and probes
-        self.two_phase_model()?;
+        let two_phase = self.two_phase_model()?;
+        // with dt_growth = 1 and no dt_init the step stays at the default first step, a small
+        // fraction of the Courant step (known once the model is): count the steps at it too
+        if t.dt_init.is_none() && n.dt_growth == 1.0 {
+            let (d, how) = match (&dry, &two_phase) {
+                (Some(m), _) => (dry_default_dt_init(n.cfl, m), "0.05 cfl h_min / U"),
+                (_, Some(m)) => (
+                    two_phase_default_dt_init(&m.phys),
+                    "a thousandth of the grains' relaxation time",
+                ),
+                _ => (t.dt_max, ""),
+            };
+            if d < t.dt_max {
+                steps_to_end(
+                    f,
+                    t,
+                    ("numerics.dt_growth", 1.0),
+                    d,
+                    &format!(
+                        "t_end / the default time.dt_init = {d:.3e} s, {how}: with dt_growth = 1 the step does not grow past it"
+                    ),
+                    "give time.dt_init (a step of the scene's accuracy), or numerics.dt_growth > 1 to let the Courant number set the step",
+                )?;
+            }
+        }
         Ok(())
     }
 

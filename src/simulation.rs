@@ -837,9 +837,10 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     runner.next_out = next_out;
     // the last step landed on an output time (a restart from the checkpoint written there, too)
     let mut landed = restarting && output.land && output.is_output_time(time.t_end, state.t);
-    let dt_init = time.dt_init.unwrap_or(
-        0.05 * scene.spec.numerics.cfl * grid.min_spacing() / runner.stepper.model.velocity_scale(),
-    );
+    let dt_init = time.dt_init.unwrap_or(crate::scene::dry_default_dt_init(
+        scene.spec.numerics.cfl,
+        &runner.stepper.model,
+    ));
     let mut last_ckpt = Instant::now();
     let bar = make_bar(opts.progress, time.t_end);
     let mut last_line = Instant::now();

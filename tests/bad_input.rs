@@ -534,6 +534,23 @@ fn steps_too_small_to_end() {
             "(t_end / dt_init: with numerics.dt_growth = 1 the step does not grow)",
         ],
     );
+    // dt_growth = 1 without a dt_init: the default first step (0.05 cfl h_min / U, 2.0e-3 s
+    // here) is every step's
+    scene_case(
+        &base_scene(),
+        &[
+            "numerics.dt_growth=1",
+            "time.t_end=1e8",
+            "time.dt_max=1",
+            "output.every=1e5",
+        ],
+        &[
+            "key `numerics.dt_growth` = 1",
+            "steps up to time.t_end = 1e8 (t_end / the default time.dt_init = ",
+            "0.05 cfl h_min / U: with dt_growth = 1 the step does not grow past it",
+            "give time.dt_init",
+        ],
+    );
     // at the bounds, with max_steps to stop sooner, and a small first step that grows: accepted
     let c = Case::new(&base_scene(), &base_mesh());
     for set in [
@@ -541,6 +558,14 @@ fn steps_too_small_to_end() {
         &["time.dt_max=2.5e-11"],
         &["time.dt_max=1e-12", "time.max_steps=1000"],
         &["time.dt_init=1e-12"],
+        &["numerics.dt_growth=1"],
+        &[
+            "numerics.dt_growth=1",
+            "time.t_end=1e8",
+            "time.dt_max=1",
+            "output.every=1e5",
+            "time.max_steps=1000",
+        ],
     ] {
         let mut cmd = Command::new(BIN);
         cmd.arg("check").arg(c.scene());

@@ -434,7 +434,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
     let mut landed = restarting && output.land && output.is_output_time(time.t_end, s.t);
     let dt_init = time
         .dt_init
-        .unwrap_or(1e-3 * st.model.phys.relaxation_time().max(1e-6));
+        .unwrap_or(crate::scene::two_phase_default_dt_init(&st.model.phys));
     let mut reports = before.reports;
     let mut picard = before.picard;
     // write the checkpoint: the state and the run's totals so far
