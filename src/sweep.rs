@@ -96,13 +96,72 @@ pub struct AxisSpec {
     pub linspace: Option<Span>,
 }
 
-/// `{ from, to, n }`: n points from `from` to `to`, both included.
+/// `{ from, to, n }`: n points from `from` to `to`, both included. Ends written as integers
+/// whose points all come out integral give integer points (`linspace = { from = 1, to = 4, n =
+/// 4 }` over `mesh.refine`, an integer key, is 1, 2, 3, 4, not 1.0, ...); otherwise the points are
+/// floats.
 #[derive(Clone, Copy, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Span {
-    pub from: f64,
-    pub to: f64,
+    pub from: End,
+    pub to: End,
     pub n: usize,
+}
+
+/// An end of a [`Span`]: its value, and whether the sweep file wrote it as an integer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct End {
+    pub value: f64,
+    pub integer: bool,
+}
+
+impl<'de> Deserialize<'de> for End {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = End;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number")
+            }
+            fn visit_i64<E>(self, v: i64) -> std::result::Result<End, E> {
+                Ok(End {
+                    value: v as f64,
+                    integer: true,
+                })
+            }
+            fn visit_u64<E>(self, v: u64) -> std::result::Result<End, E> {
+                Ok(End {
+                    value: v as f64,
+                    integer: true,
+                })
+            }
+            fn visit_f64<E>(self, v: f64) -> std::result::Result<End, E> {
+                Ok(End {
+                    value: v,
+                    integer: false,
+                })
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// The points of a span as TOML values: integers where both ends were written as integers and
+/// every point is an integer (within the doubles that hold every integer, |x| <= 2^53), floats
+/// otherwise.
+fn span_values(s: &Span, x: Vec<f64>) -> Vec<toml::Value> {
+    const EXACT: f64 = 9_007_199_254_740_992.0;
+    let integral =
+        s.from.integer && s.to.integer && x.iter().all(|v| v.fract() == 0.0 && v.abs() <= EXACT);
+    x.into_iter()
+        .map(|v| {
+            if integral {
+                toml::Value::Integer(v as i64)
+            } else {
+                toml::Value::Float(v)
+            }
+        })
+        .collect()
 }
 
 /// An expanded axis: its keys and its points (one value per key at each point).
@@ -301,18 +360,19 @@ impl AxisSpec {
                 (_, Some(s)) => ("linspace", s, false),
                 _ => unreachable!("one of the three is given"),
             };
+            let (from, to) = (s.from.value, s.to.value);
             let ok = if log {
-                s.from.is_finite() && s.to.is_finite() && s.from > 0.0 && s.to > 0.0
+                from.is_finite() && to.is_finite() && from > 0.0 && to > 0.0
             } else {
-                s.from.is_finite() && s.to.is_finite()
+                from.is_finite() && to.is_finite()
             };
             if !ok {
                 return Err(at(
                     name,
                     &format!(
                         "from = {}, to = {}: must be finite numbers{}",
-                        s.from,
-                        s.to,
+                        from,
+                        to,
                         if log { " > 0" } else { "" }
                     ),
                 ));
@@ -324,11 +384,11 @@ impl AxisSpec {
                 ));
             }
             let x = if log {
-                logspace(s.from, s.to, s.n)
+                logspace(from, to, s.n)
             } else {
-                linspace(s.from, s.to, s.n)
+                linspace(from, to, s.n)
             };
-            x.into_iter().map(|v| vec![toml::Value::Float(v)]).collect()
+            span_values(s, x).into_iter().map(|v| vec![v]).collect()
         };
         Ok(Axis { keys, points })
     }

@@ -179,6 +179,47 @@ values = [[1.0, 30.0], [2, 15.0]]
     assert_eq!((x[0], x[10]), (0.1, 1.0));
     assert_eq!(x[1], 0.19);
     assert_eq!(x[7], 0.73);
+    // ends written as integers with integral points give integers: an integer key takes them (it
+    // refused the floats 10.0, 20.0, ... before), and so does a float key; a point between two
+    // integers makes the axis floats, which the integer key refuses, naming the run and the key
+    let span = |key: &str, span: &str| {
+        std::fs::write(
+            &file,
+            format!(
+                "scene = {:?}\nout = \"o\"\n[[axis]]\nkey = {key:?}\nlinspace = {span}\n",
+                poiseuille()
+            ),
+        )
+        .unwrap();
+        Sweep::load(&file, None)
+    };
+    let sw =
+        span("time.max_steps", "{ from = 10, to = 40, n = 4 }").unwrap_or_else(|e| panic!("{e}"));
+    let p: Vec<i64> = (sw.axes[0].points.iter())
+        .map(|p| p[0].as_integer().unwrap())
+        .collect();
+    assert_eq!(p, [10, 20, 30, 40]);
+    assert_eq!(sw.runs[1].overrides.last().unwrap(), "time.max_steps=20");
+    let sw = span("fluid.eta", "{ from = 1, to = 3, n = 3 }").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sw.axes[0].points[1][0].as_integer(), Some(2));
+    let sw = span("fluid.eta", "{ from = 1, to = 2, n = 3 }").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sw.axes[0].points[1][0].as_float(), Some(1.5));
+    let e = span("time.max_steps", "{ from = 1, to = 2, n = 3 }")
+        .err()
+        .expect("1.5 steps refused")
+        .to_string();
+    assert!(
+        e.contains("time.max_steps") && e.contains("1.5"),
+        "the error names the key and the value: {e}"
+    );
+    let e = span("fluid.eta", "{ from = \"a\", to = 2, n = 3 }")
+        .err()
+        .expect("a string end refused")
+        .to_string();
+    assert!(
+        e.contains("axis[0].linspace.from") && e.contains("a number"),
+        "the error names the key and what it takes: {e}"
+    );
 }
 
 #[test]
