@@ -539,6 +539,8 @@ pub struct Scene {
     pub file: PathBuf,
     pub spec: SceneFile,
     pub mesh: MeshFile,
+    /// where each value was given (the scene file, a base through `extends`, a `--set`)
+    origins: Origins,
 }
 
 /// The input error "key `a.b`: message" of a serde error (a missing field marked as required).
@@ -1340,6 +1342,7 @@ impl Scene {
             file: path.to_path_buf(),
             spec,
             mesh,
+            origins: origins.clone(),
         };
         scene.check()?;
         Ok(scene)
@@ -1940,15 +1943,28 @@ impl Scene {
     /// run` and `check`, kept in summary.json): a packing in contact whose friction the dilatancy
     /// clip makes vanish at the start, a Coulomb wall whose lagged friction one Picard pass leaves
     /// behind. An invalid scene gives none (its errors come from the loaders).
+    /// Where the value at `key` was given, as a warning names it: the scene file, a base of it
+    /// through `extends`, or the `--set` that gave it (the scene file for a default).
+    fn place(&self, key: &str) -> String {
+        let scene = self.file.display();
+        match self.origins.of_key(key).as_slice() {
+            [Origin::File(b)] if *b != self.file => {
+                format!("{} (a base of {scene} through `extends`)", b.display())
+            }
+            [Origin::Set(o)] => format!("{scene}: --set `{o}`"),
+            _ => scene.to_string(),
+        }
+    }
+
     pub fn warnings(&self) -> Vec<String> {
         let mut w = Vec::new();
-        let f = self.file.display();
         if let Ok(bc) = self.boundaries() {
             if let Some((side, _)) = bc
                 .iter()
                 .find(|(_, x)| matches!(x, Wall::Coulomb { .. }))
                 .filter(|_| self.spec.numerics.picard_max_iters < 4)
             {
+                let f = self.place("numerics.picard_max_iters");
                 w.push(format!(
                     "{f}: boundary.{} is a Coulomb wall and numerics.picard_max_iters = {}: the \
                      wall's friction is lagged by a pass, so a plug released from rest lags (0.4 % \
@@ -1987,6 +2003,7 @@ impl Scene {
                         ph.eta_f,
                     );
                     if k_p * p_c > 1.0 {
+                        let f = self.place("two_phase.closure");
                         w.push(format!(
                             "{f}: two_phase.closure: the initial packing at phi = {densest} has \
                              K_p p_c = {:.3} > 1 at rest (p_c = {p_c:.4e} Pa) and no tan_psi_max: \
@@ -2007,6 +2024,7 @@ impl Scene {
                     .local(loosest, 0.0, 1.0, ph.d, ph.rho_s, ph.eta_f);
                 let (mu_0, tan_psi) = (rest.mu_eq, rest.tan_psi);
                 if loosest.is_finite() && mu_0 + tan_psi <= 0.0 {
+                    let f = self.place("two_phase.rheology.dilatancy");
                     w.push(format!(
                         "{f}: the initial packing at phi = {loosest} is frictionless at rest: \
                          tan psi = k_dil (phi - phi_eq(0)) = {tan_psi:.3} (two_phase.rheology.\

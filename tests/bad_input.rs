@@ -1427,7 +1427,7 @@ fn warnings_for_a_frictionless_start_an_unbounded_jammed_start_and_a_lagged_coul
     one_naming(
         &w,
         &[
-            "dense_kp.toml",
+            "dense_kp.toml: --set `two_phase.closure=",
             "phi = 0.6",
             "K_p p_c = 1.309",
             "tan_psi_max",
@@ -1442,6 +1442,12 @@ fn warnings_for_a_frictionless_start_an_unbounded_jammed_start_and_a_lagged_coul
     assert_eq!(w.len(), 1, "{w:?}");
     assert!(
         w[0].contains("boundary.bottom is a Coulomb wall") && w[0].contains("picard_max_iters = 1")
+    );
+    // each warning names where its value was given: the --set here
+    assert!(
+        w[0].contains("coulomb_plug.toml: --set `numerics.picard_max_iters=1`"),
+        "{}",
+        w[0]
     );
     assert!(load("validation/wall_friction/coulomb_plug.toml", &[]).is_empty());
     // and the run keeps them
@@ -1466,4 +1472,19 @@ fn warnings_for_a_frictionless_start_an_unbounded_jammed_start_and_a_lagged_coul
         summary.contains("\"warnings\"") && summary.contains("Coulomb wall"),
         "{summary}"
     );
+    // a value of a base scene: the warning names the base
+    let child = c.dir.path().join("child.toml");
+    std::fs::write(
+        &child,
+        "extends = \"scene.toml\"\n[scene]\nname = \"child\"\n",
+    )
+    .unwrap();
+    let w = Scene::load(&child, &[]).unwrap().warnings();
+    assert_eq!(w.len(), 1, "{w:?}");
+    let base = format!(
+        "{} (a base of {} through `extends`)",
+        c.scene().display(),
+        child.display()
+    );
+    assert!(w[0].starts_with(&base), "{base:?} does not start {}", w[0]);
 }
