@@ -172,6 +172,14 @@ impl FaceDofs {
             })
             .collect()
     }
+    /// Unknown `d` of a face velocity (entry `d` of [`Self::gather`]).
+    #[inline]
+    pub fn value(&self, grid: &Grid, u: &FaceVelocity, d: usize) -> f64 {
+        match self.face(d) {
+            DofFace::X { i, j } => u.x[grid.xface(i, j)],
+            DofFace::Y { i, j } => u.y[grid.yface(i, j)],
+        }
+    }
     /// Scatter unknowns into a face velocity (walls keep their values).
     pub fn scatter(&self, grid: &Grid, vals: &[f64], u: &mut FaceVelocity) {
         for (d, f) in self.faces().enumerate() {

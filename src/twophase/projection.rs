@@ -112,11 +112,22 @@ impl TwoFieldProjection {
     /// Fill `G^T A G + diag(0, A_c / lambda)`; `a[d] = [A_ww, A_wv, A_vv]`, `closure[c] =
     /// Some(A_c / lambda)` in contact cells, `None` where the solid pressure is zero.
     pub fn assemble(&mut self, geo: &FaceGeometry, a: &[[f64; 3]], closure: &[Option<f64>]) {
+        self.assemble_with(geo, |d| a[d], closure);
+    }
+
+    /// [`Self::assemble`] with the mobilities of each face made by `a` (not stored).
+    pub fn assemble_with(
+        &mut self,
+        geo: &FaceGeometry,
+        a: impl Fn(usize) -> [f64; 3],
+        closure: &[Option<f64>],
+    ) {
         let (col_ptr, row_idx, vals) = self.matrix.parts_mut();
         vals.iter_mut().for_each(|v| *v = 0.0);
         for (d, s) in self.slots.iter().enumerate() {
             let l2 = geo.length[d] * geo.length[d];
-            let e = [a[d][0] * l2, a[d][1] * l2, a[d][1] * l2, a[d][2] * l2];
+            let a = a(d);
+            let e = [a[0] * l2, a[1] * l2, a[1] * l2, a[2] * l2];
             let cells = blocks(geo.low(d), geo.high(d));
             for (b, sign) in [(0, 1.0), (1, 1.0), (2, -1.0), (3, -1.0)] {
                 let Some((_, cb)) = cells[b] else {

@@ -1120,7 +1120,9 @@ impl TwoPhaseStepper {
 
     /// Drag coefficients `beta` on every face (kg m^-3 s^-1) for face fractions `phi_e` and the
     /// slip of the iterate (cell-centred magnitude averaged to the faces).
-    fn face_drag(&self, phi_e: &[f64], v: &FaceVelocity, u: &FaceVelocity) -> Vec<f64> {
+    /// The drag coefficient of each unknown's face at the grains' fraction `phi_d` (at least
+    /// `phi_empty`) and the slip of the face velocities `v`, `u`.
+    fn face_drag(&self, phi_d: &[f64], v: &FaceVelocity, u: &FaceVelocity) -> Vec<f64> {
         let g = &self.model.grid;
         let ph = &self.model.phys;
         let (vx, vy) = velocity_c(g, v);
@@ -1130,8 +1132,11 @@ impl TwoPhaseStepper {
             slip[k] = ((ux[k] - vx[k]).powi(2) + (uy[k] - vy[k]).powi(2)).sqrt();
         }
         let sf = self.face_phi(&slip);
-        (0..phi_e.len())
-            .map(|d| ph.drag.beta(phi_e[d], sf[d], ph.eta_f, ph.rho_f, ph.d))
+        (0..phi_d.len())
+            .map(|d| {
+                let phi_e = phi_d[d].max(ph.phi_empty);
+                ph.drag.beta(phi_e, sf[d], ph.eta_f, ph.rho_f, ph.d)
+            })
             .collect()
     }
 
@@ -1184,37 +1189,38 @@ impl TwoPhaseStepper {
             _ => None,
         };
         let (a0, a1, a2, w) = bdf2_coefficients(prev.is_some(), dt, state.dt);
-        let extrapolate = |a: &[f64], b: &[f64], c: f64| -> Vec<f64> {
-            a.iter().zip(b).map(|(x, y)| x + c * (x - y)).collect()
-        };
+        let extrapolate = |x: f64, y: f64, c: f64| x + c * (x - y);
         // the coefficients of the step are those of phi^n; phi is transported last, with the new
         // solid velocity, so that the implicit critical-pressure term sees the compaction it makes
-        let phi = state.phi.clone();
-        let phi_d = self.face_grains(&phi);
-        let phi_e: Vec<f64> = phi_d.iter().map(|p| p.max(ph.phi_empty)).collect();
-        let m_s: Vec<f64> = (0..n)
-            .map(|d| ph.rho_s * phi_e[d] * self.geo.volume[d])
-            .collect();
-        let m_f: Vec<f64> = (0..n)
-            .map(|d| ph.rho_f * (1.0 - phi_d[d]) * self.geo.volume[d])
-            .collect();
+        let phi = &state.phi;
+        let phi_d = self.face_grains(phi);
+        // the grains' fraction of the drag and of their mass, and the phases' masses: made where
+        // they are used from `phi_d` and the volumes, the same values to the bit (vectors of
+        // them, kept through the step, were 5.5 MB of the projection's peak at 115,200 cells;
+        // the volumes are passed in, as the rest of `self` is borrowed mutably in between)
+        let phi_e = |d: usize| phi_d[d].max(ph.phi_empty);
+        let m_s = |vol: &[f64], d: usize| ph.rho_s * phi_e(d) * vol[d];
+        let m_f = |vol: &[f64], d: usize| ph.rho_f * (1.0 - phi_d[d]) * vol[d];
         // the masses over the step, a0 m / dt (made where they are used: a vector of both phases
         // kept through the step was 2.9 MB of the momentum solve's peak at 89,856 cells)
-        let mass_dt = |d: usize| {
+        let mass_dt = |vol: &[f64], d: usize| {
             if d < n {
-                a0 * m_s[d] / dt
+                a0 * m_s(vol, d) / dt
             } else {
-                a0 * m_f[d - n] / dt
+                a0 * m_f(vol, d - n) / dt
             }
         };
         // explicit parts: history, gravity, advection, old pore pressure
         // each phase's advection weighted by its own fraction (its momentum flux per unit of its
         // mass): the grains at the surface of a packing are not advected by the velocity of the
         // (massless) solid phase above it (finding 13)
-        let mut frac_f = CellField::zeros(g);
-        for k in 0..nc {
-            frac_f[k] = 1.0 - phi[k];
-        }
+        let adv_f = {
+            let mut frac_f = CellField::zeros(g);
+            for k in 0..nc {
+                frac_f[k] = 1.0 - phi[k];
+            }
+            frac_f
+        };
         let adv = |vel: &FaceVelocity, bc, vp: Option<&FaceVelocity>, f: &CellField| -> Vec<f64> {
             let lim = self.num.limiter;
             let a = |v: &FaceVelocity, dt: f64| {
@@ -1232,22 +1238,27 @@ impl TwoPhaseStepper {
                 }
             }
         };
-        let adv_s = adv(&state.v, &self.model.solid_bc, prev.map(|p| &p.0), &phi);
-        let adv_f = adv(&state.u, &self.model.fluid_bc, prev.map(|p| &p.1), &frac_f);
-        let xv_n = self.dofs.gather(g, &state.v);
-        let xu_n = self.dofs.gather(g, &state.u);
-        let xv_p = prev.map(|p| self.dofs.gather(g, &p.0));
-        let xu_p = prev.map(|p| self.dofs.gather(g, &p.1));
+        let adv_s = adv(&state.v, &self.model.solid_bc, prev.map(|p| &p.0), phi);
+        let adv_f = adv(&state.u, &self.model.fluid_bc, prev.map(|p| &p.1), &adv_f);
+        // the unknowns of the old levels, read from their face velocities where they are used
+        // (gathered, four vectors of 1.8 MB each at 115,200 cells were held through the step)
+        let dofs_arc = Arc::clone(&self.dofs);
+        let dofs: &FaceDofs = &dofs_arc;
+        let xv_n = |d: usize| dofs.value(g, &state.v, d);
+        let xu_n = |d: usize| dofs.value(g, &state.u, d);
+        let xv_p = prev.map(|p| move |d: usize| dofs.value(g, &p.0, d));
+        let xu_p = prev.map(|p| move |d: usize| dofs.value(g, &p.1, d));
         // the pass's right-hand side before its pressures and stresses: history, gravity and
         // advection (made again at each pass from the step's vectors, which stay for its energy
         // budget: a kept copy was 2.9 MB of the momentum solve's peak at 89,856 cells)
-        let rhs_base = |g_dof: &[[f64; 2]]| {
+        let rhs_base = |g_dof: &[[f64; 2]], vol: &[f64]| {
             let mut rhs = vec![0.0; 2 * n];
             for d in 0..n {
-                let hs = -a1 * xv_n[d] - xv_p.as_ref().map_or(0.0, |x| a2 * x[d]);
-                let hf = -a1 * xu_n[d] - xu_p.as_ref().map_or(0.0, |x| a2 * x[d]);
-                rhs[d] = m_s[d] * hs / dt + m_s[d] * (g_dof[d][0] - adv_s[d]);
-                rhs[n + d] = m_f[d] * hf / dt + m_f[d] * (g_dof[d][1] - adv_f[d]);
+                let hs = -a1 * xv_n(d) - xv_p.as_ref().map_or(0.0, |x| a2 * x(d));
+                let hf = -a1 * xu_n(d) - xu_p.as_ref().map_or(0.0, |x| a2 * x(d));
+                let (ms, mf) = (m_s(vol, d), m_f(vol, d));
+                rhs[d] = ms * hs / dt + ms * (g_dof[d][0] - adv_s[d]);
+                rhs[n + d] = mf * hf / dt + mf * (g_dof[d][1] - adv_f[d]);
             }
             rhs
         };
@@ -1258,7 +1269,10 @@ impl TwoPhaseStepper {
         }
         let mut eta_fn = interp_c2n(g, &eta_fc);
         // a Navier wall's series viscosity (linear: the old velocity only records the slip)
-        self.walls_f.apply(&xu_n, 0, &mut eta_fn, |_| 0.0);
+        {
+            let xu: Vec<f64> = (0..n).map(xu_n).collect();
+            self.walls_f.apply(&xu, 0, &mut eta_fn, |_| 0.0);
+        }
 
         // the masses and the fluid's stress do not change within the step: assembled once, and
         // each pass adds the grains' stress and the drag to them
@@ -1274,7 +1288,7 @@ impl TwoPhaseStepper {
                 &[],
                 eta_fn.as_slice(),
             ];
-            let masses: Vec<f64> = (0..2 * n).map(mass_dt).collect();
+            let masses: Vec<f64> = (0..2 * n).map(|d| mass_dt(&self.geo.volume, d)).collect();
             self.op.assemble_fields(&masses, &fluid, 1.0);
             self.op.capture(&mut self.restore);
         }
@@ -1283,25 +1297,21 @@ impl TwoPhaseStepper {
             ..Default::default()
         };
         // the first iterate: extrapolated to t^{n+1}
-        let (mut xv_k, mut xu_k) = match (&xv_p, &xu_p) {
-            (Some(vp), Some(up)) => (extrapolate(&xv_n, vp, w), extrapolate(&xu_n, up, w)),
-            _ => (xv_n.clone(), xu_n.clone()),
+        let (mut xv_k, mut xu_k): (Vec<f64>, Vec<f64>) = match (&xv_p, &xu_p) {
+            (Some(vp), Some(up)) => (
+                (0..n).map(|d| extrapolate(xv_n(d), vp(d), w)).collect(),
+                (0..n).map(|d| extrapolate(xu_n(d), up(d), w)).collect(),
+            ),
+            _ => ((0..n).map(xv_n).collect(), (0..n).map(xu_n).collect()),
         };
         let mut ps_k = state.p_s.clone();
         let mut pf_k = state.p_f.clone();
         let mut last_dp = state.dp.as_slice().to_vec();
-        let mut gdp = vec![0.0; n];
-        let mut gdps = vec![0.0; n];
-        let mut closure_w: Vec<Option<f64>> = vec![None; nc];
-        let mut beta = vec![0.0; n];
-        let mut p_eff = CellField::zeros(g);
-        let mut lam_tot = CellField::zeros(g);
+        let mut beta;
+        // (the closure's weight `r` of a pass is `lam_pred`, for the predictor and the projection)
         let mut lam_pred = CellField::zeros(g);
         let mut pred_t = vec![0.0; nc];
-        let mut div_star = vec![0.0; nc];
         let mut ps_raw = vec![0.0; nc];
-        let mut vel_v = state.v.clone();
-        let mut vel_u = state.u.clone();
         // the active set: a contact cell whose multiplier comes out as a tension is released (no
         // cohesion) for the rest of the step, and the pass is repeated without it, so that the
         // accepted velocity never felt a tension; at most `tension_passes` (2) passes beyond
@@ -1316,8 +1326,6 @@ impl TwoPhaseStepper {
             .then(|| crate::anderson::Anderson::new(self.num.picard_anderson, 2 * n));
         let mut it = 0;
         loop {
-            self.dofs.scatter(g, &xv_k, &mut vel_v);
-            self.dofs.scatter(g, &xu_k, &mut vel_u);
             let hold = rate_passes > 0 && it >= rate_passes;
             self.coefficients_excluding(
                 &phi,
@@ -1333,14 +1341,22 @@ impl TwoPhaseStepper {
                     *h = (gd * gd + reg2).sqrt();
                 }
             }
-            beta = self.face_drag(&phi_e, &vel_v, &vel_u);
+            // (the iterate's face velocities, the walls' from the old level, made for the drag
+            // alone: kept through the pass they were 3.7 MB of its peak at 115,200 cells)
+            beta = {
+                let mut vel_v = state.v.clone();
+                let mut vel_u = state.u.clone();
+                self.dofs.scatter(g, &xv_k, &mut vel_v);
+                self.dofs.scatter(g, &xu_k, &mut vel_u);
+                self.face_drag(&phi_d, &vel_v, &vel_u)
+            };
             // the per-face mobility of the projection (the drag eliminated), and per cell the
             // grains' response to its solid pressure, kappa_v = (G^T A_vv G)_cc
             // (the mobility itself is made after the momentum solve, the peak of memory)
             let mobility = |d: usize| {
                 let b = beta[d] * self.geo.volume[d];
-                let ms = mass_dt(d);
-                let mf = mass_dt(n + d);
+                let ms = mass_dt(&self.geo.volume, d);
+                let mf = mass_dt(&self.geo.volume, n + d);
                 let det = ms * mf + b * (ms + mf);
                 let ph_d = phi_d[d];
                 [
@@ -1356,6 +1372,9 @@ impl TwoPhaseStepper {
                     kappa_v[c] += a2;
                 }
             }
+            // (the pressure that the predictor's solid-stress gradient carries: made for its
+            // right-hand side and dropped with it)
+            let mut p_eff = CellField::zeros(g);
             let c = &self.coef;
             for k in 0..nc {
                 // incremental in the solid pressure, as in the pore pressure: the predictor
@@ -1364,7 +1383,6 @@ impl TwoPhaseStepper {
                 // of the shear viscosity (a stiffer one only adds round-off to p_s*); the
                 // projection then imposes the closure with its whole lambda
                 if !c.contact[k] {
-                    lam_tot[k] = 0.0;
                     lam_pred[k] = 0.0;
                     // a resting layer's explicit pressure (0 elsewhere)
                     p_eff[k] = c.p_hold[k];
@@ -1389,7 +1407,6 @@ impl TwoPhaseStepper {
                     c.target[k] + (c.p_c[k] - ps_k[k]) / c.lambda[k]
                 };
                 lam_pred[k] = r;
-                lam_tot[k] = r;
                 pred_t[k] = t_al;
                 p_eff[k] = ps_k[k] + r * t_al;
             }
@@ -1412,19 +1429,22 @@ impl TwoPhaseStepper {
             }
             // the pore pressure of the iterate (p_f^n on the first pass): later passes converge
             // the splitting of the projection
-            let mut rhs = rhs_base(&self.g_dof);
+            let mut rhs = rhs_base(&self.g_dof, &self.geo.volume);
             {
                 let mut gp = vec![0.0; n];
                 self.geo.grad_p(&pf_k, &mut gp);
                 let mut gpc = vec![0.0; n];
                 self.geo.grad_solid(p_eff.as_slice(), &mut gpc);
                 for d in 0..n {
-                    rhs[d] -= gpc[d] + phi_e[d] * gp[d];
+                    rhs[d] -= gpc[d] + phi_e(d) * gp[d];
                     rhs[n + d] -= (1.0 - phi_d[d]) * gp[d];
                 }
             }
             let x_k: Vec<f64> = xv_k.iter().chain(&xu_k).copied().collect();
             self.op.add_rhs_fields(&x_k, &x_k, &fields, 1.0, &mut rhs);
+            // (what the solves do not need is dropped before them: the solves' factorisations
+            // are the peak of memory)
+            drop((eta_sn, kappa_v, p_eff));
             x_star = x_k;
             // an inexact pass (module doc, step 6): between the first and the last, after a
             // pass that did not converge
@@ -1453,44 +1473,60 @@ impl TwoPhaseStepper {
                 .mom_solver
                 .solve_to(&self.op.matrix, &rhs, &mut x_star, tol)
                 .map_err(Reject::Solve)?;
+            drop(rhs);
             // (a factor made again at its next solve is storage for the other system's)
             self.mom_solver.lend_storage(&mut self.p_solver);
-            // the two-field projection (pore and solid pressure) with the drag eliminated per face
-            let mut w_star = vec![0.0; n];
-            for d in 0..n {
-                w_star[d] = phi_d[d] * x_star[d] + (1.0 - phi_d[d]) * x_star[n + d];
+            // the two-field projection (pore and solid pressure) with the drag eliminated per
+            // face: its matrix from the mobilities, made again for the correction (a vector of
+            // them was 5.5 MB of the projection's peak at 115,200 cells)
+            {
+                let closure_w: Vec<Option<f64>> = (0..nc)
+                    .map(|k| {
+                        (self.coef.contact[k] && lam_pred[k] > 0.0)
+                            .then(|| self.cell_area[k] / lam_pred[k])
+                    })
+                    .collect();
+                self.press.assemble_with(&self.geo, &mobility, &closure_w);
             }
-            for k in 0..nc {
-                closure_w[k] = (self.coef.contact[k] && lam_tot[k] > 0.0)
-                    .then(|| self.cell_area[k] / lam_tot[k]);
-            }
-            let mob: Vec<[f64; 3]> = (0..n).map(mobility).collect();
-            self.press.assemble(&self.geo, &mob, &closure_w);
-            let bw = pressure::rhs(&self.geo, &w_star, nc);
-            // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
-            // predictor satisfies the same relation with v*, so its right-hand side is zero
-            let bv = pressure::rhs(&self.geo, &x_star[..n], nc);
             let mut rhs_p = vec![0.0; 2 * nc];
             let mut z = vec![0.0; 2 * nc];
-            for k in 0..nc {
-                rhs_p[2 * k] = bw[k];
-                z[2 * k] = last_dp[k];
-                div_star[k] = -bv[k] / self.cell_area[k];
+            {
+                let mut w_star = vec![0.0; n];
+                for d in 0..n {
+                    w_star[d] = phi_d[d] * x_star[d] + (1.0 - phi_d[d]) * x_star[n + d];
+                }
+                let bw = pressure::rhs(&self.geo, &w_star, nc);
+                for k in 0..nc {
+                    rhs_p[2 * k] = bw[k];
+                    z[2 * k] = last_dp[k];
+                }
             }
             let pi = self
                 .p_solver
                 .solve(&self.press.matrix, &rhs_p, &mut z)
                 .map_err(Reject::Solve)?;
+            drop(rhs_p);
             self.p_solver.lend_storage(&mut self.mom_solver);
+            // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
+            // predictor satisfies the same relation with v*, so its right-hand side is zero
+            let div_star: Vec<f64> = pressure::rhs(&self.geo, &x_star[..n], nc)
+                .iter()
+                .zip(&self.cell_area)
+                .map(|(b, a)| -b / a)
+                .collect();
             let dp: Vec<f64> = (0..nc).map(|k| z[2 * k]).collect();
             let dps: Vec<f64> = (0..nc).map(|k| z[2 * k + 1]).collect();
+            drop(z);
+            let mut gdp = vec![0.0; n];
+            let mut gdps = vec![0.0; n];
             self.geo.grad_increment(&dp, &mut gdp);
             self.geo.grad_increment(&dps, &mut gdps);
             let mut xv_new = vec![0.0; n];
             let mut xu_new = vec![0.0; n];
             for d in 0..n {
-                let dw = -(mob[d][0] * gdp[d] + mob[d][1] * gdps[d]);
-                let dv = -(mob[d][1] * gdp[d] + mob[d][2] * gdps[d]);
+                let mob = mobility(d);
+                let dw = -(mob[0] * gdp[d] + mob[1] * gdps[d]);
+                let dv = -(mob[1] * gdp[d] + mob[2] * gdps[d]);
                 xv_new[d] = x_star[d] + dv;
                 xu_new[d] = x_star[n + d] + (dw - phi_d[d] * dv) / (1.0 - phi_d[d]);
             }
@@ -1699,14 +1735,15 @@ impl TwoPhaseStepper {
             let phd_new_all = self.face_grains(&phi_new);
             for d in 0..n {
                 let (hv, hu) = (
-                    a1 * xv_n[d] + xv_p.as_ref().map_or(0.0, |x| a2 * x[d]),
-                    a1 * xu_n[d] + xu_p.as_ref().map_or(0.0, |x| a2 * x[d]),
+                    a1 * xv_n(d) + xv_p.as_ref().map_or(0.0, |x| a2 * x(d)),
+                    a1 * xu_n(d) + xu_p.as_ref().map_or(0.0, |x| a2 * x(d)),
                 );
-                p_in += m_s[d] * (a0 * xv_k[d] + hv) / dt * xv_k[d]
-                    + m_f[d] * (a0 * xu_k[d] + hu) / dt * xu_k[d];
-                w_g += self.g_dof[d][0] * m_s[d] * xv_k[d] + self.g_dof[d][1] * m_f[d] * xu_k[d];
-                w_adv -= m_s[d] * adv_s[d] * xv_k[d] + m_f[d] * adv_f[d] * xu_k[d];
-                w_pf -= gpf[d] * (phi_e[d] * xv_k[d] + (1.0 - phi_d[d]) * xu_k[d]);
+                let (ms, mf) = (m_s(&self.geo.volume, d), m_f(&self.geo.volume, d));
+                p_in += ms * (a0 * xv_k[d] + hv) / dt * xv_k[d]
+                    + mf * (a0 * xu_k[d] + hu) / dt * xu_k[d];
+                w_g += self.g_dof[d][0] * ms * xv_k[d] + self.g_dof[d][1] * mf * xu_k[d];
+                w_adv -= ms * adv_s[d] * xv_k[d] + mf * adv_f[d] * xu_k[d];
+                w_pf -= gpf[d] * (phi_e(d) * xv_k[d] + (1.0 - phi_d[d]) * xu_k[d]);
                 let phd_new = phd_new_all[d];
                 ke_mass += 0.5
                     * self.geo.volume[d]
