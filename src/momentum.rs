@@ -82,18 +82,66 @@ enum RowKind {
     Single,
 }
 
-/// A term `w_k (r_k . x + c_k)^2 / 2`: its row (by [`RowKind`], strain operator `strain`, cell or
-/// node `at`, unknowns moved by `shift`; a `Pair` keeps its second unknown in `shift`), and its
-/// weight `W(kind, at) * fields[field][at]`, `W` from its set's [`Weights`]. 12 bytes: with its
-/// weight and a coefficient index of its own (always `at`) it took 24, 24 MB of the two-phase
-/// operator at 89,856 cells.
+/// A term `w_k (r_k . x + c_k)^2 / 2`: its row (by [`RowKind`], stress block `strain` of its
+/// set's [`Strains`] (a strain operator and the shift of its phase's unknowns), cell or node
+/// `at`; a `Pair` finds its second unknown in [`Strains::partner`]), and its weight
+/// `W(kind, at) * fields[field][at]`, `W` from its set's [`Weights`]. 8 bytes: with its weight
+/// and a coefficient index of its own (always `at`) it took 24, 24 MB of the two-phase operator
+/// at 89,856 cells; with its shift, 12 (15 MB at 115,200 cells).
 #[derive(Clone, Copy, Debug)]
 struct Term {
     kind: RowKind,
     strain: u8,
     field: u8,
+    /// where its products' slots are ([`SlotRef`]; set by [`ViscousOperator::from_terms`], in
+    /// the byte the other fields leave: a start per term, `u32`, was 5 MB of the two-phase
+    /// operator at 115,200 cells)
+    slots: u8,
     at: u32,
-    shift: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<Term>() == 8);
+
+/// What a term set's terms name besides their cell or node: the stress blocks (a strain
+/// operator, shared, and the first of its phase's unknowns) by a term's `strain` byte, and the
+/// second unknown of each pair term, by its first.
+#[derive(Clone, Debug, Default)]
+struct Strains {
+    blocks: Vec<(Arc<StrainOperator>, u32)>,
+    /// `u32::MAX` where no pair term starts
+    partner: Vec<u32>,
+}
+
+/// A term's [`Term::slots`]: `SHARED | k` for a term whose products' slots are those of the term
+/// `k` places before it (1 to [`LOOKBACK`]), else the count of its own products (1 or more),
+/// which start where the previous own term's end.
+const SHARED: u8 = 0x80;
+
+/// How far back a term looks for one on the same unknowns whose slots it shares.
+const LOOKBACK: usize = 4;
+
+/// The start of each term's slots in [`ViscousOperator`]'s `slots`, in the order of the terms:
+/// made from their [`Term::slots`] as they are visited, all of them in order.
+#[derive(Default)]
+struct SlotRef {
+    next: u32,
+    recent: [u32; LOOKBACK],
+}
+
+impl SlotRef {
+    /// The start of term `k`'s slots (`k` one more than at the last call, from 0).
+    #[inline]
+    fn start(&mut self, k: usize, t: &Term) -> usize {
+        let p = if t.slots & SHARED != 0 {
+            self.recent[(k - (t.slots & !SHARED) as usize) % LOOKBACK]
+        } else {
+            let p = self.next;
+            self.next += t.slots as u32;
+            p
+        };
+        self.recent[k % LOOKBACK] = p;
+        p as usize
+    }
 }
 
 /// The factors that weigh a term set's terms, by kind and `at`: the control areas of its grid's
@@ -185,22 +233,23 @@ fn upper_count(len: u32) -> u32 {
 
 /// The row of a term.
 #[inline]
-fn row_of(strains: &[Arc<StrainOperator>], t: &Term) -> Row {
+fn row_of(strains: &Strains, t: &Term) -> Row {
     let c = t.at as usize;
-    let r = match t.kind {
-        RowKind::Pair => return Row::pair(t.at, t.shift),
+    let (s, shift) = match t.kind {
+        RowKind::Pair => return Row::pair(t.at, strains.partner[c]),
         RowKind::Single => return Row::single(t.at),
-        RowKind::Dxx => strains[t.strain as usize].dxx(c),
-        RowKind::Dyy => strains[t.strain as usize].dyy(c),
-        RowKind::Dxy => strains[t.strain as usize]
-            .dxy(c)
-            .expect("a term on a zero shear row"),
-        RowKind::Trace => {
-            let s = &strains[t.strain as usize];
-            Row::combine(1.0, &s.dxx(c), 1.0, &s.dyy(c))
+        _ => {
+            let (s, shift) = &strains.blocks[t.strain as usize];
+            (s, *shift)
         }
+    };
+    let r = match t.kind {
+        RowKind::Pair | RowKind::Single => unreachable!("returned above"),
+        RowKind::Dxx => s.dxx(c),
+        RowKind::Dyy => s.dyy(c),
+        RowKind::Dxy => s.dxy(c).expect("a term on a zero shear row"),
+        RowKind::Trace => Row::combine(1.0, &s.dxx(c), 1.0, &s.dyy(c)),
         RowKind::DevXx | RowKind::DevYy | RowKind::Third => {
-            let s = &strains[t.strain as usize];
             let (a, b) = (&s.dxx(c), &s.dyy(c));
             let third = Row::combine(1.0 / 3.0, a, 1.0 / 3.0, b);
             match t.kind {
@@ -210,7 +259,7 @@ fn row_of(strains: &[Arc<StrainOperator>], t: &Term) -> Row {
             }
         }
     };
-    r.shifted(t.shift)
+    r.shifted(shift)
 }
 
 /// The rows of one cell's terms, made once for the three or four consecutive terms on it (the
@@ -227,14 +276,14 @@ struct CellRows {
 
 impl CellRows {
     #[inline]
-    fn row(&mut self, strains: &[Arc<StrainOperator>], t: &Term) -> Row {
+    fn row(&mut self, strains: &Strains, t: &Term) -> Row {
         use RowKind::*;
         if !matches!(t.kind, Dxx | Dyy | DevXx | DevYy | Third | Trace) {
             return row_of(strains, t);
         }
         let key = (t.strain, t.at);
+        let (s, shift) = &strains.blocks[t.strain as usize];
         if self.key != Some(key) {
-            let s = &strains[t.strain as usize];
             let c = t.at as usize;
             self.dxx = s.dxx(c);
             self.dyy = s.dyy(c);
@@ -257,7 +306,7 @@ impl CellRows {
                 }
             }
         };
-        r.shifted(t.shift)
+        r.shifted(*shift)
     }
 }
 
@@ -267,7 +316,7 @@ impl CellRows {
 /// friction).
 #[derive(Clone, Debug, Default)]
 pub struct TermSet {
-    strains: Vec<Arc<StrainOperator>>,
+    strains: Strains,
     terms: Vec<Term>,
     weights: Weights,
 }
@@ -286,14 +335,18 @@ impl TermSet {
         shift: u32,
         fields: [u8; 4],
     ) {
-        let id = match self.strains.iter().position(|s| Arc::ptr_eq(s, strain)) {
+        let blocks = &mut self.strains.blocks;
+        let id = match blocks
+            .iter()
+            .position(|(s, k)| Arc::ptr_eq(s, strain) && *k == shift)
+        {
             Some(k) => k,
             None => {
-                self.strains.push(Arc::clone(strain));
-                self.strains.len() - 1
+                blocks.push((Arc::clone(strain), shift));
+                blocks.len() - 1
             }
         };
-        let id = u8::try_from(id).expect("at most 256 strain operators in a term set");
+        let id = u8::try_from(id).expect("at most 256 stress blocks in a term set");
         let per_cell = if form.deviatoric { 3 } else { 2 } + form.bulk as usize;
         self.terms
             .reserve_exact(per_cell * grid.ncells() + strain.n_shear_rows());
@@ -306,8 +359,8 @@ impl TermSet {
                 kind,
                 strain: id,
                 field,
+                slots: 0,
                 at: at as u32,
-                shift,
             };
             if row_of(strains, &t).len > 0 {
                 terms.push(t);
@@ -348,12 +401,17 @@ impl TermSet {
     /// pair or single term an unknown `a`).
     pub fn push_pair(&mut self, a: usize, b: usize, field: u8, weight: f64) {
         self.weights.set_pair(a, weight);
+        let partner = &mut self.strains.partner;
+        if partner.len() <= a {
+            partner.resize(a + 1, u32::MAX);
+        }
+        partner[a] = u32::try_from(b).expect("an unknown below 2^32");
         self.terms.push(Term {
             kind: RowKind::Pair,
             strain: 0,
             field,
+            slots: 0,
             at: a as u32,
-            shift: b as u32,
         });
     }
 
@@ -365,8 +423,8 @@ impl TermSet {
             kind: RowKind::Single,
             strain: 0,
             field,
+            slots: 0,
             at: a as u32,
-            shift: 0,
         });
     }
 
@@ -405,13 +463,12 @@ pub struct Restore {
 /// The viscous operator of one grid (pattern, slots, values).
 #[derive(Clone, Debug)]
 pub struct ViscousOperator {
-    strains: Vec<Arc<StrainOperator>>,
+    strains: Strains,
     terms: Vec<Term>,
-    pair_start: Vec<u32>,
     weights: Weights,
     /// per product of a term with slots of its own: the place of its entry in its column
     slots: Vec<u8>,
-    mass_slots: Vec<u32>,
+    /// (the masses' slots are the diagonal's, the last of each column: [`SpdMatrix`])
     pub matrix: SpdMatrix,
     pub form: StressForm,
     /// with a split: unknowns below this index form the first block; pairs across the blocks are
@@ -457,40 +514,40 @@ impl ViscousOperator {
     /// The operator `diag(m) + sum_k w_k r_k r_k^T` of any term set on `ndof` unknowns.
     pub fn from_terms(ndof: usize, set: TermSet, form: StressForm, split: Option<usize>) -> Self {
         let TermSet {
-            strains,
-            terms,
+            mut strains,
+            mut terms,
             mut weights,
         } = set;
-        // (the pair weights grew by doubling, one unknown at a time)
+        // (the pair weights and partners grew by doubling, one unknown at a time)
         weights.pair.shrink_to_fit();
+        strains.partner.shrink_to_fit();
         let cross = |a: usize, b: usize| split.is_some_and(|k| (a < k) != (b < k));
         // the slots of a term's products: a term on the same unknowns, in the same order, as one
         // of the few before it shares its slots (the deviatoric and bulk terms of a cell are four
-        // rows on the cell's four face unknowns: 10 slots instead of 40)
-        const LOOKBACK: usize = 4;
-        let mut pair_start = Vec::with_capacity(terms.len() + 1);
+        // rows on the cell's four face unknowns: 10 slots instead of 40); each term keeps which
+        // in its `slots` byte
         let mut unique = Vec::with_capacity(terms.len());
         let mut k = 0u32;
-        for (ti, t) in terms.iter().enumerate() {
-            let row = row_of(&strains, t);
+        for ti in 0..terms.len() {
+            let row = row_of(&strains, &terms[ti]);
             let len = row.len as usize;
             let shared = (ti.saturating_sub(LOOKBACK)..ti).rev().find(|&u| {
                 let r = row_of(&strains, &terms[u]);
                 r.len == row.len && r.dofs[..len] == row.dofs[..len]
             });
-            match shared {
-                Some(u) => {
-                    pair_start.push(pair_start[u]);
-                    unique.push(false);
-                }
+            terms[ti].slots = match shared {
+                Some(u) => SHARED | (ti - u) as u8,
                 None => {
-                    pair_start.push(k);
-                    unique.push(true);
-                    k += upper_count(len as u32);
+                    let count = upper_count(len as u32);
+                    k += count;
+                    u8::try_from(count)
+                        .ok()
+                        .filter(|&c| c > 0 && c < SHARED)
+                        .expect("a row of 1 to 15 entries")
                 }
-            }
+            };
+            unique.push(shared.is_none());
         }
-        pair_start.push(k);
         // every stored (a, b) product (`a <= b`) of every term with slots of its own, in order
         let products = || {
             terms
@@ -505,9 +562,10 @@ impl ViscousOperator {
                 .map(|d| (d, d))
                 .chain(products().filter(|&(a, b)| !cross(a, b)))
         });
-        let mass_slots = (0..ndof)
-            .map(|d| matrix.slot(d, d).expect("the diagonal is in the pattern") as u32)
-            .collect();
+        assert!(
+            (0..ndof).all(|d| matrix.slot(d, d) == Some(matrix.col_range(d).end - 1)),
+            "the diagonal is in the pattern, last in its column"
+        );
         // a product's slot as its place in its column (a byte: a column of the MAC stencils
         // holds a few tens of entries), not its place in the values (4 bytes: 14 MB more at
         // 94,080 cells)
@@ -529,10 +587,8 @@ impl ViscousOperator {
         Self {
             strains,
             terms,
-            pair_start,
             weights,
             slots,
-            mass_slots,
             matrix,
             form,
             split,
@@ -543,7 +599,10 @@ impl ViscousOperator {
     /// The diagonal of the assembled matrix.
     pub fn diagonal(&self) -> Vec<f64> {
         let vals = self.matrix.values();
-        self.mass_slots.iter().map(|&s| vals[s as usize]).collect()
+        let col_ptr = self.matrix.col_ptr();
+        (0..self.matrix.n())
+            .map(|d| vals[col_ptr[d + 1] as usize - 1])
+            .collect()
     }
 
     #[inline]
@@ -582,10 +641,10 @@ impl ViscousOperator {
 
     /// Fill the matrix `diag(mass_over_dt) + theta K(fields)`.
     pub fn assemble_fields(&mut self, mass_over_dt: &[f64], fields: &[&[f64]], theta: f64) {
-        let (_, _, vals) = self.matrix.parts_mut();
+        let (col_ptr, _, vals) = self.matrix.parts_mut();
         vals.iter_mut().for_each(|v| *v = 0.0);
-        for (d, &s) in self.mass_slots.iter().enumerate() {
-            vals[s as usize] += mass_over_dt[d];
+        for d in 0..col_ptr.len() - 1 {
+            vals[col_ptr[d + 1] as usize - 1] += mass_over_dt[d];
         }
         self.add_fields(fields, theta);
     }
@@ -595,12 +654,13 @@ impl ViscousOperator {
     pub fn restore_for(&self, changing: &[bool]) -> Restore {
         let col_ptr = self.matrix.col_ptr();
         let mut written = vec![false; self.matrix.nnz()];
+        let mut slots = SlotRef::default();
         for (k, t) in self.terms.iter().enumerate() {
+            let p0 = slots.start(k, t);
             if !changing.get(t.field as usize).copied().unwrap_or(false) {
                 continue;
             }
             let row = row_of(&self.strains, t);
-            let p0 = self.pair_start[k] as usize;
             for (p, (_, b, _, _)) in upper_products(row).enumerate() {
                 let slot = self.slots[p0 + p];
                 if slot != CROSS {
@@ -672,13 +732,14 @@ impl ViscousOperator {
     fn add_fields(&mut self, fields: &[&[f64]], theta: f64) {
         let (col_ptr, _, vals) = self.matrix.parts_mut();
         let mut rows = CellRows::default();
+        let mut slots = SlotRef::default();
         for (k, t) in self.terms.iter().enumerate() {
+            let p0 = slots.start(k, t);
             let w = theta * Self::weight(&self.weights, t, fields);
             if w == 0.0 {
                 continue;
             }
             let row = rows.row(&self.strains, t);
-            let p0 = self.pair_start[k] as usize;
             for (p, (_, b, ca, cb)) in upper_products(row).enumerate() {
                 let slot = self.slots[p0 + p];
                 if slot != CROSS {
@@ -777,7 +838,7 @@ impl ViscousOperator {
 
     /// [`Self::force`] with any coefficient fields.
     pub fn force_fields(&self, x: &[f64], fields: &[&[f64]]) -> Vec<f64> {
-        let mut f = vec![0.0; self.mass_slots.len()];
+        let mut f = vec![0.0; self.matrix.n()];
         for t in &self.terms {
             let w = Self::weight(&self.weights, t, fields);
             let row = row_of(&self.strains, t);

@@ -547,6 +547,22 @@ impl CellCoefficients {
     }
 }
 
+/// Gravity per unknown, `[solid, fluid]`: one pair for the x-face unknowns (the first `n_x`),
+/// one for the y-face ones.
+#[derive(Clone, Copy, Debug)]
+struct GravityOfDofs {
+    n_x: usize,
+    x: [f64; 2],
+    y: [f64; 2],
+}
+
+impl GravityOfDofs {
+    #[inline]
+    fn of(&self, d: usize) -> [f64; 2] {
+        if d < self.n_x { self.x } else { self.y }
+    }
+}
+
 /// The two-phase solver: operators, factorisations, workspace.
 pub struct TwoPhaseStepper {
     pub model: TwoPhaseModel,
@@ -565,7 +581,9 @@ pub struct TwoPhaseStepper {
     /// gravity per unknown, `[solid, fluid]` (m/s2): along x in a tilted tank (`tilted_tank`)
     /// the fluid's hydrostatic pressure gradient `rho_f g_x` takes the fluid's weight and the
     /// grains' buoyancy, `[g_x (1 - rho_f / rho_s), 0]`
-    g_dof: Vec<[f64; 2]>,
+    /// (one pair for the x-face unknowns, one for the y-face ones: a pair per unknown was 3.7 MB
+    /// at 115,200 cells)
+    g_dof: GravityOfDofs,
     /// the coefficients of the last iterate (for output)
     pub coef: CellCoefficients,
     cell_area: Vec<f64>,
@@ -666,16 +684,15 @@ impl TwoPhaseStepper {
         let restore = op.restore_for(&CHANGING);
         let press = TwoFieldProjection::new(&geo, g.ncells(), model.solid_bc.has_outlet());
         let ph = &model.phys;
-        let g_dof = dofs
-            .faces()
-            .map(|f| match f {
-                DofFace::X { .. } if ph.tilted_tank => {
-                    [model.gravity[0] * (1.0 - ph.rho_f / ph.rho_s), 0.0]
-                }
-                DofFace::X { .. } => [model.gravity[0]; 2],
-                DofFace::Y { .. } => [model.gravity[1]; 2],
-            })
-            .collect();
+        let g_dof = GravityOfDofs {
+            n_x: dofs.n_x(),
+            x: if ph.tilted_tank {
+                [model.gravity[0] * (1.0 - ph.rho_f / ph.rho_s), 0.0]
+            } else {
+                [model.gravity[0]; 2]
+            },
+            y: [model.gravity[1]; 2],
+        };
         let cell_area = (0..g.ncells())
             .map(|c| g.area(c % g.nx(), c / g.nx()))
             .collect();
@@ -1251,14 +1268,15 @@ impl TwoPhaseStepper {
         // the pass's right-hand side before its pressures and stresses: history, gravity and
         // advection (made again at each pass from the step's vectors, which stay for its energy
         // budget: a kept copy was 2.9 MB of the momentum solve's peak at 89,856 cells)
-        let rhs_base = |g_dof: &[[f64; 2]], vol: &[f64]| {
+        let rhs_base = |g_dof: GravityOfDofs, vol: &[f64]| {
             let mut rhs = vec![0.0; 2 * n];
             for d in 0..n {
                 let hs = -a1 * xv_n(d) - xv_p.as_ref().map_or(0.0, |x| a2 * x(d));
                 let hf = -a1 * xu_n(d) - xu_p.as_ref().map_or(0.0, |x| a2 * x(d));
                 let (ms, mf) = (m_s(vol, d), m_f(vol, d));
-                rhs[d] = ms * hs / dt + ms * (g_dof[d][0] - adv_s[d]);
-                rhs[n + d] = mf * hf / dt + mf * (g_dof[d][1] - adv_f[d]);
+                let [gs, gf] = g_dof.of(d);
+                rhs[d] = ms * hs / dt + ms * (gs - adv_s[d]);
+                rhs[n + d] = mf * hf / dt + mf * (gf - adv_f[d]);
             }
             rhs
         };
@@ -1429,7 +1447,7 @@ impl TwoPhaseStepper {
             }
             // the pore pressure of the iterate (p_f^n on the first pass): later passes converge
             // the splitting of the projection
-            let mut rhs = rhs_base(&self.g_dof, &self.geo.volume);
+            let mut rhs = rhs_base(self.g_dof, &self.geo.volume);
             {
                 let mut gp = vec![0.0; n];
                 self.geo.grad_p(&pf_k, &mut gp);
@@ -1716,7 +1734,7 @@ impl TwoPhaseStepper {
             energy.outlet_work += dt * pw;
             let (mut gw, mut gw_x) = (0.0, 0.0);
             for d in 0..n {
-                let [gs, gf] = self.g_dof[d];
+                let [gs, gf] = self.g_dof.of(d);
                 let w = (gs * ph.rho_s * phi_d[d] * xv_k[d]
                     + gf * ph.rho_f * (1.0 - phi_d[d]) * xu_k[d])
                     * self.geo.volume[d];
@@ -1741,7 +1759,8 @@ impl TwoPhaseStepper {
                 let (ms, mf) = (m_s(&self.geo.volume, d), m_f(&self.geo.volume, d));
                 p_in += ms * (a0 * xv_k[d] + hv) / dt * xv_k[d]
                     + mf * (a0 * xu_k[d] + hu) / dt * xu_k[d];
-                w_g += self.g_dof[d][0] * ms * xv_k[d] + self.g_dof[d][1] * mf * xu_k[d];
+                let [gs, gf] = self.g_dof.of(d);
+                w_g += gs * ms * xv_k[d] + gf * mf * xu_k[d];
                 w_adv -= ms * adv_s[d] * xv_k[d] + mf * adv_f[d] * xu_k[d];
                 w_pf -= gpf[d] * (phi_e(d) * xv_k[d] + (1.0 - phi_d[d]) * xu_k[d]);
                 let phd_new = phd_new_all[d];
