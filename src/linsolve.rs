@@ -917,11 +917,14 @@ struct BlockFactor {
 }
 
 /// How a block factorised through its core is applied: the kept unknowns (positions in the
-/// block) and, for each decoupled one, its position and inverse diagonal.
+/// block, ascending; the core's own list, shared) and the inverse diagonal of each decoupled
+/// one, the others in ascending order (their positions are those `keep` leaves out: stored
+/// with them, as `(u32, f64)` pairs of 16 bytes collected at a doubling capacity, they were
+/// 6.3 MB at the peak of the Rondon column at 600 x 192).
 #[derive(Debug)]
 struct CoreMap {
-    keep: Vec<u32>,
-    outside: Vec<(u32, f64)>,
+    keep: std::sync::Arc<[u32]>,
+    outside: Vec<f64>,
 }
 
 impl BlockFactor {
@@ -943,8 +946,14 @@ impl BlockFactor {
             for (p, &i) in c.keep.iter().enumerate() {
                 rows[(i as usize, j)] = t[(p, j)];
             }
-            for &(i, inv) in &c.outside {
-                rows[(i as usize, j)] *= inv;
+            let mut kept = c.keep.iter().copied().peekable();
+            let mut inv = c.outside.iter();
+            for i in 0..rows.nrows() {
+                if kept.next_if_eq(&(i as u32)).is_none() {
+                    rows[(i, j)] *= inv
+                        .next()
+                        .expect("an inverse diagonal per decoupled unknown");
+                }
             }
         }
     }
@@ -1230,7 +1239,7 @@ const CORE_MAX_FRACTION: f64 = 0.85;
 /// on the Rondon column about three quarters of the grains' unknowns.
 struct Core {
     /// the kept unknowns (ascending) and a flag per unknown of `M`
-    keep: Vec<u32>,
+    keep: std::sync::Arc<[u32]>,
     in_keep: Vec<bool>,
     /// `M_kk` and the slot in `M`'s values of each of its values
     sub: SpdMatrix,
@@ -2050,7 +2059,7 @@ impl SpdSolver {
             .iter()
             .map(|c| {
                 let mut runs: Vec<[u32; 2]> = Vec::new();
-                for &j in &c.keep {
+                for &j in c.keep.iter() {
                     match runs.last_mut() {
                         Some(r) if r[0] + r[1] == j => r[1] += 1,
                         _ => runs.push([j, 1]),
@@ -2073,7 +2082,8 @@ impl SpdSolver {
 
     /// Make the core of the given kept unknowns of `m`.
     fn make_core(&self, m: Leading, in_keep: Vec<bool>, uses: u32) -> Result<Core> {
-        let keep: Vec<u32> = (0..m.n())
+        // (a slice at its length: collected from a filter, a vector grew by doubling)
+        let keep: std::sync::Arc<[u32]> = (0..m.n())
             .filter(|&j| in_keep[j])
             .map(|j| j as u32)
             .collect();
@@ -2200,10 +2210,12 @@ impl SpdSolver {
         // the projection's 15 MB factor twice, 119 MB after 100 steps against 92 after 5)
         let mut values = factor_storage([old, self.lent.take()], len);
         llt_numeric(name, &core.symbolic, &mut values, &core.sub)?;
-        let outside = (0..n)
-            .filter(|&j| !core.in_keep[j])
-            .map(|j| (j as u32, 1.0 / m.diagonal(j)))
-            .collect();
+        let mut outside = Vec::with_capacity(n - core.keep.len());
+        outside.extend(
+            (0..n)
+                .filter(|&j| !core.in_keep[j])
+                .map(|j| 1.0 / m.diagonal(j)),
+        );
         let work = factor_work(&core.symbolic);
         self.stats.core_factorisations += 1;
         self.stats.core_kept += core.keep.len() as u64;
@@ -2216,7 +2228,7 @@ impl SpdSolver {
                 symbolic: std::sync::Arc::clone(&core.symbolic),
                 values,
                 core: Some(CoreMap {
-                    keep: core.keep.clone(),
+                    keep: std::sync::Arc::clone(&core.keep),
                     outside,
                 }),
             },
