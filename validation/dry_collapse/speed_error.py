@@ -267,7 +267,12 @@ def main():
             axes[0][k].set_ylabel("|r - r_ref| / r_ref  [%]")
             axes[1][k].set_title(f"a = {a:g}: against each code's own finest run", fontsize=9)
             axes[1][k].set_ylabel("|r - r_finest| / r_finest  [%]")
-        axes[0][0].legend(fontsize=7)
+        # one legend of every series drawn in any panel (a series may be missing from the first)
+        seen = {}
+        for ax in axes.flat:
+            for h, lab in zip(*ax.get_legend_handles_labels()):
+                seen.setdefault(lab, h)
+        axes[0][0].legend(list(seen.values()), list(seen), fontsize=7)
         fig.suptitle("Dry column collapse: cost against run-out error (labels: cells over H_i)", fontsize=10)
         fig.tight_layout()
         fig.savefig(args.png, dpi=130)
