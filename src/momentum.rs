@@ -405,7 +405,13 @@ impl TermSet {
         if partner.len() <= a {
             partner.resize(a + 1, u32::MAX);
         }
-        partner[a] = u32::try_from(b).expect("an unknown below 2^32");
+        let b = u32::try_from(b).expect("an unknown below 2^32");
+        // the partner is found by the first unknown: one pair term an unknown (as its weight)
+        assert!(
+            partner[a] == u32::MAX || partner[a] == b,
+            "a second pair term on unknown {a}"
+        );
+        partner[a] = b;
         self.terms.push(Term {
             kind: RowKind::Pair,
             strain: 0,
