@@ -124,6 +124,10 @@ pub struct PicardStats {
     /// the inexact passes (`numerics.picard_forcing`; `picard_forced_passes` in summary.json)
     #[serde(default)]
     pub forced: u64,
+    /// the projections repeated on a capped final pass to cut its tensions
+    /// (`picard_cut_projections` in summary.json)
+    #[serde(default)]
+    pub cut: u64,
 }
 
 impl PicardStats {

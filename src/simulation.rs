@@ -154,6 +154,10 @@ pub struct Summary {
     /// (`numerics.picard_forcing`) rather than its `rel_tol`
     #[serde(default)]
     pub picard_forced_passes: u64,
+    /// two-phase: the projections repeated on a final pass that the cap ended with tensions,
+    /// to cut them (src/twophase/stepper.rs, step 5)
+    #[serde(default)]
+    pub picard_cut_projections: u64,
     /// largest fraction of flowing grain cells outside the well-posed range of mu(I)
     #[serde(deserialize_with = "nan_if_null")]
     pub max_ill_posed_fraction: f64,
@@ -171,6 +175,7 @@ impl Summary {
         self.picard_change_max = p.change_max;
         self.picard_change_geomean = p.geomean();
         self.picard_forced_passes = p.forced;
+        self.picard_cut_projections = p.cut;
     }
 
     /// The round-off-accepted solves of the momentum and pressure solvers together.

@@ -483,3 +483,40 @@ fn the_loose_column_runs_out_about_twice_as_far_as_the_dense_one() {
         "Lax-Wendroff: loose trace {rl:.3} against dense {rd:.3} L_i (the contrast it lost)"
     );
 }
+
+/// The loose column liquefies: its contact cells' solid pressure falls to zero and most of them
+/// come out in tension on some pass (44-230 of about 250 a step over the first 20 steps at 75 x
+/// 24). Where the cap of the passes (`picard_max_iters` + `tension_passes`) ends them with
+/// tensions, the last projection is repeated with those cells' pressure cut
+/// (src/twophase/stepper.rs, step 5), so that the accepted velocity never feels a tension: the
+/// work of the clipped tensions, `W_tension`, is zero and the discrete energy identity holds to
+/// round-off. Before, the tensions were clipped after the velocity had felt them: `W_tension`
+/// reached 2.2 % of gravity's work over these 20 steps (validation/twophase/README.md finding
+/// 19); a repeat that corrected the closure rows with the corrected predictor's `p_s*` instead
+/// of the momentum's left the identity out by up to 7e-6 J/m a step.
+#[test]
+fn the_tensions_the_cap_leaves_are_cut_before_the_velocity_feels_them() {
+    let (_scene, s, dir) = run_two_phase_scene_in(
+        "validation/rondon/loose.toml",
+        &["time.max_steps=20", "output.well_posedness=false"],
+    );
+    let diag = Series::read(&dir.path().join("diagnostics.csv"));
+    assert!(
+        s.picard_cut_projections >= 10,
+        "the cut is exercised: {} repeats",
+        s.picard_cut_projections
+    );
+    let wg = diag.last("W_gravity");
+    let wt = diag.col("W_tension");
+    let worst = wt.iter().fold(0.0f64, |m, w| m.max(w.abs()));
+    assert!(
+        worst <= 1e-12 * wg,
+        "W_tension {worst:.3e} J/m against gravity's {wg:.3e}"
+    );
+    let rid = diag.col("R_identity");
+    let r_max = rid.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+    assert!(
+        r_max <= 1e-6 * wg,
+        "the energy identity's residual {r_max:.3e} J/m against gravity's work {wg:.3e}"
+    );
+}

@@ -111,6 +111,7 @@ pub const COLUMNS: &[&str] = &[
     "picard_iters",
     "picard_change",
     "retries",
+    "cut_projections",
     "wall_s",
 ];
 
@@ -538,6 +539,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             st.num.picard_tol,
         );
         picard.forced += rep.forced_passes as u64;
+        picard.cut += rep.cut_projections as u64;
         let vol = s.phi.integral(&grid);
         outflow_vol += rep.grain_outflow;
         let mass_error = (vol + outflow_vol - v0).abs() / v0.max(1e-300);
@@ -612,6 +614,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Summary> {
             rep.picard_iters as f64,
             rep.picard_change,
             rep.retries as f64,
+            rep.cut_projections as f64,
             t0.elapsed().as_secs_f64(),
         ])?;
         let mut row = vec![s.t];

@@ -90,8 +90,18 @@
 //! 5. solid pressure: `p_s = p_s* + dp_s` in the contact cells (the multiplier itself, not
 //!    `P - lambda div v`); a cell where it comes out negative (a tension: no cohesion) is released
 //!    from contact for the rest of the step and the pass is repeated without it (at most
-//!    `numerics.tension_passes`, default 2, passes beyond `picard_max_iters`), so the accepted
-//!    velocity never felt a tension unless that cap ends the passes;
+//!    `numerics.tension_passes`, default 2, passes beyond `picard_max_iters`). Where that cap
+//!    ends the passes with tensions, the last pass's projection is repeated with those cells'
+//!    increments known, `dp_s = -p_s*` (their pressure zero, the closure left out): with
+//!    `z = z_0 + z'`, `z_0` the known increments, the predictor is corrected by `z_0` through the
+//!    faces' mobilities (`v_c = v* + dv(z_0)`, which moves the mixture rows' right-hand side) and
+//!    the other contact cells' closure rows take `-(G^T A G)_v z_0 = G^T dv(z_0)` (their `p_s*`
+//!    stays the momentum predictor's, the pressure its velocity felt); a cell the repeat puts
+//!    in tension is cut in turn, at most `CUT_REPEATS` times (what remains is clipped, its work
+//!    in `W_tension`). So the accepted velocity never feels a tension and the discrete energy
+//!    identity holds with the accepted `p_s` (until 2026-12-25 the cap's tensions were clipped
+//!    after the velocity had felt them: on the Rondon loose column at 75 x 24, `W_tension` 2.2 %
+//!    of gravity's work over the first 20 steps; validation/twophase/README.md finding 19);
 //! 6. Picard: repeat 2-5 with the new iterate (and its pore pressure in the predictor) until the
 //!    relative change of `x` is below `picard_tol` or `picard_max_iters` is reached. The passes
 //!    are inexact (`numerics.picard_forcing = f`, the forcing term of an inexact Newton method,
@@ -208,6 +218,9 @@ use crate::timestepper::{
 };
 use crate::wall_friction::{self, WallFriction};
 use std::sync::Arc;
+
+/// The repeats of a final pass's projection that cut its tensions (module doc, step 5).
+const CUT_REPEATS: usize = 8;
 
 /// The loosest tolerance (true residual relative to the right-hand side) an inexact pass solves
 /// the momentum to (`numerics.picard_forcing`).
@@ -473,6 +486,8 @@ pub struct TwoPhaseReport {
     pub packing_limited: usize,
     /// cells released from contact during the step (their multiplier came out as a tension)
     pub released: usize,
+    /// projections repeated on the final pass to cut its tensions (module doc, step 5)
+    pub cut_projections: usize,
 }
 
 /// Per-cell closure coefficients of one iterate.
@@ -1487,6 +1502,8 @@ impl TwoPhaseStepper {
             };
             // (a pass whose forced tolerance is the solver's own is an exact one)
             let forced = tol > tight;
+            // (a pass that ends the passes whatever its active set does: the cap)
+            let cap_pass = it + 1 >= max_passes + self.num.tension_passes;
             let mi = self
                 .mom_solver
                 .solve_to(&self.op.matrix, &rhs, &mut x_star, tol)
@@ -1494,85 +1511,140 @@ impl TwoPhaseStepper {
             drop(rhs);
             // (a factor made again at its next solve is storage for the other system's)
             self.mom_solver.lend_storage(&mut self.p_solver);
-            // the two-field projection (pore and solid pressure) with the drag eliminated per
-            // face: its matrix from the mobilities, made again for the correction (a vector of
-            // them was 5.5 MB of the projection's peak at 115,200 cells)
-            {
-                let closure_w: Vec<Option<f64>> = (0..nc)
-                    .map(|k| {
-                        (self.coef.contact[k] && lam_pred[k] > 0.0)
-                            .then(|| self.cell_area[k] / lam_pred[k])
-                    })
-                    .collect();
-                self.press.assemble_with(&self.geo, &mobility, &closure_w);
-            }
-            let mut rhs_p = vec![0.0; 2 * nc];
-            let mut z = vec![0.0; 2 * nc];
-            {
-                let mut w_star = vec![0.0; n];
-                for d in 0..n {
-                    w_star[d] = phi_d[d] * x_star[d] + (1.0 - phi_d[d]) * x_star[n + d];
+            // the projection's predictor: the momentum's, less the pressure of the tensions cut
+            // on a final pass (below; `None` while there are none: the predictor itself)
+            let mut x_cut: Option<Vec<f64>> = None;
+            // the contact cells whose tension the projection cut on this pass (their p_s zero)
+            let mut cut = vec![false; if cap_pass { nc } else { 0 }];
+            let mut cut_repeats = 0;
+            let (mut xv_new, mut xu_new, mut pf_new, mut ps_new, newly_released, pi, dp) = loop {
+                let x_p: &[f64] = x_cut.as_deref().unwrap_or(&x_star);
+                let is_cut = |k: usize| cut.get(k).copied().unwrap_or(false);
+                // the two-field projection (pore and solid pressure) with the drag eliminated per
+                // face: its matrix from the mobilities, made again for the correction (a vector of
+                // them was 5.5 MB of the projection's peak at 115,200 cells)
+                {
+                    let closure_w: Vec<Option<f64>> = (0..nc)
+                        .map(|k| {
+                            (self.coef.contact[k] && lam_pred[k] > 0.0 && !is_cut(k))
+                                .then(|| self.cell_area[k] / lam_pred[k])
+                        })
+                        .collect();
+                    self.press.assemble_with(&self.geo, &mobility, &closure_w);
                 }
-                let bw = pressure::rhs(&self.geo, &w_star, nc);
-                for k in 0..nc {
-                    rhs_p[2 * k] = bw[k];
-                    z[2 * k] = last_dp[k];
-                }
-            }
-            let pi = self
-                .p_solver
-                .solve(&self.press.matrix, &rhs_p, &mut z)
-                .map_err(Reject::Solve)?;
-            drop(rhs_p);
-            self.p_solver.lend_storage(&mut self.mom_solver);
-            // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
-            // predictor satisfies the same relation with v*, so its right-hand side is zero
-            let div_star: Vec<f64> = pressure::rhs(&self.geo, &x_star[..n], nc)
-                .iter()
-                .zip(&self.cell_area)
-                .map(|(b, a)| -b / a)
-                .collect();
-            let dp: Vec<f64> = (0..nc).map(|k| z[2 * k]).collect();
-            let dps: Vec<f64> = (0..nc).map(|k| z[2 * k + 1]).collect();
-            drop(z);
-            let mut gdp = vec![0.0; n];
-            let mut gdps = vec![0.0; n];
-            self.geo.grad_increment(&dp, &mut gdp);
-            self.geo.grad_increment(&dps, &mut gdps);
-            let mut xv_new = vec![0.0; n];
-            let mut xu_new = vec![0.0; n];
-            for d in 0..n {
-                let mob = mobility(d);
-                let dw = -(mob[0] * gdp[d] + mob[1] * gdps[d]);
-                let dv = -(mob[1] * gdp[d] + mob[2] * gdps[d]);
-                xv_new[d] = x_star[d] + dv;
-                xu_new[d] = x_star[n + d] + (dw - phi_d[d] * dv) / (1.0 - phi_d[d]);
-            }
-            let mut pf_new = pf_k.clone();
-            for k in 0..nc {
-                pf_new[k] += dp[k];
-            }
-            // solid pressure: the predictor's plus the correction (not P - lambda div v, whose
-            // cancellation loses the pressure where lambda is large)
-            let mut ps_new = CellField::zeros(g);
-            ps_raw.iter_mut().for_each(|p| *p = 0.0);
-            let mut newly_released = 0;
-            for k in 0..nc {
-                if self.coef.contact[k] {
-                    let ps_star = ps_k[k] - lam_pred[k] * (div_star[k] - pred_t[k]);
-                    let p = ps_star + dps[k];
-                    ps_raw[k] = p;
-                    if p < 0.0 {
-                        released[k] = true;
-                        newly_released += 1;
+                let mut rhs_p = vec![0.0; 2 * nc];
+                let mut z = vec![0.0; 2 * nc];
+                {
+                    let mut w_star = vec![0.0; n];
+                    for d in 0..n {
+                        w_star[d] = phi_d[d] * x_p[d] + (1.0 - phi_d[d]) * x_p[n + d];
                     }
-                    ps_new[k] = p.max(0.0);
-                } else if self.coef.p_hold[k] > 0.0 {
-                    ps_raw[k] = self.coef.p_hold[k];
-                    ps_new[k] = self.coef.p_hold[k];
+                    let bw = pressure::rhs(&self.geo, &w_star, nc);
+                    for k in 0..nc {
+                        rhs_p[2 * k] = bw[k];
+                        z[2 * k] = last_dp[k];
+                    }
+                    // the cut cells' increments are known, `dp_s = -p_s*`: the rows of the other
+                    // contact cells' closure take their part, `-(G^T A G)_v z_0 = G^T dv_0`, with
+                    // `dv_0` the solid's correction that made the predictor less their pressure
+                    // (the mixture rows took theirs through `w` above)
+                    if x_cut.is_some() {
+                        let dv0: Vec<f64> = (0..n).map(|d| x_p[d] - x_star[d]).collect();
+                        let bv = pressure::rhs(&self.geo, &dv0, nc);
+                        for k in 0..nc {
+                            if self.coef.contact[k] && lam_pred[k] > 0.0 && !is_cut(k) {
+                                rhs_p[2 * k + 1] = bv[k];
+                            }
+                        }
+                    }
                 }
-            }
-            report.released += newly_released;
+                let pi = self
+                    .p_solver
+                    .solve(&self.press.matrix, &rhs_p, &mut z)
+                    .map_err(Reject::Solve)?;
+                drop(rhs_p);
+                self.p_solver.lend_storage(&mut self.mom_solver);
+                // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
+                // predictor satisfies the same relation with v*, so its right-hand side is zero
+                // (but for the cut cells' part, above: p_s* is the momentum predictor's)
+                let div_star: Vec<f64> = pressure::rhs(&self.geo, &x_star[..n], nc)
+                    .iter()
+                    .zip(&self.cell_area)
+                    .map(|(b, a)| -b / a)
+                    .collect();
+                let dp: Vec<f64> = (0..nc).map(|k| z[2 * k]).collect();
+                let dps: Vec<f64> = (0..nc).map(|k| z[2 * k + 1]).collect();
+                drop(z);
+                let mut gdp = vec![0.0; n];
+                let mut gdps = vec![0.0; n];
+                self.geo.grad_increment(&dp, &mut gdp);
+                self.geo.grad_increment(&dps, &mut gdps);
+                let mut xv_new = vec![0.0; n];
+                let mut xu_new = vec![0.0; n];
+                for d in 0..n {
+                    let mob = mobility(d);
+                    let dw = -(mob[0] * gdp[d] + mob[1] * gdps[d]);
+                    let dv = -(mob[1] * gdp[d] + mob[2] * gdps[d]);
+                    xv_new[d] = x_p[d] + dv;
+                    xu_new[d] = x_p[n + d] + (dw - phi_d[d] * dv) / (1.0 - phi_d[d]);
+                }
+                let mut pf_new = pf_k.clone();
+                for k in 0..nc {
+                    pf_new[k] += dp[k];
+                }
+                // solid pressure: the predictor's plus the correction (not P - lambda div v, whose
+                // cancellation loses the pressure where lambda is large)
+                let mut ps_new = CellField::zeros(g);
+                ps_raw.iter_mut().for_each(|p| *p = 0.0);
+                let mut newly_released = 0;
+                let mut tensions = Vec::new();
+                for k in 0..nc {
+                    if self.coef.contact[k] && !is_cut(k) {
+                        let ps_star = ps_k[k] - lam_pred[k] * (div_star[k] - pred_t[k]);
+                        let p = ps_star + dps[k];
+                        ps_raw[k] = p;
+                        if p < 0.0 {
+                            released[k] = true;
+                            newly_released += 1;
+                            if cap_pass {
+                                tensions.push((k, ps_star));
+                            }
+                        }
+                        ps_new[k] = p.max(0.0);
+                    } else if self.coef.p_hold[k] > 0.0 {
+                        ps_raw[k] = self.coef.p_hold[k];
+                        ps_new[k] = self.coef.p_hold[k];
+                    }
+                }
+                report.released += newly_released;
+                // a pass that the cap ends with tensions (no pass follows to repeat it without
+                // them): the projection is repeated with those cells' increments known, dp_s =
+                // -p_s* (module doc, step 5), so that the accepted velocity does not feel a tension
+                // either; a cell the repeat puts in tension is cut in turn, at most CUT_REPEATS
+                // times (what remains is clipped, its work in `W_tension`)
+                if tensions.is_empty() || cut_repeats >= CUT_REPEATS {
+                    break (xv_new, xu_new, pf_new, ps_new, newly_released, pi, dp);
+                }
+                cut_repeats += 1;
+                report.cut_projections += 1;
+                let mut dps0 = vec![0.0; nc];
+                for &(k, ps_star) in &tensions {
+                    dps0[k] = -ps_star;
+                    cut[k] = true;
+                    ps_raw[k] = 0.0;
+                }
+                let mut g0 = vec![0.0; n];
+                self.geo.grad_increment(&dps0, &mut g0);
+                let mut xc = x_p.to_vec();
+                for d in 0..n {
+                    let mob = mobility(d);
+                    let dw = -mob[1] * g0[d];
+                    let dv = -mob[2] * g0[d];
+                    xc[d] += dv;
+                    xc[n + d] += (dw - phi_d[d] * dv) / (1.0 - phi_d[d]);
+                }
+                x_cut = Some(xc);
+            };
             // and a released cell that the pass compacts is not separating: back in contact
             let mut re_engaged = 0;
             if released.iter().any(|r| *r) {
