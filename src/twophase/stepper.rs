@@ -1563,7 +1563,6 @@ impl TwoPhaseStepper {
                     .solve(&self.press.matrix, &rhs_p, &mut z)
                     .map_err(Reject::Solve)?;
                 drop(rhs_p);
-                self.p_solver.lend_storage(&mut self.mom_solver);
                 // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
                 // predictor satisfies the same relation with v*, so its right-hand side is zero
                 // (but for the cut cells' part, above: p_s* is the momentum predictor's)
@@ -1645,6 +1644,9 @@ impl TwoPhaseStepper {
                 }
                 x_cut = Some(xc);
             };
+            // (after the repeats, whose factors are made in the same storage: lent within the
+            // loop, a repeat's factor took a second buffer, +37 MB at 115,200 cells)
+            self.p_solver.lend_storage(&mut self.mom_solver);
             // and a released cell that the pass compacts is not separating: back in contact
             let mut re_engaged = 0;
             if released.iter().any(|r| *r) {
