@@ -1796,41 +1796,57 @@ impl SpdSolver {
                 message: format!("{e:?}"),
             })
         };
-        let nested = match coords {
-            Some((c, start)) => {
-                let fwd: Vec<u32> = nested_dissection(sub, &c[start..start + sub.n()])
-                    .into_iter()
-                    .map(|v| v as u32)
-                    .collect();
-                let mut inv = vec![0u32; fwd.len()];
-                for (new, &old) in fwd.iter().enumerate() {
-                    inv[old as usize] = new as u32;
-                }
-                let perm = faer::perm::PermRef::new_checked(&fwd, &inv, sub.n());
-                Some(analyse(SymmetricOrdering::Custom(perm))?)
+        // nested dissection's permutation (forward and inverse), where the positions are known
+        let nested_perm = coords.map(|(c, start)| {
+            let fwd: Vec<u32> = nested_dissection(sub, &c[start..start + sub.n()])
+                .into_iter()
+                .map(|v| v as u32)
+                .collect();
+            let mut inv = vec![0u32; fwd.len()];
+            for (new, &old) in fwd.iter().enumerate() {
+                inv[old as usize] = new as u32;
             }
-            None => None,
+            (fwd, inv)
+        });
+        let analyse_nested = |(fwd, inv): &(Vec<u32>, Vec<u32>)| {
+            analyse(SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(
+                fwd,
+                inv,
+                sub.n(),
+            )))
         };
         let (count, taken) = self.analysed.get();
         let supernodal =
             |x: &SymbolicCholesky<u32>| matches!(x.raw(), SymbolicCholeskyRaw::Supernodal(_));
-        let chosen = match nested {
-            Some(nd) if self.params.ordering == FillOrdering::NestedDissection => nd,
-            Some(nd) => {
-                let amd = analyse(SymmetricOrdering::Amd)?;
+        let chosen = match &nested_perm {
+            Some(perm) if self.params.ordering == FillOrdering::NestedDissection => {
+                analyse_nested(perm)?
+            }
+            Some(perm) => {
                 // with `auto`, a factor above the limit means the multigrid: nested
                 // dissection's more values must not push a factor that AMD keeps within it
                 let limit = self.params.factor_limit_mb * 1e6 / 8.0;
                 let fits = |x: &SymbolicCholesky<u32>| {
                     self.params.precond != Precond::Auto || x.len_val() as f64 <= limit
                 };
+                // the two analyses one after the other, each summarised and the first dropped
+                // before the second is made, and the winner made again if it was the first: held
+                // together beside the solver's live data, they set the resident peak of a core's
+                // rebuild (the Rondon loose column at 600 x 192, 5 steps: 297 MB, 273.5 with AMD
+                // alone, which `auto` chose there)
+                let (nd_super, nd_cost, nd_fits) = {
+                    let nd = analyse_nested(perm)?;
+                    (supernodal(&nd), ordering_cost(&nd), fits(&nd))
+                };
+                let amd = analyse(SymmetricOrdering::Amd)?;
                 // (the model is of the supernodal factorisation: a simplicial one keeps AMD)
-                if supernodal(&nd)
+                if nd_super
                     && supernodal(&amd)
-                    && ordering_cost(&nd) < ORDERING_TIE * ordering_cost(&amd)
-                    && (fits(&nd) || !fits(&amd))
+                    && nd_cost < ORDERING_TIE * ordering_cost(&amd)
+                    && (nd_fits || !fits(&amd))
                 {
-                    nd
+                    drop(amd);
+                    analyse_nested(perm)?
                 } else {
                     self.analysed.set((count + 1, taken));
                     return Ok(amd);
