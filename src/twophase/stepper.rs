@@ -1626,6 +1626,9 @@ impl TwoPhaseStepper {
                 }
                 cut_repeats += 1;
                 report.cut_projections += 1;
+                // (the repeated solves count as the pass's: their iterations and residuals)
+                report.pressure_iters += pi.iterations;
+                report.pressure_residual = report.pressure_residual.max(pi.tolerance_residual());
                 let mut dps0 = vec![0.0; nc];
                 for &(k, ps_star) in &tensions {
                     dps0[k] = -ps_star;
