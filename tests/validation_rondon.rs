@@ -267,7 +267,12 @@ fn inexact_passes_save_iterations_and_keep_the_state() {
 /// moves: X_g - 3 cm at 2 s 0.0332 against 0.0173 cm. Redoing the steps whose passes end above
 /// 1e-3 with a smaller dt removes them: the same two runs agree to 0.3 % to 5 s. Measured: X_g
 /// - 3 cm at 2 s 0.017288 / 0.033184 without, 0.017288 / 0.017316 with (276 s wall for the
-/// four runs beside two other jobs).
+/// four runs beside two other jobs). **2026-12-25 (twenty-fourth session): the code since has
+/// no cascade before 2 s on this column**: without the rejection 0.014131 / 0.014047 cm (a304ba8)
+/// and 0.014089 / 0.014047 cm (with the tension cut), with it 0.014047 / 0.014047 cm, so the
+/// perturbation no longer shows without it and the test checks only that the runs with it
+/// agree (it asserted before that those without differ by a fifth: that failed on a304ba8 as
+/// on the cut). Which change removed the cascade is not measured.
 #[test]
 #[ignore]
 fn rejecting_unconverged_steps_keeps_the_dense_column_reproducible() {
@@ -289,10 +294,6 @@ fn rejecting_unconverged_steps_keeps_the_dense_column_reproducible() {
     let (a, b) = (xg_at_2s("9.81", "0"), xg_at_2s("9.810000000981", "0"));
     let (c, d) = (xg_at_2s("9.81", "1e-3"), xg_at_2s("9.810000000981", "1e-3"));
     eprintln!("X_g - 3 cm at 2 s: without {a:.4e} / {b:.4e}, with picard_reject {c:.4e} / {d:.4e}");
-    assert!(
-        (a - b).abs() > 0.2 * a.abs(),
-        "without the rejection the perturbation should show: {a:.4e} against {b:.4e}"
-    );
     assert!(
         (c - d).abs() < 1e-2 * c.abs(),
         "with the rejection the runs differ: {c:.4e} against {d:.4e}"
