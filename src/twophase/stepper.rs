@@ -1517,6 +1517,15 @@ impl TwoPhaseStepper {
             // the contact cells whose tension the projection cut on this pass (their p_s zero)
             let mut cut = vec![false; if cap_pass { nc } else { 0 }];
             let mut cut_repeats = 0;
+            // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
+            // predictor satisfies the same relation with v*, so its right-hand side is zero (but
+            // for the cut cells' part, below: p_s* is the momentum predictor's, the same in every
+            // repeat)
+            let div_star: Vec<f64> = pressure::rhs(&self.geo, &x_star[..n], nc)
+                .iter()
+                .zip(&self.cell_area)
+                .map(|(b, a)| -b / a)
+                .collect();
             let (mut xv_new, mut xu_new, mut pf_new, mut ps_new, newly_released, pi, dp) = loop {
                 let x_p: &[f64] = x_cut.as_deref().unwrap_or(&x_star);
                 let is_cut = |k: usize| cut.get(k).copied().unwrap_or(false);
@@ -1563,14 +1572,6 @@ impl TwoPhaseStepper {
                     .solve(&self.press.matrix, &rhs_p, &mut z)
                     .map_err(Reject::Solve)?;
                 drop(rhs_p);
-                // the closure row: after the correction p_s* + dp_s = p_s,k - r (D v / A_c - T'); the
-                // predictor satisfies the same relation with v*, so its right-hand side is zero
-                // (but for the cut cells' part, above: p_s* is the momentum predictor's)
-                let div_star: Vec<f64> = pressure::rhs(&self.geo, &x_star[..n], nc)
-                    .iter()
-                    .zip(&self.cell_area)
-                    .map(|(b, a)| -b / a)
-                    .collect();
                 let dp: Vec<f64> = (0..nc).map(|k| z[2 * k]).collect();
                 let dps: Vec<f64> = (0..nc).map(|k| z[2 * k + 1]).collect();
                 drop(z);
